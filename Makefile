@@ -1,0 +1,41 @@
+# Every target sets itself up: a .venv with cavebank installed (editable) on first use.
+PY      := python3.11
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+export DO_NOT_TRACK := 1
+export PREFECT_SERVER_ANALYTICS_ENABLED := false
+
+.PHONY: run test bank bench catalog lint clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+## run: the main job on the embedded default (demo space, local Dask, Prefect's embedded API)
+run: $(STAMP)
+	$(BIN)/cavebank bank build --space catalog/spaces/demo.yaml --out data/demo-bank.zarr
+
+## test: the whole test suite
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+## bank: build the default hypothesis bank (>= 100,000 hypotheses)
+bank: $(STAMP)
+	$(BIN)/cavebank bank build --space catalog/spaces/default.yaml --out data/default-bank.zarr
+
+## bench: throughput against literal baselines, in the same process
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_simulate.py
+
+## catalog: rebuild catalog/aircraft.csv from the FAA Aircraft Characteristics Database
+catalog: $(STAMP)
+	$(BIN)/cavebank catalog build
+
+lint: $(STAMP)
+	$(BIN)/ruff check cavebank flows tests benchmarks
+
+clean:
+	rm -rf $(VENV) data .pytest_cache

@@ -1,0 +1,33 @@
+# Forward-model geometry and magnetics (cavebank.objects, cavebank.simulate).
+# Every detectable part is a rectangle in the body frame (x forward of the main gear,
+# y to the left), made as a shapely polygon.
+
+tyre:
+  # Tyre width grows with the aircraft: 0.18 m + 0.025 x main gear width, which gives
+  # 0.40 m for the A320 (46x17R20, 0.43 m), 0.50 m for the B777 (50x20R22, 0.51 m),
+  # 0.24 m for a tow tractor. Diameter, the centre distance of the tyres of one axle
+  # and the axle spacing of a tandem bogie are multiples of that width
+  # (B777 bogie: 1.45 m axle spacing, 1.40 m track; A320: 0.93 m track).
+  width_intercept_m: 0.18
+  width_per_gear_width: 0.025
+  diameter_per_width: 2.6
+  dual_spacing_per_width: 2.2
+  axle_spacing_per_width: 3.2
+
+nose_gear:
+  tyre_width_fraction: 0.75      # nose tyres are narrower than main tyres
+  dual_when_main_wheels_over: 2  # twin nose wheels unless the main gear is two singles
+
+body_gear:
+  lateral_per_gear_width: 0.20   # body gears at +-0.2 W (B747 +-1.9 m of 12.4 m)
+  aft_per_bogie_length: 1.0      # one bogie length behind the wing gear
+
+magnetics:
+  # Relative magnetic moments: one main-gear wheel with its axle and brake = 1.
+  moment_per_wheel: 1.0
+  nose_moment_per_wheel: 0.8
+  engine_moment: {Jet: 8.0, Turboprop: 5.0, Diesel: 4.0, Petrol: 2.0}
+  gear_height_m: 0.5             # axle and brake steel above the ground
+
+sensor:
+  burial_depth_m: 0.3            # magnetometers sit 0.3 m under the apron surface

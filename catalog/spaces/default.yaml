@@ -1,0 +1,19 @@
+# H0 of the default bank: every catalog type (240 aircraft, 4 ground vehicles) on a
+# grid of apron taxi motions. 244 types x 2 directions x 11 speeds x 5 angles x
+# 4 offsets = 107,360 hypotheses.
+name: default
+layout: paper
+objects:
+  vehicles: [TUG, BUS, CAR, FUEL]
+directions: [1, -1]
+# Apron and taxilane speeds: 2 to 12 m/s (about 4 to 23 kt; FAA AC 150/5300-13B
+# designs taxilanes for 15 kt, and taxiing rarely exceeds 20-25 kt on straight taxiways).
+speeds_mps: {start: 2, stop: 12, step: 1}
+angles_deg: [-4, -2, 0, 2, 4]
+offsets_m: [-1.5, -0.5, 0.5, 1.5]
+start_position_m: 120
+detection_range_m: 1.2
+noise_level: 0.05
+dt_s: 0.1
+seed: 20250101
+chunk_size: 512

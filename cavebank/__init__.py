@@ -1,0 +1,3 @@
+"""cavebank: CavePerception's simulation bank, inverse models and matching."""
+
+__version__ = "0.1.0"

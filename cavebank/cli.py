@@ -1,0 +1,106 @@
+"""The ``cavebank`` command: one subcommand per stage of CavePerception."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+from pathlib import Path
+
+from cavebank.errors import CatalogError
+from cavebank.objects import CATALOG
+
+
+def _catalog_build(args: argparse.Namespace) -> int:
+    from cavebank.acd import build_aircraft_catalog, write_catalog
+
+    rows = build_aircraft_catalog(Path(args.config))
+    write_catalog(rows, Path(args.out))
+    print(f"wrote {len(rows)} aircraft types to {args.out}")
+    return 0
+
+
+def _catalog_check(args: argparse.Namespace) -> int:
+    from cavebank.field import LAYOUTS, load_layout
+    from cavebank.hypotheses import load_space
+    from cavebank.objects import load_objects
+
+    objects = load_objects()
+    print(f"objects: {len(objects)} types")
+    for f in sorted(LAYOUTS.glob("*.csv")):
+        print(f"layout {f.stem}: {load_layout(f).n_sensors} sensors")
+    for f in sorted((CATALOG / "spaces").glob("*.yaml")):
+        print(f"space {f.stem}: {load_space(f, objects).size:,} hypotheses")
+    return 0
+
+
+def _bank_build(args: argparse.Namespace) -> int:
+    from flows.bank import build_bank
+
+    summary = build_bank(space=args.space, out=args.out, scheduler=args.scheduler,
+                         overwrite=args.overwrite)
+    print(f"bank: {summary['hypotheses']:,} hypotheses in {summary['store']} "
+          f"({summary['built']:,} built now, {summary['wall_s']} s)")
+    return 0
+
+
+def _bank_info(args: argparse.Namespace) -> int:
+    from cavebank.bank import open_bank
+
+    ds = open_bank(args.url, allow_partial=True)
+    done = int(ds["chunk_done"].values.sum())
+    print(ds)
+    print(f"\nchunks built: {done} of {ds.sizes['bank_chunk']}; "
+          f"fingerprint {ds.attrs['fingerprint'][:16]}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``cavebank`` command."""
+    p = argparse.ArgumentParser(prog="cavebank", description=__doc__)
+    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    stages = p.add_subparsers(dest="stage", required=True, metavar="STAGE")
+
+    cat = stages.add_parser("catalog", help="object catalog: build from the FAA ACD, check")
+    cat_cmd = cat.add_subparsers(dest="command", required=True)
+    b = cat_cmd.add_parser("build", help="rebuild catalog/aircraft.csv from the FAA table")
+    b.add_argument("--config", default=str(CATALOG / "acd.yaml"))
+    b.add_argument("--out", default=str(CATALOG / "aircraft.csv"))
+    b.set_defaults(fn=_catalog_build)
+    c = cat_cmd.add_parser("check", help="validate objects, layouts and spaces")
+    c.set_defaults(fn=_catalog_check)
+
+    bank = stages.add_parser("bank", help="hypothesis bank: build, inspect")
+    bank_cmd = bank.add_subparsers(dest="command", required=True)
+    b = bank_cmd.add_parser("build", help="simulate a hypothesis space into a Zarr bank")
+    b.add_argument("--space", required=True, help="hypothesis space YAML")
+    b.add_argument("--out", required=True, help="store path or fsspec URL")
+    b.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
+                   help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
+                        "else a LocalCluster)")
+    b.add_argument("--overwrite", action="store_true",
+                   help="replace a store made from another catalog, space or code")
+    b.set_defaults(fn=_bank_build)
+    i = bank_cmd.add_parser("info", help="summarise a bank")
+    i.add_argument("url")
+    i.set_defaults(fn=_bank_info)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``cavebank`` console script."""
+    args = parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from cavebank.bank import BankIncomplete, BankMismatch
+
+    try:
+        return args.fn(args)
+    except (CatalogError, BankMismatch, BankIncomplete) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Prefect flows: thin wiring of cavebank functions into tasks and subflows."""

@@ -1,0 +1,82 @@
+"""Build the hypothesis bank: plan, create the store, simulate its chunks on Dask.
+
+Resumable: chunks already marked done are skipped, so a build killed at any point and
+started again ends with the same store as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from prefect import flow, get_run_logger, task
+from prefect.artifacts import create_markdown_artifact
+from prefect.cache_policies import NO_CACHE
+
+from cavebank import bank
+from cavebank.compute import dask_client, map_with_progress
+from cavebank.hypotheses import load_space
+from cavebank.objects import load_objects
+
+
+@task(cache_policy=NO_CACHE)
+def plan(space_file: str) -> bank.BankPlan:
+    objects = load_objects()
+    space = load_space(space_file, objects)
+    return bank.plan_bank(space, objects, space_file=space_file)
+
+
+@task(cache_policy=NO_CACHE)
+def prepare_store(out: str, bank_plan: bank.BankPlan, overwrite: bool) -> list[int]:
+    bank.create_store(out, bank_plan, overwrite=overwrite)
+    return bank.pending_chunks(out)
+
+
+@task(cache_policy=NO_CACHE)
+def simulate_chunks(out: str, bank_plan: bank.BankPlan, pending: list[int],
+                    scheduler: str | None) -> int:
+    n = len(bank_plan.hypotheses)
+    todo = sum(len(range(n)[bank_plan.chunk_slice(c)]) for c in pending)
+    if not pending:
+        return 0
+    with dask_client(scheduler) as client:
+        shared = client.scatter(bank_plan, broadcast=True)
+        return map_with_progress(client, bank.build_chunk, pending, out, shared,
+                                 desc="simulating", total=n, initial=n - todo,
+                                 unit="hyp")
+
+
+@flow(name="build-bank")
+def build_bank(space: str, out: str, scheduler: str | None = None,
+               overwrite: bool = False) -> dict:
+    """Build (or resume) the bank of ``space`` into ``out``.
+
+    Parameters
+    ----------
+    space : str
+        Hypothesis-space YAML file.
+    out : str
+        Store path or fsspec URL.
+    scheduler : str, optional
+        Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else a LocalCluster).
+    overwrite : bool
+        Replace a store made from another catalog, space or code version.
+    """
+    logger = get_run_logger()
+    t0 = time.perf_counter()
+    bank_plan = plan(space)
+    pending = prepare_store(out, bank_plan, overwrite)
+    logger.info("%s: %d hypotheses in %d chunks, %d to build, max %d rows",
+                Path(space).name, len(bank_plan.hypotheses), bank_plan.n_chunks,
+                len(pending), bank_plan.max_rows)
+    built = simulate_chunks(out, bank_plan, pending, scheduler)
+    wall = time.perf_counter() - t0
+    summary = {"store": out, "hypotheses": len(bank_plan.hypotheses), "built": built,
+               "chunks": bank_plan.n_chunks, "wall_s": round(wall, 1),
+               "fingerprint": bank_plan.fingerprint}
+    create_markdown_artifact(
+        key="bank-build",
+        markdown="\n".join(["# Hypothesis bank", "", "| | |", "|---|---|"]
+                           + [f"| {k} | {v} |" for k, v in summary.items()]),
+        description=f"bank of {Path(space).name}")
+    return summary
