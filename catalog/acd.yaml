@@ -44,7 +44,10 @@ engines:
   rear_lateral_per_length: 0.07
   ahead_of_main_gear_per_wheelbase: {jet_wing: 0.25, turboprop: 0.35}
   rear_aft_fraction: 0.6
-  height_per_tail_height: {jet_wing: 0.17, turboprop: 0.40, rear: 0.40, tail: 0.80, nose: 0.25}
+  # Under-wing jet engines: centre = ground clearance + half the nacelle diameter
+  # (A320: 0.56 m clearance under a 2.0 m nacelle, centre about 1.6 m; B777 about 2.4 m).
+  jet_wing_clearance_m: 0.6
+  height_per_tail_height: {turboprop: 0.40, rear: 0.40, tail: 0.80, nose: 0.25}
   nacelle_diameter_per_span: {Jet: 0.058, Turboprop: 0.045}
   nacelle_diameter_limits_m: [0.5, 3.6]
   nacelle_length_per_diameter: {Jet: 1.7, Turboprop: 3.5}

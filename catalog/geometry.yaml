@@ -26,7 +26,11 @@ magnetics:
   # Relative magnetic moments: one main-gear wheel with its axle and brake = 1.
   moment_per_wheel: 1.0
   nose_moment_per_wheel: 0.8
-  engine_moment: {Jet: 8.0, Turboprop: 5.0, Diesel: 4.0, Petrol: 2.0}
+  # An engine's moment grows with its steel, i.e. with the cube of its size: the value
+  # here is for a nacelle (or engine block) 2 m in diameter, scaled by (D / 2 m)^3.
+  # With the 1/r^3 falloff this leaves under-wing jet engines (1.6-2.4 m up) visible and
+  # high-wing turboprop and rear-fuselage engines (about 3 m up) below threshold.
+  engine_moment_2m: {Jet: 16.0, Turboprop: 16.0, Diesel: 24.0, Petrol: 16.0}
   gear_height_m: 0.5             # axle and brake steel above the ground
 
 sensor:

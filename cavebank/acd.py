@@ -125,6 +125,12 @@ def _feet(row: dict, column: str, path: str, record: str) -> float:
     return value
 
 
+def nacelle_diameter(rec: dict, rules: dict) -> float:
+    """Nacelle diameter in metres: a fraction of the wingspan, within limits."""
+    return float(np.clip(rules["nacelle_diameter_per_span"][rec["engine_class"]]
+                         * rec["wingspan_m"], *rules["nacelle_diameter_limits_m"]))
+
+
 def engine_layout(rec: dict, rules: dict) -> tuple[str, list[tuple[float, float, float]]]:
     """Estimate engine positions (the FAA table has none) by the documented rule.
 
@@ -152,8 +158,11 @@ def engine_layout(rec: dict, rules: dict) -> tuple[str, list[tuple[float, float,
     ahead = rules["ahead_of_main_gear_per_wheelbase"]
 
     def wing(fracs: list[float], kind: str) -> list[tuple[float, float, float]]:
-        x = ahead["turboprop" if kind == "turboprop" else "jet_wing"] * rec["wheelbase_m"]
-        z = heights["turboprop" if kind == "turboprop" else "jet_wing"] * tail
+        if kind == "turboprop":
+            x, z = ahead["turboprop"] * rec["wheelbase_m"], heights["turboprop"] * tail
+        else:
+            x = ahead["jet_wing"] * rec["wheelbase_m"]
+            z = rules["jet_wing_clearance_m"] + nacelle_diameter(rec, rules) / 2
         out = []
         for f in fracs:
             out += [(x, f * semi, z), (x, -f * semi, z)]
@@ -264,8 +273,7 @@ def build_aircraft_catalog(config_path: Path) -> list[dict]:
             parse_gear_config(rec["main_gear_config"])
             mount, engines = engine_layout(rec, cfg["engines"])
             eng = cfg["engines"]
-            d = float(np.clip(eng["nacelle_diameter_per_span"][rec["engine_class"]]
-                              * rec["wingspan_m"], *eng["nacelle_diameter_limits_m"]))
+            d = nacelle_diameter(rec, eng)
             rec.update(
                 engine_mount=mount,
                 engine_x_m=";".join(f"{p[0]:.2f}" for p in engines),

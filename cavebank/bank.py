@@ -323,7 +323,9 @@ def open_bank(url: str, allow_partial: bool = False,
     loaded = {}
     for c in (*COORDS, "hypothesis", "sensor", "sensor_x", "sensor_y", "sensor_line"):
         v = ds[c].values
-        loaded[c] = (ds[c].dims, np.array(v.tolist(), dtype=str) if v.dtype.kind in "OT" else v, ds[c].attrs)
+        if v.dtype.kind in "OT":      # zarr's variable-length strings as fixed-width numpy
+            v = np.array(v.tolist(), dtype=str)
+        loaded[c] = (ds[c].dims, v, ds[c].attrs)
     return ds.assign_coords(loaded)
 
 

@@ -194,13 +194,14 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
     ey = _numbers(row, "engine_y_m", path, record, n_eng)
     ez = _numbers(row, "engine_z_m", path, record, n_eng)
     eclass = str(row.get("engine_class", "")).strip()
-    if eclass not in mag["engine_moment"]:
+    if eclass not in mag["engine_moment_2m"]:
         raise CatalogError(path, record, "engine_class", f"unknown engine class {eclass!r}")
+    engine_moment = mag["engine_moment_2m"][eclass] * (v["nacelle_diameter_m"] / 2.0) ** 3
     for i, (x, y, z) in enumerate(zip(ex, ey, ez, strict=True)):
         if z < 0:
             raise CatalogError(path, record, "engine_z_m", f"engine {i} below ground: {z} m")
         parts.append(_part(f"engine_{i}", x, y, v["nacelle_length_m"], v["nacelle_diameter_m"],
-                           z, mag["engine_moment"][eclass], path, record, "nacelle_diameter_m"))
+                           z, engine_moment, path, record, "nacelle_diameter_m"))
     return tuple(parts)
 
 

@@ -1,0 +1,64 @@
+"""Shared fixtures: the catalog, layouts, small spaces, an isolated Prefect."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import pytest
+import yaml
+
+# Prefect keeps its database under PREFECT_HOME: never the user's, never shared.
+os.environ.setdefault("PREFECT_HOME", tempfile.mkdtemp(prefix="cavebank-prefect-"))
+os.environ["DO_NOT_TRACK"] = "1"
+os.environ["PREFECT_SERVER_ANALYTICS_ENABLED"] = "false"
+os.environ.pop("CAVEBANK_DASK_SCHEDULER", None)
+
+from cavebank.field import load_layout  # noqa: E402
+from cavebank.objects import load_objects  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="session")
+def objects():
+    return load_objects()
+
+
+@pytest.fixture(scope="session")
+def paper():
+    return load_layout("paper")
+
+
+@pytest.fixture(scope="session")
+def prefect_api():
+    """One Prefect test API for the whole session; yields its URL."""
+    from prefect.settings import PREFECT_API_URL
+    from prefect.testing.utilities import prefect_test_harness
+
+    with prefect_test_harness(server_startup_timeout=120):
+        yield PREFECT_API_URL.value()
+
+
+SMALL_SPACE = {
+    "name": "small", "layout": "paper",
+    "objects": {"types": ["A320", "CRJ9", "A388"], "vehicles": ["TUG"]},
+    "directions": [1, -1], "speeds_mps": [4, 9], "angles_deg": [0, 3],
+    "offsets_m": [0.0, 1.0], "start_position_m": 120, "detection_range_m": 1.2,
+    "noise_level": 0.05, "dt_s": 0.1, "seed": 3, "chunk_size": 8,
+}
+
+
+@pytest.fixture
+def write_space(tmp_path):
+    """Write a space YAML from SMALL_SPACE with overrides; returns its path."""
+
+    def write(name: str = "space.yaml", **overrides) -> Path:
+        doc = {**SMALL_SPACE, **overrides}
+        doc = {k: v for k, v in doc.items() if v is not None}
+        path = tmp_path / name
+        path.write_text(yaml.safe_dump(doc))
+        return path
+
+    return write
