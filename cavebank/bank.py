@@ -313,16 +313,18 @@ def open_bank(url: str, allow_partial: bool = False,
     BankIncomplete
         If some chunk is not written, unless ``allow_partial``.
     """
-    ds = xr.open_zarr(url, consolidated=False, chunks={}, storage_options=storage_options)
-    if ds.attrs.get("format") != FORMAT:
-        raise ValueError(f"{url} is not a cavebank bank (format {ds.attrs.get('format')!r})")
-    missing = int((ds["chunk_done"].values == 0).sum())
+    root = _open_group(url, "r", storage_options)
+    if root.attrs.get("format") != FORMAT:
+        raise ValueError(f"{url} is not a cavebank bank (format {root.attrs.get('format')!r})")
+    done = root["chunk_done"][:]
+    missing = int((done == 0).sum())
     if missing and not allow_partial:
-        raise BankIncomplete(f"{url}: {missing} of {ds.sizes['bank_chunk']} chunks not built; "
+        raise BankIncomplete(f"{url}: {missing} of {done.size} chunks not built; "
                              f"resume the build or pass allow_partial")
+    ds = xr.open_zarr(url, consolidated=False, chunks={}, storage_options=storage_options)
     loaded = {}
     for c in (*COORDS, "hypothesis", "sensor", "sensor_x", "sensor_y", "sensor_line"):
-        v = ds[c].values
+        v = root[c][:]                 # small: read with zarr, no Dask computation
         if v.dtype.kind in "OT":      # zarr's variable-length strings as fixed-width numpy
             v = np.array(v.tolist(), dtype=str)
         loaded[c] = (ds[c].dims, v, ds[c].attrs)

@@ -62,3 +62,19 @@ def write_space(tmp_path):
         return path
 
     return write
+
+
+def assert_same_store(a: str, b: str) -> None:
+    """Two Zarr groups hold the same arrays (names, dtypes, chunks, values) and attributes."""
+    import numpy as np
+    import zarr
+
+    ga, gb = zarr.open_group(a, mode="r"), zarr.open_group(b, mode="r")
+    assert dict(ga.attrs) == dict(gb.attrs)
+    names = sorted(k for k, _ in ga.arrays())
+    assert names == sorted(k for k, _ in gb.arrays())
+    for name in names:
+        x, y = ga[name], gb[name]
+        assert (x.dtype, x.shape, x.chunks) == (y.dtype, y.shape, y.chunks), name
+        assert dict(x.attrs) == dict(y.attrs), name
+        assert np.array_equal(x[...], y[...]), name

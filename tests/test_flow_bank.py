@@ -1,0 +1,126 @@
+"""The bank flow through Prefect and Dask: equal to a single process, resumable after
+SIGKILL, and on an existing ``dask scheduler`` with ``dask worker`` processes."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import zarr
+
+from cavebank import bank
+from cavebank.hypotheses import load_space
+from tests.conftest import assert_same_store
+
+pytestmark = pytest.mark.slow
+
+
+def reference_store(url, space_file, objects):
+    plan = bank.plan_bank(load_space(space_file, objects), objects)
+    bank.create_store(url, plan)
+    for c in range(plan.n_chunks):
+        bank.build_chunk(c, url, plan)
+    return plan
+
+
+def test_flow_equals_single_process(prefect_api, objects, write_space, tmp_path):
+    from flows.bank import build_bank
+
+    space = write_space()
+    reference_store(str(tmp_path / "ref.zarr"), space, objects)
+    out = str(tmp_path / "flow.zarr")
+    summary = build_bank(space=str(space), out=out)
+    assert summary["hypotheses"] == summary["built"] == 64
+    assert_same_store(out, str(tmp_path / "ref.zarr"))
+    # a second run finds nothing to do and changes nothing
+    assert build_bank(space=str(space), out=out)["built"] == 0
+    assert_same_store(out, str(tmp_path / "ref.zarr"))
+
+
+def _env(prefect_api):
+    return {**os.environ, "PREFECT_API_URL": prefect_api, "DO_NOT_TRACK": "1"}
+
+
+def test_killed_build_resumes_to_the_same_store(prefect_api, objects, write_space, tmp_path):
+    space = write_space(objects={"types": ["A320", "A388", "B744", "CRJ9"],
+                                 "vehicles": ["TUG", "BUS"]},
+                        speeds_mps={"start": 2, "stop": 11, "step": 1},
+                        angles_deg=[-2, 0, 2], offsets_m=[-1, 0, 1], chunk_size=1)
+    out = str(tmp_path / "killed.zarr")
+    cmd = [sys.executable, "-m", "cavebank.cli", "bank", "build", "--space", str(space),
+           "--out", out]
+    proc = subprocess.Popen(cmd, env=_env(prefect_api), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    done = 0
+    deadline = time.monotonic() + 180
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                done = int(zarr.open_group(out, mode="r")["chunk_done"][:].sum())
+            except Exception:  # noqa: BLE001 - the store may not exist yet
+                done = 0
+            if done >= 40:
+                break
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    pending = bank.pending_chunks(out)
+    assert done >= 40 and 0 < len(pending) < 1080, "the build was not killed mid-run"
+
+    rerun = subprocess.run(cmd, env=_env(prefect_api), capture_output=True, text=True,
+                           timeout=300)
+    assert rerun.returncode == 0, rerun.stderr[-2000:]
+    assert f"{len(pending):,} built now" in rerun.stdout
+    reference_store(str(tmp_path / "ref.zarr"), space, objects)
+    assert_same_store(out, str(tmp_path / "ref.zarr"))
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dask_processes():
+    """A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1."""
+    from distributed import Client
+
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    bindir = os.path.dirname(sys.executable)
+    procs = [subprocess.Popen([os.path.join(bindir, "dask"), "scheduler", "--host", "127.0.0.1",
+                               "--port", str(port), "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    for _ in range(2):
+        procs.append(subprocess.Popen(
+            [os.path.join(bindir, "dask"), "worker", address, "--nthreads", "1",
+             "--host", "127.0.0.1", "--no-dashboard"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    try:
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+
+
+def test_flow_on_an_existing_scheduler(prefect_api, dask_processes, objects, write_space,
+                                       tmp_path, monkeypatch):
+    from flows.bank import build_bank
+
+    space = write_space(seed=11)
+    reference_store(str(tmp_path / "ref.zarr"), space, objects)
+    monkeypatch.setenv("CAVEBANK_DASK_SCHEDULER", dask_processes)  # the environment variable
+    out = str(tmp_path / "remote.zarr")
+    assert build_bank(space=str(space), out=out)["built"] == 64
+    assert_same_store(out, str(tmp_path / "ref.zarr"))
+    assert np.all(zarr.open_group(out, mode="r")["chunk_done"][:] == 1)
