@@ -56,6 +56,24 @@ def _bank_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bank_plot(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from cavebank.bank import open_bank
+    from cavebank.plots import plot_activations
+
+    ds = open_bank(args.url)
+    indices = list(args.hypothesis)
+    for t in args.type:
+        match = np.flatnonzero((ds.type.values == t) & (ds.speed.values == args.speed)
+                               & (ds.angle.values == 0) & (ds.direction.values == 1))
+        if match.size == 0:
+            raise SystemExit(f"error: no hypothesis of type {t} at {args.speed} m/s, angle 0")
+        indices.append(int(match[len(match) // 2]))
+    print(f"wrote {plot_activations(ds, indices, args.out)}")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cavebank`` command."""
     p = argparse.ArgumentParser(prog="cavebank", description=__doc__)
@@ -85,6 +103,13 @@ def parser() -> argparse.ArgumentParser:
     i = bank_cmd.add_parser("info", help="summarise a bank")
     i.add_argument("url")
     i.set_defaults(fn=_bank_info)
+    g = bank_cmd.add_parser("plot", help="PNG of the field and some activation matrices")
+    g.add_argument("url")
+    g.add_argument("--hypothesis", type=int, nargs="*", default=[], help="indices to show")
+    g.add_argument("--type", nargs="*", default=[], help="types to show (angle 0, +x)")
+    g.add_argument("--speed", type=float, default=5.0, help="speed of --type panels, m/s")
+    g.add_argument("--out", default="bank.png")
+    g.set_defaults(fn=_bank_plot)
     return p
 
 
