@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 
 ## run: the main job on the embedded default (demo space, local Dask, Prefect's embedded API)
 run: $(STAMP)
-	$(BIN)/cavebank bank build --space catalog/spaces/demo.yaml --out data/demo-bank.zarr
+	$(BIN)/cavebank bank build --space catalog/spaces/demo.yaml --out data/demo-bank.zarr --overwrite
 
 ## test: the whole test suite
 test: $(STAMP)

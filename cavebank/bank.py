@@ -219,17 +219,19 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
     """Create the store's arrays, coordinates and attributes (no simulations).
 
     An existing store with the same fingerprint is left as it is (a resumed build);
-    one with another fingerprint raises :class:`BankMismatch` unless ``overwrite``.
+    one with another fingerprint raises :class:`BankMismatch`, or is replaced when
+    ``overwrite``.
     """
     try:
         existing = _open_group(url, "r", storage_options)
     except (FileNotFoundError, zarr.errors.GroupNotFoundError):
         existing = None
-    if existing is not None and not overwrite:
+    if existing is not None:
         fp = existing.attrs.get("fingerprint")
         if fp == plan.fingerprint and "chunk_done" in existing:
             return
-        raise BankMismatch(f"{url} holds a bank with fingerprint {fp}, not {plan.fingerprint} "
+        if not overwrite:
+            raise BankMismatch(f"{url} holds a bank with fingerprint {fp}, not {plan.fingerprint} "
                            f"(other catalog, space or code); pass overwrite to rebuild it")
     h = plan.hypotheses
     n, cs = len(h), plan.space.chunk_size

@@ -98,7 +98,8 @@ def parser() -> argparse.ArgumentParser:
                    help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
                         "else a LocalCluster)")
     b.add_argument("--overwrite", action="store_true",
-                   help="replace a store made from another catalog, space or code")
+                   help="replace a store made from another catalog, space or code "
+                        "(a store of the same fingerprint is always resumed)")
     b.set_defaults(fn=_bank_build)
     i = bank_cmd.add_parser("info", help="summarise a bank")
     i.add_argument("url")

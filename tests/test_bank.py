@@ -140,3 +140,14 @@ def test_fsspec_url(small_plan):
     assert np.array_equal(bank.activation(ds, 5).sum(axis=0) > 0,
                           bank.activation(ds, 5).any(axis=0))
     assert int(ds.n_rows.sum()) > 0
+
+
+def test_overwrite_replaces_only_another_fingerprint(objects, small_plan, write_space, tmp_path):
+    url = str(tmp_path / "b.zarr")
+    bank.create_store(url, small_plan)
+    bank.build_chunk(0, url, small_plan)
+    bank.create_store(url, small_plan, overwrite=True)       # same fingerprint: resumed
+    assert 0 not in bank.pending_chunks(url)
+    other = bank.plan_bank(load_space(write_space(seed=5), objects), objects)
+    bank.create_store(url, other, overwrite=True)            # another one: replaced
+    assert bank.pending_chunks(url) == list(range(other.n_chunks))
