@@ -74,6 +74,37 @@ def _bank_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _world_generate(args: argparse.Namespace) -> int:
+    from flows.history import generate_history
+
+    s = generate_history(world=args.world, archive=args.archive, scheduler=args.scheduler)
+    print(f"archive {s['archive']}: world {s['world']}, {s['days']} days "
+          f"({s['generated']} generated now, {s['wall_s']} s)")
+    return 0
+
+
+def _archive_import(args: argparse.Namespace) -> int:
+    from cavebank.ingest import import_readings
+
+    summary = import_readings(args.file, args.archive, layout=args.layout)
+    print(summary.text())
+    return 0
+
+
+def _archive_info(args: argparse.Namespace) -> int:
+    from cavebank import archive
+
+    ds = archive.days(args.archive)
+    log = archive.read_movements(args.archive)
+    print(f"archive {args.archive}: {len(ds)} days"
+          + (f", {ds[0]} to {ds[-1]}" if ds else "") + f"; {len(log):,} movements logged")
+    if args.day:
+        import datetime as dt
+
+        print(archive.open_day(args.archive, dt.date.fromisoformat(args.day)))
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cavebank`` command."""
     p = argparse.ArgumentParser(prog="cavebank", description=__doc__)
@@ -111,6 +142,27 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--speed", type=float, default=5.0, help="speed of --type panels, m/s")
     g.add_argument("--out", default="bank.png")
     g.set_defaults(fn=_bank_plot)
+    world = stages.add_parser("world", help="historical world: generate readings and log")
+    world_cmd = world.add_subparsers(dest="command", required=True)
+    w = world_cmd.add_parser("generate", help="generate a world's days into an archive")
+    w.add_argument("--world", required=True, help="world YAML (catalog/worlds/*.yaml)")
+    w.add_argument("--archive", required=True, help="archive folder or fsspec URL")
+    w.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
+                   help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
+                        "else a LocalCluster)")
+    w.set_defaults(fn=_world_generate)
+
+    arch = stages.add_parser("archive", help="archive of readings: import, inspect")
+    arch_cmd = arch.add_subparsers(dest="command", required=True)
+    i = arch_cmd.add_parser("import", help="import real readings (CSV or Parquet, long format)")
+    i.add_argument("file")
+    i.add_argument("--archive", required=True)
+    i.add_argument("--layout", default="paper", help="sensor layout of the readings")
+    i.set_defaults(fn=_archive_import)
+    i = arch_cmd.add_parser("info", help="days and movements of an archive")
+    i.add_argument("archive")
+    i.add_argument("--day", help="show the xarray view of one day (YYYY-MM-DD)")
+    i.set_defaults(fn=_archive_info)
     return p
 
 
@@ -119,11 +171,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from cavebank.archive import ArchiveMismatch
     from cavebank.bank import BankIncomplete, BankMismatch
+    from cavebank.ingest import ImportRefused
 
     try:
         return args.fn(args)
-    except (CatalogError, BankMismatch, BankIncomplete) as err:
+    except (CatalogError, BankMismatch, BankIncomplete, ArchiveMismatch, ImportRefused) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
 
 import yaml
@@ -67,6 +68,9 @@ class ObjectType:
     ifr_operations : int
         US IFR operations 2021-2022 (traffic prior), 0 for vehicles.
     parts : tuple of Part
+    record : dict
+        The catalog record it was made from (strings, metres), for other models of
+        the same object (the history world).
     """
 
     type: str
@@ -75,6 +79,7 @@ class ObjectType:
     cat17: int
     ifr_operations: int
     parts: tuple[Part, ...]
+    record: dict = dataclass_field(default_factory=dict, repr=False, compare=False)
 
 
 def _number(row: dict, field: str, path: str, record: str) -> float:
@@ -252,7 +257,8 @@ def load_objects(aircraft_csv: Path = CATALOG / "aircraft.csv",
                 if not 1 <= cat <= 17:
                     raise CatalogError(str(path), record, "cat17", f"not in 1..17: {cat}")
                 ops = int(_number(row, "ifr_operations", str(path), record))
-                out[code] = ObjectType(code, kind, arc, cat, ops, parts)
+                out[code] = ObjectType(code, kind, arc, cat, ops, parts, dict(row))
             else:
-                out[code] = ObjectType(code, kind, VEHICLE_ARC, VEHICLE_CAT17, 0, parts)
+                out[code] = ObjectType(code, kind, VEHICLE_ARC, VEHICLE_CAT17, 0, parts,
+                                       dict(row))
     return out
