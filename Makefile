@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 export DO_NOT_TRACK := 1
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
 
-.PHONY: run test bank bench catalog lint clean
+.PHONY: run test bank bench bench-world catalog lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -14,9 +14,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
-## run: the main job on the embedded default (demo space, local Dask, Prefect's embedded API)
+## run: the main job on the embedded default (demo bank and demo world, local Dask,
+## Prefect's embedded API)
 run: $(STAMP)
 	$(BIN)/cavebank bank build --space catalog/spaces/demo.yaml --out data/demo-bank.zarr --overwrite
+	$(BIN)/cavebank world generate --world catalog/worlds/demo.yaml --archive data/demo-archive
 
 ## test: the whole test suite
 test: $(STAMP)
@@ -29,6 +31,10 @@ bank: $(STAMP)
 ## bench: throughput against literal baselines, in the same process
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
+
+## bench-world: the two-year default world (about 20 minutes, 6 GB of disk)
+bench-world: $(STAMP)
+	$(BIN)/python benchmarks/bench_world.py --archive data/default-archive
 
 ## catalog: rebuild catalog/aircraft.csv from the FAA Aircraft Characteristics Database
 catalog: $(STAMP)

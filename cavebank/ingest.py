@@ -84,8 +84,10 @@ def _read_raw(path: Path) -> tuple[pd.DataFrame, list[tuple[int, str, str, list[
             t = df["time"]
             t = t.dt.tz_localize("UTC") if t.dt.tz is None else t.dt.tz_convert("UTC")
             df["time"] = t.map(lambda v: v.isoformat() if pd.notna(v) else "")
-        raw = df[list(COLUMNS)].astype(object).where(df[list(COLUMNS)].notna(), "")
-        raw = raw.astype(str)
+        raw = pd.DataFrame({
+            c: (df[c].map(repr) if pd.api.types.is_float_dtype(df[c])        # nan stays nan
+                else df[c].astype(object).where(df[c].notna(), "").astype(str))
+            for c in COLUMNS})
         raw.insert(0, "line", np.arange(1, len(raw) + 1))
         return raw, bad
     with open(path, newline="", encoding="utf-8") as fh:
