@@ -105,6 +105,19 @@ def _archive_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _archive_plot(args: argparse.Namespace) -> int:
+    from cavebank import archive
+    from cavebank.plots import plot_crossing
+
+    log = archive.read_movements(args.archive)
+    rows = log[log.movement_id == args.movement] if args.movement else \
+        log[(log.object == args.object)] if args.object else log
+    if rows.empty:
+        raise SystemExit("error: no such movement in the log")
+    print(f"wrote {plot_crossing(args.archive, rows.iloc[0].to_dict(), args.out)}")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cavebank`` command."""
     p = argparse.ArgumentParser(prog="cavebank", description=__doc__)
@@ -163,6 +176,12 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument("archive")
     i.add_argument("--day", help="show the xarray view of one day (YYYY-MM-DD)")
     i.set_defaults(fn=_archive_info)
+    i = arch_cmd.add_parser("plot", help="PNG of the reports during one logged movement")
+    i.add_argument("archive")
+    i.add_argument("--movement", help="movement id (default: the first)")
+    i.add_argument("--object", help="the first movement of this type instead")
+    i.add_argument("--out", default="crossing.png")
+    i.set_defaults(fn=_archive_plot)
     return p
 
 

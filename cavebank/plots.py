@@ -58,3 +58,51 @@ def plot_activations(ds: xr.Dataset, indices: list[int], path: str | Path) -> Pa
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_crossing(url: str, movement: dict, path: str | Path, margin_s: float = 5.0) -> Path:
+    """Plot what the sensors reported during one logged movement.
+
+    Left: every report in the window as a dot (time across, sensor down), so the sparse,
+    irregular sampling shows. Right: |B| of three sensors against time, each relative to
+    its own median of the window, at its own report times.
+
+    Parameters
+    ----------
+    url : str
+        Archive.
+    movement : dict
+        A movement-log row (``t_enter``, ``t_exit``, ``object``, ...).
+    path : str or Path
+        PNG file to write.
+    """
+    import datetime as dt
+
+    from cavebank.archive import read_day, sensor_ids
+
+    t_enter, t_exit = (movement["t_enter"].value, movement["t_exit"].value)
+    day = dt.date.fromisoformat(str(movement["t_enter"].date()))
+    t, s, xyz = read_day(url, day)
+    lo, hi = t_enter - int(margin_s * 1e9), t_exit + int(margin_s * 1e9)
+    w = (t >= lo) & (t <= hi)
+    t, s, mag = (t[w] - t_enter) / 1e9, s[w], np.linalg.norm(xyz[w], axis=1)
+    ids = np.array(sensor_ids(url))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.6), constrained_layout=True)
+    a.scatter(t, s, s=2, c="k")
+    a.set_xlabel("time from entry (s)")
+    a.set_ylabel("sensor index (along 0-67, perpendicular 68-120)")
+    a.set_title(f"{len(t):,} reports: {movement['object']} d={movement['direction']:+d} "
+                f"v={movement['speed']:.1f} m/s")
+    for name in ("L020", "L034", "P020"):
+        j = int(np.flatnonzero(ids == name)[0])
+        m = s == j
+        if m.any():
+            b.plot(t[m], mag[m] - np.median(mag[m]), ".-", ms=3, lw=0.6, label=name)
+    b.set_xlabel("time from entry (s)")
+    b.set_ylabel("|B| - median (nT)")
+    b.set_title("magnitude at each sensor's own report times")
+    b.legend(fontsize=8)
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
