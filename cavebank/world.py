@@ -434,12 +434,13 @@ def _movement_field(m: Movement, pos: np.ndarray, induced: np.ndarray, permanent
 
 
 def _deadband_reports(values: np.ndarray, times: np.ndarray, deadband: float,
-                      heartbeat: float) -> tuple[np.ndarray, np.ndarray]:
+                      heartbeat: float, heartbeat_phase: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Steps and sensors at which a report is sent: every sensor at the first step, then
     when its reading moved more than ``deadband`` from its last report, or ``heartbeat``
-    seconds passed since it."""
+    seconds passed since it (each sensor's heartbeat timer runs with its own phase)."""
     last = values[0].copy()
-    t_last = np.full(values.shape[1], times[0])
+    t_last = times[0] - heartbeat_phase
     ks, ss = [np.zeros(values.shape[1], dtype=np.int64)], [np.arange(values.shape[1])]
     db2 = deadband * deadband
     for k in range(1, len(times)):
@@ -506,7 +507,8 @@ def generate_day(world: World, objects: dict[str, ObjectType], layout: Layout,
     sign = rng.choice([-1.0, 1.0], (n_spikes, 3))
     values[sk, ssn] += sign * rng.uniform(*c["spike_nT"], (n_spikes, 1)) * rng.dirichlet(
         np.ones(3), n_spikes) ** 0.5
-    k, s = _deadband_reports(values, times, c["deadband_nT"], c["heartbeat_s"])
+    k, s = _deadband_reports(values, times, c["deadband_nT"], c["heartbeat_s"],
+                             rng.uniform(0.0, c["heartbeat_s"], layout.n_sensors))
     sent = rng.random(k.size) >= c["packet_loss"]
     k, s = k[sent], s[sent]
     clock = rng.normal(0.0, c["clock_offset_sd_s"], layout.n_sensors)

@@ -1,0 +1,27 @@
+# Inverse modeling: detection, events, ST-DBSCAN, fusion, motion (cavebank.events).
+detection:
+  lag: 10              # smoothed z-score window, samples of one sensor
+  threshold: 3.0       # moving standard deviations
+  influence: 0.3       # signals enter the baseline with this weight (0 gets stuck:
+                       # after lag signals in a row the window is constant, std 0)
+  event_gap_s: 1.5     # activated samples closer in time than this form one event
+  dt_s: 0.1            # rows of B(E), the bank's time step
+clustering:
+  eps1_m: 2.5          # ST-DBSCAN spatial radius (sensors are 1 m apart)
+  eps2_s: 1.0          # ST-DBSCAN temporal radius
+  min_samples: 4       # neighbours, the point included, of a core point
+fusion:
+  # Cluster fusion: clusters of one event whose time spans overlap or lie closer than
+  # this belong to one object (its nose gear on the along line, its main gear on the
+  # perpendicular line, a tug and the aircraft it pulls).
+  cluster_gap_s: 2.0
+  # Event fusion: consecutive events closer than this, where a sensor active at the end
+  # of the first is among the first activated of the second, are one object that stopped
+  # (a stopped object sends only heartbeats, 60 s apart).
+  event_gap_s: 75.0
+  edge_window_s: 2.0
+motion:
+  min_along_sensors: 6     # fewer activated along-line sensors: motion unknown
+  min_kendall_tau: 0.8     # weaker monotone order of onsets: direction unknown
+  max_angle_ci_deg: 8.0    # wider 95 % interval of the angle fit: angle unknown
+  min_perp_sensors: 4

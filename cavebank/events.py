@@ -1,0 +1,181 @@
+"""The inverse pipeline of one day: readings -> activations -> events -> clusters ->
+fused objects -> B(E), motion vector and features.
+
+Rules (parameters in ``catalog/inverse.yaml``):
+
+1. Activation: per sensor, the smoothed z-score of |s^t| on its own samples
+   (cavebank.detect).
+2. Events: maximal spans of activated samples (any sensor) with gaps <= event_gap_s.
+3. Clusters: ST-DBSCAN of an event's activated samples in (x, y, t); noise (-1), such as
+   a spike on one sensor, is dropped; an event with no cluster is dropped.
+4. Cluster fusion: clusters whose time spans overlap or are closer than cluster_gap_s
+   are one object; groups of clusters apart in time become separate events.
+5. Event fusion: consecutive events closer than fusion.event_gap_s, where a sensor
+   active in the last edge_window_s of the first is active in the first edge_window_s of
+   the second, are one object that stopped on the field.
+6. B(E): each sensor's state from its own samples (activated and belonging to the
+   event, or not), held between samples, on a dt grid from the first to the last
+   activated sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from cavebank.cluster import st_dbscan
+from cavebank.detect import DetectionSettings, activations, event_matrix, segment_events
+from cavebank.field import Layout
+from cavebank.motion import estimate_motion
+from cavebank.objects import CATALOG
+
+FEATURES_PER_PERP = ("perp_occupancy", "perp_peak_log_nT")
+
+
+def load_settings(path: str | Path = CATALOG / "inverse.yaml") -> dict:
+    """``catalog/inverse.yaml`` as a dict, with ``detection`` as DetectionSettings."""
+    cfg = yaml.safe_load(Path(path).read_text())
+    cfg["detection"] = DetectionSettings(**cfg["detection"])
+    return cfg
+
+
+@dataclass
+class Event:
+    """One detected event (one object, after fusion).
+
+    Attributes
+    ----------
+    t_start, t_end : int
+        First and last activated sample, ns since the epoch.
+    points : np.ndarray
+        Indices (into the day's readings) of its activated samples.
+    """
+
+    t_start: int
+    t_end: int
+    points: np.ndarray
+
+
+def _fuse_clusters(t_s: np.ndarray, labels: np.ndarray, gap_s: float) -> list[np.ndarray]:
+    """Groups of point indices: clusters chained by overlapping or near time spans."""
+    spans = sorted((t_s[labels == c].min(), t_s[labels == c].max(), c)
+                   for c in np.unique(labels[labels >= 0]))
+    groups: list[list[int]] = []
+    end = -np.inf
+    for lo, hi, c in spans:
+        if groups and lo <= end + gap_s:
+            groups[-1].append(c)
+            end = max(end, hi)
+        else:
+            groups.append([c])
+            end = hi
+    return [np.flatnonzero(np.isin(labels, g)) for g in groups]
+
+
+def detect_events(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, layout: Layout,
+                  cfg: dict) -> tuple[list[Event], np.ndarray]:
+    """Events of a day (rules 1-5).
+
+    Returns
+    -------
+    events : list of Event, in time order
+    active : bool per reading
+    deviation : float per reading, |s^t| in nT
+    """
+    det: DetectionSettings = cfg["detection"]
+    active, dev = activations(time_ns, sensor, xyz, layout.n_sensors, det)
+    idx = np.flatnonzero(active)
+    events: list[Event] = []
+    cl = cfg["clustering"]
+    for a, b in segment_events(time_ns[idx], det.event_gap_s):
+        pts = idx[a:b]
+        t_s = (time_ns[pts] - time_ns[pts[0]]) / 1e9
+        labels = st_dbscan(t_s, layout.xy[sensor[pts]], cl["eps1_m"], cl["eps2_s"],
+                           cl["min_samples"])
+        for group in _fuse_clusters(t_s, labels, cfg["fusion"]["cluster_gap_s"]):
+            p = pts[group]
+            events.append(Event(int(time_ns[p].min()), int(time_ns[p].max()), p))
+    events.sort(key=lambda e: e.t_start)
+    return _fuse_events(events, time_ns, sensor, cfg["fusion"]), active, dev
+
+
+def _fuse_events(events: list[Event], time_ns: np.ndarray, sensor: np.ndarray,
+                 fusion: dict) -> list[Event]:
+    edge = int(fusion["edge_window_s"] * 1e9)
+    out: list[Event] = []
+    for e in events:
+        if out:
+            prev = out[-1]
+            gap = e.t_start - prev.t_end
+            if 0 <= gap <= fusion["event_gap_s"] * 1e9:
+                tail = set(sensor[prev.points[time_ns[prev.points] >= prev.t_end - edge]])
+                head = set(sensor[e.points[time_ns[e.points] <= e.t_start + edge]])
+                if tail & head:
+                    out[-1] = Event(prev.t_start, max(prev.t_end, e.t_end),
+                                    np.sort(np.concatenate([prev.points, e.points])))
+                    continue
+        out.append(e)
+    return out
+
+
+def event_rows(event: Event, time_ns: np.ndarray, sensor: np.ndarray, n_sensors: int,
+               dt_s: float) -> np.ndarray:
+    """B(E) of one event (rule 6)."""
+    lo = np.searchsorted(time_ns, event.t_start - 120 * 10**9)   # states before the event
+    hi = np.searchsorted(time_ns, event.t_end, side="right")
+    mine = np.zeros(hi - lo, dtype=bool)
+    inside = event.points[(event.points >= lo) & (event.points < hi)]
+    mine[inside - lo] = True
+    return event_matrix(event.t_start, event.t_end, time_ns[lo:hi], sensor[lo:hi], mine,
+                        n_sensors, dt_s)
+
+
+def features(b: np.ndarray, event: Event, sensor: np.ndarray, xyz: np.ndarray,
+             layout: Layout, deviation: np.ndarray) -> np.ndarray:
+    """Engineered features of an event for the classifiers (float32).
+
+    Per perpendicular-line sensor, ordered by y: the share of the event's rows it is
+    active (occupancy) and log10(1 + its peak deviation in nT); then the number of active
+    perpendicular and along-line sensors, the lateral extent (m) of the active
+    perpendicular sensors, and the duration (s).
+    """
+    perp = np.flatnonzero(layout.line == "perpendicular")
+    perp = perp[np.argsort(layout.xy[perp, 1])]
+    along = np.flatnonzero(layout.line == "along")
+    occupancy = b[:, perp].mean(axis=0) if b.shape[0] else np.zeros(perp.size)
+    peak = np.zeros(layout.n_sensors)
+    np.maximum.at(peak, sensor[event.points], deviation[event.points])
+    active_perp = b[:, perp].any(axis=0)
+    ys = layout.xy[perp[active_perp], 1]
+    extra = [active_perp.sum(), b[:, along].any(axis=0).sum(), np.ptp(ys) if ys.size else 0.0,
+             (event.t_end - event.t_start) / 1e9]
+    return np.concatenate([occupancy, np.log10(1 + peak[perp]), extra]).astype(np.float32)
+
+
+def feature_names(layout: Layout) -> list[str]:
+    """Names of :func:`features`' columns."""
+    perp = np.flatnonzero(layout.line == "perpendicular")
+    perp = perp[np.argsort(layout.xy[perp, 1])]
+    ids = layout.sensor_id[perp]
+    return ([f"occupancy_{s}" for s in ids] + [f"peak_log_nT_{s}" for s in ids]
+            + ["n_active_perp", "n_active_along", "perp_extent_m", "duration_s"])
+
+
+def motion_of(event: Event, time_ns: np.ndarray, sensor: np.ndarray, layout: Layout,
+              cfg: dict):
+    """The motion vector of an event from its activated samples."""
+    t = (time_ns[event.points] - event.t_start) / 1e9
+    s = sensor[event.points]
+    along = layout.line[s] == "along"
+
+    def per_sensor(mask: np.ndarray, reduce: np.ufunc) -> tuple[np.ndarray, np.ndarray]:
+        o = np.argsort(s[mask], kind="stable")
+        ids, first = np.unique(s[mask][o], return_index=True)
+        return ids, (reduce.reduceat(t[mask][o], first) if ids.size else np.zeros(0))
+
+    ua, onset = per_sensor(along, np.minimum)
+    up, last = per_sensor(~along, np.maximum)
+    return estimate_motion(layout.xy[ua, 0], onset, layout.xy[up, 1], last, cfg["motion"])
