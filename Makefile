@@ -19,6 +19,7 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/cavebank bank build --space catalog/spaces/demo.yaml --out data/demo-bank.zarr --overwrite
 	$(BIN)/cavebank world generate --world catalog/worlds/demo.yaml --archive data/demo-archive
+	$(BIN)/cavebank inverse run --archive data/demo-archive --events data/demo-events.zarr
 
 ## test: the whole test suite
 test: $(STAMP)
@@ -31,10 +32,14 @@ bank: $(STAMP)
 ## bench: throughput against literal baselines, in the same process
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
+	$(BIN)/python benchmarks/bench_detect.py
 
-## bench-world: the two-year default world (about 20 minutes, 6 GB of disk)
+## bench-world: the two-year default world (about 17 minutes, 5 GB of disk), then the
+## inverse models over it
 bench-world: $(STAMP)
 	$(BIN)/python benchmarks/bench_world.py --archive data/default-archive
+	$(BIN)/python benchmarks/bench_detect.py --archive data/default-archive \
+	    --events data/default-events.zarr
 
 ## catalog: rebuild catalog/aircraft.csv from the FAA Aircraft Characteristics Database
 catalog: $(STAMP)

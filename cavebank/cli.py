@@ -118,6 +118,28 @@ def _archive_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _inverse_run(args: argparse.Namespace) -> int:
+    from cavebank.evaluation import text
+    from flows.inverse import run_inverse
+
+    figures = run_inverse(archive=args.archive, events=args.events, scheduler=args.scheduler)
+    print(text(figures))
+    print(f"events: {args.events} (evaluation in {args.events.rstrip('/')}/evaluation.json)")
+    return 0
+
+
+def _inverse_evaluate(args: argparse.Namespace) -> int:
+    from cavebank import archive, evaluation, eventstore
+
+    events = eventstore.read_events(args.events)
+    log = archive.read_movements(args.archive)
+    log = log[log["t_enter"].dt.date.isin(set(events["day"]))]
+    figures = evaluation.evaluate(events, log)
+    evaluation.save(figures, f"{args.events.rstrip('/')}/evaluation.json")
+    print(evaluation.text(figures))
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cavebank`` command."""
     p = argparse.ArgumentParser(prog="cavebank", description=__doc__)
@@ -182,6 +204,20 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument("--object", help="the first movement of this type instead")
     i.add_argument("--out", default="crossing.png")
     i.set_defaults(fn=_archive_plot)
+
+    inv = stages.add_parser("inverse", help="inverse modeling: events of the archive")
+    inv_cmd = inv.add_subparsers(dest="command", required=True)
+    i = inv_cmd.add_parser("run", help="detect the events of every archive day, evaluate")
+    i.add_argument("--archive", required=True)
+    i.add_argument("--events", required=True, help="events store (Zarr)")
+    i.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
+                   help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
+                        "else a LocalCluster)")
+    i.set_defaults(fn=_inverse_run)
+    i = inv_cmd.add_parser("evaluate", help="evaluate events against the movement log")
+    i.add_argument("--archive", required=True)
+    i.add_argument("--events", required=True)
+    i.set_defaults(fn=_inverse_evaluate)
     return p
 
 
@@ -192,11 +228,13 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from cavebank.archive import ArchiveMismatch
     from cavebank.bank import BankIncomplete, BankMismatch
+    from cavebank.eventstore import EventStoreMismatch
     from cavebank.ingest import ImportRefused
 
     try:
         return args.fn(args)
-    except (CatalogError, BankMismatch, BankIncomplete, ArchiveMismatch, ImportRefused) as err:
+    except (CatalogError, BankMismatch, BankIncomplete, ArchiveMismatch, ImportRefused,
+            EventStoreMismatch) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

@@ -45,7 +45,7 @@ def dask_client(address: str | None = None, n_workers: int | None = None) -> Ite
         return
     n = n_workers or os.cpu_count() or 1
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None, env=SINGLE_THREAD_ENV) as cluster, \
+                      dashboard_address="127.0.0.1:0", env=SINGLE_THREAD_ENV) as cluster, \
             Client(cluster) as client:
         log.info("started LocalCluster with %d workers", n)
         yield client

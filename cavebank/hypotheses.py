@@ -225,3 +225,42 @@ def load_space(path: str | Path, objects: dict[str, ObjectType]) -> HypothesisSp
         detection_range=scalars["detection_range_m"], noise_level=noise,
         dt=scalars["dt_s"], seed=int(raw.get("seed", 0)), chunk_size=chunk,
     )
+
+
+@dataclass(frozen=True)
+class RealHypothesis:
+    """H_real: what inverse modeling says of one event; None is unknown (a wildcard).
+
+    Attributes
+    ----------
+    object_class : str or None
+        Predicted type, cat17 (as ``"cat17:N"``) or ARC (as ``"arc:X"``).
+    direction : int or None
+    speed : float or None
+        m/s.
+    angle : float or None
+        Degrees.
+    """
+
+    object_class: str | None
+    direction: int | None
+    speed: float | None
+    angle: float | None
+
+    @property
+    def scenario(self) -> str:
+        """The paper's four scenarios: ``i`` class and motion, ``ii`` class only,
+        ``iii`` motion only, ``iv`` neither (motion = direction and speed)."""
+        cls = self.object_class is not None
+        motion = self.direction is not None and self.speed is not None
+        return {(True, True): "i", (True, False): "ii", (False, True): "iii",
+                (False, False): "iv"}[(cls, motion)]
+
+    @classmethod
+    def from_estimates(cls, object_class: str | None, direction: int, speed: float,
+                       angle: float) -> RealHypothesis:
+        """From inverse estimates where 0 / NaN mark unknown components."""
+        def known(v: float) -> float | None:
+            return None if v is None or not np.isfinite(v) else float(v)
+        return cls(object_class, None if direction == 0 else int(direction), known(speed),
+                   known(angle))

@@ -1,0 +1,156 @@
+"""The events store: per day, every detected event with B(E), motion and features.
+
+Zarr v3, one group per UTC day, written by one task and marked ``complete`` last::
+
+    events.zarr/                 attrs: format, layout, sensor_ids, feature_names,
+                                 fingerprint (inverse settings + code), settings
+      days/YYYY-MM-DD/
+        event_id   (event) string   YYYYMMDD-NNNN
+        t_start, t_end (event) int64   ns since the epoch, first and last activated sample
+        n_rows     (event) int32    rows of B(E) (dt apart)
+        row_offset (event) int64    first row of the event in ``bits``
+        bits       (row, byte) uint8  B(E) rows, bit-packed like the bank's
+        direction  (event) int8     +1 / -1, 0 unknown
+        speed      (event) float32  m/s, NaN unknown
+        angle      (event) float32  degrees, NaN unknown
+        n_points   (event) int32    activated samples
+        features   (event, feature) float32  see cavebank.events.features
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+
+import numpy as np
+import pandas as pd
+import zarr
+
+from cavebank.bank import pack, unpack
+
+FORMAT = "cavebank-events/1"
+
+
+class EventStoreMismatch(RuntimeError):
+    """An events store made with other settings, code or sensor layout."""
+
+
+def _root(url: str, mode: str) -> zarr.Group:
+    return zarr.open_group(url, mode=mode, zarr_format=3)
+
+
+def create_store(url: str, sensor_ids: list[str], layout: str, feature_names: list[str],
+                 fingerprint: str, settings: dict) -> None:
+    """Create an empty events store, or check that an existing one was made alike."""
+    try:
+        root = _root(url, "r")
+    except (FileNotFoundError, zarr.errors.GroupNotFoundError):
+        root = None
+    if root is not None:
+        if root.attrs.get("fingerprint") != fingerprint:
+            raise EventStoreMismatch(
+                f"{url} was made with other inverse settings or code "
+                f"({root.attrs.get('fingerprint', '')[:12]} vs {fingerprint[:12]}); "
+                f"write the events of these settings to a new store")
+        return
+    root = _root(url, "w")
+    root.require_group("days")
+    root.attrs.update({"format": FORMAT, "layout": layout, "sensor_ids": list(sensor_ids),
+                       "feature_names": feature_names, "fingerprint": fingerprint,
+                       "settings": settings})
+
+
+def day_complete(url: str, day: dt.date) -> bool:
+    """Whether a day's events are completely written."""
+    try:
+        return bool(_root(url, "r")[f"days/{day.isoformat()}"].attrs.get("complete", False))
+    except KeyError:
+        return False
+
+
+def write_day(url: str, day: dt.date, t_start: np.ndarray, t_end: np.ndarray,
+              matrices: list[np.ndarray], direction: np.ndarray, speed: np.ndarray,
+              angle: np.ndarray, n_points: np.ndarray, features: np.ndarray) -> None:
+    """Write the events of one day (replacing an incomplete group), complete last."""
+    root = _root(url, "r+")
+    days = root.require_group("days")
+    name = day.isoformat()
+    if name in days:
+        if days[name].attrs.get("complete", False):
+            raise EventStoreMismatch(f"{url}: events of {day} are complete, never rewritten")
+        del days[name]
+    g = days.create_group(name)
+    n = len(matrices)
+    n_sensors = len(root.attrs["sensor_ids"])
+    n_bytes = 8 * -(-n_sensors // 64)
+    n_rows = np.array([m.shape[0] for m in matrices], dtype=np.int32)
+    offset = np.concatenate([[0], np.cumsum(n_rows)[:-1]]).astype(np.int64) if n else \
+        np.zeros(0, np.int64)
+    bits = np.concatenate([pack(m, n_bytes) for m in matrices]) if n else \
+        np.zeros((0, n_bytes), np.uint8)
+    ids = np.array([f"{day.strftime('%Y%m%d')}-{i:04d}" for i in range(n)],
+                   dtype=np.dtypes.StringDType())
+
+    def put(key: str, values: np.ndarray, dims: list[str]) -> None:
+        chunks = tuple(max(s, 1) for s in values.shape)
+        a = g.create_array(key, shape=values.shape, chunks=chunks, dtype=values.dtype,
+                           dimension_names=dims)
+        if values.size:
+            a[...] = values
+
+    put("event_id", ids, ["event"])
+    put("t_start", np.asarray(t_start, np.int64), ["event"])
+    put("t_end", np.asarray(t_end, np.int64), ["event"])
+    put("n_rows", n_rows, ["event"])
+    put("row_offset", offset, ["event"])
+    put("bits", bits, ["row", "byte"])
+    put("direction", np.asarray(direction, np.int8), ["event"])
+    put("speed", np.asarray(speed, np.float32), ["event"])
+    put("angle", np.asarray(angle, np.float32), ["event"])
+    put("n_points", np.asarray(n_points, np.int32), ["event"])
+    put("features", np.asarray(features, np.float32).reshape(n, -1), ["event", "feature"])
+    g.attrs.update({"n": n, "complete": True})
+
+
+def days(url: str) -> list[dt.date]:
+    """Days with complete events, in order."""
+    root = _root(url, "r")["days"]
+    return sorted(dt.date.fromisoformat(k) for k, g in root.groups()
+                  if g.attrs.get("complete", False))
+
+
+_COLUMNS = ("event_id", "t_start", "t_end", "n_rows", "direction", "speed", "angle",
+            "n_points")
+
+
+def read_events(url: str) -> pd.DataFrame:
+    """All complete events: one row each with ``day`` and the per-event arrays."""
+    root = _root(url, "r")
+    frames = []
+    for d in days(url):
+        g = root[f"days/{d.isoformat()}"]
+        if g.attrs["n"]:
+            cols = {c: g[c][:] for c in _COLUMNS}
+            cols["event_id"] = np.array(cols["event_id"].tolist(), dtype=str)
+            frames.append(pd.DataFrame({"day": d, **cols}))
+    if not frames:
+        return pd.DataFrame(columns=["day", *_COLUMNS])
+    return pd.concat(frames, ignore_index=True)
+
+
+def read_features(url: str) -> tuple[np.ndarray, list[str]]:
+    """The feature matrix of all complete events (rows as in :func:`read_events`)."""
+    root = _root(url, "r")
+    names = list(root.attrs["feature_names"])
+    parts = [root[f"days/{d.isoformat()}"]["features"][...] for d in days(url)
+             if root[f"days/{d.isoformat()}"].attrs["n"]]
+    return (np.concatenate(parts) if parts else np.zeros((0, len(names)), np.float32)), names
+
+
+def activation(url: str, event_id: str) -> np.ndarray:
+    """B(E) of one event as a bool (n_rows, n_sensors) matrix."""
+    root = _root(url, "r")
+    day = dt.datetime.strptime(event_id.split("-")[0], "%Y%m%d").date()
+    g = root[f"days/{day.isoformat()}"]
+    i = int(event_id.split("-")[1])
+    lo, n = int(g["row_offset"][i]), int(g["n_rows"][i])
+    return unpack(g["bits"][lo:lo + n], len(root.attrs["sensor_ids"]))

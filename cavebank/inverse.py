@@ -1,0 +1,83 @@
+"""Inverse modeling of the archive, one day at a time, into the events store."""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+import cavebank
+from cavebank import archive, eventstore
+from cavebank.events import (
+    detect_events,
+    event_rows,
+    feature_names,
+    features,
+    load_settings,
+    motion_of,
+)
+from cavebank.field import Layout, load_layout
+
+_CODE = ("detect.py", "cluster.py", "events.py", "motion.py", "inverse.py")
+
+
+@dataclass(frozen=True, eq=False)
+class InversePlan:
+    """An inverse run: where from, where to, with what, which days are left."""
+
+    archive: str
+    events: str
+    layout: Layout
+    settings: dict
+    pending: list[dt.date]
+
+
+def fingerprint(settings: dict) -> str:
+    """sha256 of the inverse settings and the code of the inverse modules."""
+    doc = {k: (asdict(v) if hasattr(v, "__dataclass_fields__") else v)
+           for k, v in settings.items()}
+    code = b"".join(Path(cavebank.__file__).with_name(f).read_bytes() for f in _CODE)
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode() + code).hexdigest()
+
+
+def plan_inverse(archive_url: str, events_url: str) -> InversePlan:
+    """Create or check the events store and list the archive days it lacks."""
+    settings = load_settings()
+    ids = archive.sensor_ids(archive_url)
+    layout = load_layout(archive._readings(archive_url, "r").attrs["layout"])
+    if [str(s) for s in layout.sensor_id] != ids:
+        raise archive.ArchiveMismatch(f"{archive_url}: sensors differ from layout {layout.name}")
+    raw = {k: (asdict(v) if hasattr(v, "__dataclass_fields__") else v)
+           for k, v in settings.items()}
+    eventstore.create_store(events_url, ids, layout.name, feature_names(layout),
+                            fingerprint(settings), raw)
+    pending = [d for d in archive.days(archive_url) if not eventstore.day_complete(events_url, d)]
+    return InversePlan(archive_url, events_url, layout, settings, pending)
+
+
+def process_day(day: dt.date, plan: InversePlan) -> int:
+    """Detect, cluster, fuse and describe one day's events and write them; returns the
+    number of events."""
+    t, s, xyz = archive.read_day(plan.archive, day)
+    events, _, dev = detect_events(t, s, xyz, plan.layout, plan.settings)
+    det = plan.settings["detection"]
+    mats, motion, feats = [], [], []
+    for e in events:
+        b = event_rows(e, t, s, plan.layout.n_sensors, det.dt_s)
+        mats.append(b)
+        motion.append(motion_of(e, t, s, plan.layout, plan.settings))
+        feats.append(features(b, e, s, xyz, plan.layout, dev))
+    n_feat = len(feature_names(plan.layout))
+    eventstore.write_day(
+        plan.events, day, np.array([e.t_start for e in events], np.int64),
+        np.array([e.t_end for e in events], np.int64), mats,
+        np.array([m.direction for m in motion], np.int8),
+        np.array([m.speed for m in motion], np.float32),
+        np.array([m.angle for m in motion], np.float32),
+        np.array([len(e.points) for e in events], np.int32),
+        np.array(feats, np.float32).reshape(len(events), n_feat))
+    return len(events)

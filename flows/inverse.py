@@ -1,0 +1,69 @@
+"""Inverse modeling over the archive: events of every day, then the evaluation.
+
+Resumable and appending: days whose events are complete are skipped, new archive days
+are added.
+"""
+
+from __future__ import annotations
+
+import time
+
+from prefect import flow, get_run_logger, task
+from prefect.artifacts import create_markdown_artifact
+from prefect.cache_policies import NO_CACHE
+
+from cavebank import archive, evaluation, eventstore, inverse
+from cavebank.compute import dask_client, map_with_progress
+
+
+@task(cache_policy=NO_CACHE)
+def plan(archive_url: str, events_url: str) -> inverse.InversePlan:
+    return inverse.plan_inverse(archive_url, events_url)
+
+
+@task(cache_policy=NO_CACHE)
+def detect_days(inverse_plan: inverse.InversePlan, scheduler: str | None) -> int:
+    if not inverse_plan.pending:
+        return 0
+    n_days = len(archive.days(inverse_plan.archive))
+    with dask_client(scheduler) as client:
+        shared = client.scatter(inverse_plan, broadcast=True)
+        map_with_progress(client, _one_day, inverse_plan.pending, shared, desc="inverse days",
+                          total=n_days, initial=n_days - len(inverse_plan.pending),
+                          unit="day")
+    return len(inverse_plan.pending)
+
+
+def _one_day(day, inverse_plan) -> int:
+    inverse.process_day(day, inverse_plan)
+    return 1
+
+
+@task(cache_policy=NO_CACHE)
+def evaluate(archive_url: str, events_url: str) -> dict:
+    events = eventstore.read_events(events_url)
+    log = archive.read_movements(archive_url)
+    log = log[log["t_enter"].dt.date.isin(set(events["day"]))] if len(events) else log
+    figures = evaluation.evaluate(events, log)
+    evaluation.save(figures, f"{events_url.rstrip('/')}/evaluation.json")
+    return figures
+
+
+@flow(name="inverse")
+def run_inverse(archive: str, events: str, scheduler: str | None = None) -> dict:
+    """Detect the events of every archive day into ``events`` and evaluate them against
+    the movement log."""
+    logger = get_run_logger()
+    t0 = time.perf_counter()
+    inverse_plan = plan(archive, events)
+    logger.info("%d archive days to process", len(inverse_plan.pending))
+    done = detect_days(inverse_plan, scheduler)
+    figures = evaluate(archive, events)
+    figures["processed_days"] = done
+    figures["wall_s"] = round(time.perf_counter() - t0, 1)
+    create_markdown_artifact(
+        key="inverse-evaluation", description="inverse modeling against the movement log",
+        markdown="\n".join(["# Inverse modeling", "", "| figure | value |", "|---|---|"]
+                           + [f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |"
+                              for k, v in figures.items()]))
+    return figures

@@ -1,0 +1,117 @@
+"""Inverse modeling of an archive into the events store: exact B(E), resume, append,
+evaluation, the Prefect flow."""
+
+import datetime as dt
+
+import numpy as np
+import pytest
+import yaml
+import zarr
+
+from cavebank import archive, eventstore, history, inverse
+from cavebank.events import detect_events, event_rows
+from tests.conftest import ROOT, assert_same_store
+
+
+@pytest.fixture(scope="module")
+def small_archive(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("world")
+    world = tmp / "w.yaml"
+    world.write_text(yaml.safe_dump({
+        "base": str(ROOT / "catalog" / "worlds" / "demo.yaml"), "name": "small", "days": 3,
+        "traffic": {"movements_per_day": {"min": 12, "max": 16}}}))
+    url = str(tmp / "archive")
+    plan = history.plan_history(str(world), url)
+    for i in plan.pending[:2]:                     # two days now, the third later
+        history.generate_and_write_day(i, plan)
+    return url, plan
+
+
+def run_all(archive_url, events_url):
+    plan = inverse.plan_inverse(archive_url, events_url)
+    for d in plan.pending:
+        inverse.process_day(d, plan)
+    return plan
+
+
+def test_events_detect_the_movements(small_archive, tmp_path):
+    from cavebank import evaluation
+
+    url, _ = small_archive
+    out = str(tmp_path / "events.zarr")
+    run_all(url, out)
+    events = eventstore.read_events(out)
+    log = archive.read_movements(url)
+    f = evaluation.evaluate(events, log)
+    assert f["aircraft_recall"] >= 0.9 and f["precision"] >= 0.9
+    assert f["direction_accuracy"] >= 0.95 and f["speed_mae_mps"] < 1.0
+    X, names = eventstore.read_features(out)
+    assert X.shape == (len(events), len(names)) and np.isfinite(X).all()
+
+
+def test_stored_matrices_are_exact(small_archive, tmp_path):
+    url, _ = small_archive
+    out = str(tmp_path / "events.zarr")
+    plan = run_all(url, out)
+    day = archive.days(url)[0]
+    t, s, xyz = archive.read_day(url, day)
+    evs, _, _ = detect_events(t, s, xyz, plan.layout, plan.settings)
+    stored = eventstore.read_events(out)
+    stored = stored[stored.day == day].reset_index(drop=True)
+    assert len(stored) == len(evs)
+    for i, e in enumerate(evs):
+        b = event_rows(e, t, s, plan.layout.n_sensors, plan.settings["detection"].dt_s)
+        got = eventstore.activation(out, stored.event_id[i])
+        assert np.array_equal(got, b) and stored.n_rows[i] == b.shape[0]
+        assert stored.t_start[i] == e.t_start and b[0].any() and b[-1].any()
+
+
+def test_incomplete_day_is_redone_to_the_same_store(small_archive, tmp_path):
+    url, _ = small_archive
+    ref, out = str(tmp_path / "ref.zarr"), str(tmp_path / "out.zarr")
+    run_all(url, ref)
+    run_all(url, out)
+    g = zarr.open_group(out, mode="r+")[f"days/{archive.days(url)[1].isoformat()}"]
+    g.attrs["complete"] = False                   # as if killed before the marker
+    plan = inverse.plan_inverse(url, out)
+    assert plan.pending == [archive.days(url)[1]]
+    inverse.process_day(plan.pending[0], plan)
+    assert_same_store(out, ref)
+
+
+def test_new_archive_days_are_appended(small_archive, tmp_path):
+    url, world_plan = small_archive
+    out = str(tmp_path / "events.zarr")
+    run_all(url, out)
+    history.generate_and_write_day(2, world_plan)
+    try:
+        plan = inverse.plan_inverse(url, out)
+        assert plan.pending == [world_plan.world.day(2)]
+    finally:   # the fixture's archive is shared: leave it with its two days
+        root = zarr.open_group(f"{url}/readings.zarr", mode="r+")
+        del root[f"days/{world_plan.world.day(2).isoformat()}"]
+
+
+def test_other_settings_are_refused(small_archive, tmp_path, monkeypatch):
+    url, _ = small_archive
+    out = str(tmp_path / "events.zarr")
+    run_all(url, out)
+    monkeypatch.setattr(inverse, "fingerprint", lambda settings: "other")
+    with pytest.raises(eventstore.EventStoreMismatch, match="other inverse settings"):
+        inverse.plan_inverse(url, out)
+
+
+@pytest.mark.slow
+def test_flow(prefect_api, small_archive, tmp_path):
+    import json
+
+    from flows.inverse import run_inverse
+
+    url, _ = small_archive
+    out = str(tmp_path / "events.zarr")
+    figures = run_inverse(archive=url, events=out)
+    assert figures["processed_days"] == 2
+    saved = json.loads((tmp_path / "events.zarr" / "evaluation.json").read_text())
+    assert saved["events"] == figures["events"] > 0
+    assert eventstore.days(out) == archive.days(url)
+    assert isinstance(eventstore.days(out)[0], dt.date)
