@@ -18,8 +18,10 @@ $(STAMP): pyproject.toml
 ## Prefect's embedded API)
 run: $(STAMP)
 	$(BIN)/cavebank bank build --space catalog/spaces/demo.yaml --out data/demo-bank.zarr --overwrite
-	$(BIN)/cavebank world generate --world catalog/worlds/demo.yaml --archive data/demo-archive
-	$(BIN)/cavebank inverse run --archive data/demo-archive --events data/demo-events.zarr
+	$(BIN)/cavebank world generate --world catalog/worlds/demo.yaml --archive data/demo-archive \
+	    --overwrite
+	$(BIN)/cavebank inverse run --archive data/demo-archive --events data/demo-events.zarr \
+	    --overwrite
 
 ## test: the whole test suite
 test: $(STAMP)

@@ -70,6 +70,18 @@ def create_archive(url: str, layout: Layout) -> None:
                                  "z": "nT"}})
 
 
+def exists(url: str) -> bool:
+    """Whether an archive is at ``url``."""
+    fs, root = fsspec.core.url_to_fs(url)
+    return fs.exists(f"{root}/readings.zarr")
+
+
+def delete(url: str) -> None:
+    """Remove an archive with everything in it."""
+    fs, root = fsspec.core.url_to_fs(url)
+    fs.rm(root, recursive=True)
+
+
 def sensor_ids(url: str) -> list[str]:
     """The sensor ids of an archive, in index order."""
     return list(_readings(url, "r").attrs["sensor_ids"])

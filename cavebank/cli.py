@@ -77,7 +77,8 @@ def _bank_plot(args: argparse.Namespace) -> int:
 def _world_generate(args: argparse.Namespace) -> int:
     from flows.history import generate_history
 
-    s = generate_history(world=args.world, archive=args.archive, scheduler=args.scheduler)
+    s = generate_history(world=args.world, archive=args.archive, scheduler=args.scheduler,
+                         overwrite=args.overwrite)
     print(f"archive {s['archive']}: world {s['world']}, {s['days']} days "
           f"({s['generated']} generated now, {s['wall_s']} s)")
     return 0
@@ -122,7 +123,8 @@ def _inverse_run(args: argparse.Namespace) -> int:
     from cavebank.evaluation import text
     from flows.inverse import run_inverse
 
-    figures = run_inverse(archive=args.archive, events=args.events, scheduler=args.scheduler)
+    figures = run_inverse(archive=args.archive, events=args.events, scheduler=args.scheduler,
+                          overwrite=args.overwrite)
     print(text(figures))
     print(f"events: {args.events} (evaluation in {args.events.rstrip('/')}/evaluation.json)")
     return 0
@@ -185,6 +187,8 @@ def parser() -> argparse.ArgumentParser:
     w.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
                    help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
                         "else a LocalCluster)")
+    w.add_argument("--overwrite", action="store_true",
+                   help="replace an archive made by another world configuration or code")
     w.set_defaults(fn=_world_generate)
 
     arch = stages.add_parser("archive", help="archive of readings: import, inspect")
@@ -213,6 +217,8 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
                    help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
                         "else a LocalCluster)")
+    i.add_argument("--overwrite", action="store_true",
+                   help="replace an events store made with other settings or code")
     i.set_defaults(fn=_inverse_run)
     i = inv_cmd.add_parser("evaluate", help="evaluate events against the movement log")
     i.add_argument("--archive", required=True)

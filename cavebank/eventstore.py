@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import datetime as dt
 
+import fsspec
 import numpy as np
 import pandas as pd
 import zarr
@@ -36,6 +37,23 @@ class EventStoreMismatch(RuntimeError):
 
 def _root(url: str, mode: str) -> zarr.Group:
     return zarr.open_group(url, mode=mode, zarr_format=3)
+
+
+def exists(url: str) -> bool:
+    """Whether an events store is at ``url``."""
+    fs, root = fsspec.core.url_to_fs(url)
+    return fs.exists(f"{root}/zarr.json")
+
+
+def fingerprint_of(url: str) -> str | None:
+    """The fingerprint an events store was made with."""
+    return _root(url, "r").attrs.get("fingerprint")
+
+
+def delete(url: str) -> None:
+    """Remove an events store."""
+    fs, root = fsspec.core.url_to_fs(url)
+    fs.rm(root, recursive=True)
 
 
 def create_store(url: str, sensor_ids: list[str], layout: str, feature_names: list[str],

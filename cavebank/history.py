@@ -23,8 +23,14 @@ class HistoryPlan:
     pending: list[int]
 
 
-def plan_history(world_file: str, url: str) -> HistoryPlan:
+def plan_history(world_file: str, url: str, overwrite: bool = False) -> HistoryPlan:
     """Load the world, create or check the archive, and list the days still to make.
+
+    Parameters
+    ----------
+    overwrite : bool
+        Delete an archive whose days were made by another world configuration (or code)
+        instead of refusing it.
 
     Raises
     ------
@@ -33,6 +39,11 @@ def plan_history(world_file: str, url: str) -> HistoryPlan:
     """
     world = load_world(world_file)
     layout = load_layout(world.layout)
+    if overwrite and archive.exists(url):
+        try:
+            plan_history(world_file, url)
+        except archive.ArchiveMismatch:
+            archive.delete(url)
     archive.create_archive(url, layout)
     pending = []
     for i in range(world.days):

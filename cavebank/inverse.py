@@ -44,8 +44,12 @@ def fingerprint(settings: dict) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode() + code).hexdigest()
 
 
-def plan_inverse(archive_url: str, events_url: str) -> InversePlan:
-    """Create or check the events store and list the archive days it lacks."""
+def plan_inverse(archive_url: str, events_url: str, overwrite: bool = False) -> InversePlan:
+    """Create or check the events store and list the archive days it lacks.
+
+    ``overwrite`` deletes an events store made with other settings or code instead of
+    refusing it.
+    """
     settings = load_settings()
     ids = archive.sensor_ids(archive_url)
     layout = load_layout(archive._readings(archive_url, "r").attrs["layout"])
@@ -53,8 +57,10 @@ def plan_inverse(archive_url: str, events_url: str) -> InversePlan:
         raise archive.ArchiveMismatch(f"{archive_url}: sensors differ from layout {layout.name}")
     raw = {k: (asdict(v) if hasattr(v, "__dataclass_fields__") else v)
            for k, v in settings.items()}
-    eventstore.create_store(events_url, ids, layout.name, feature_names(layout),
-                            fingerprint(settings), raw)
+    fp = fingerprint(settings)
+    if overwrite and eventstore.exists(events_url) and eventstore.fingerprint_of(events_url) != fp:
+        eventstore.delete(events_url)
+    eventstore.create_store(events_url, ids, layout.name, feature_names(layout), fp, raw)
     pending = [d for d in archive.days(archive_url) if not eventstore.day_complete(events_url, d)]
     return InversePlan(archive_url, events_url, layout, settings, pending)
 

@@ -18,8 +18,8 @@ from cavebank.compute import dask_client, map_with_progress
 
 
 @task(cache_policy=NO_CACHE)
-def plan(world_file: str, archive: str) -> history.HistoryPlan:
-    return history.plan_history(world_file, archive)
+def plan(world_file: str, archive: str, overwrite: bool) -> history.HistoryPlan:
+    return history.plan_history(world_file, archive, overwrite)
 
 
 @task(cache_policy=NO_CACHE)
@@ -35,7 +35,8 @@ def generate_days(history_plan: history.HistoryPlan, scheduler: str | None) -> i
 
 
 @flow(name="generate-history")
-def generate_history(world: str, archive: str, scheduler: str | None = None) -> dict:
+def generate_history(world: str, archive: str, scheduler: str | None = None,
+                     overwrite: bool = False) -> dict:
     """Fill ``archive`` with the readings and movement log of the world in ``world``.
 
     Parameters
@@ -46,10 +47,12 @@ def generate_history(world: str, archive: str, scheduler: str | None = None) -> 
         Archive folder or fsspec URL.
     scheduler : str, optional
         Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else a LocalCluster).
+    overwrite : bool
+        Replace an archive made by another world configuration or code.
     """
     logger = get_run_logger()
     t0 = time.perf_counter()
-    history_plan = plan(world, archive)
+    history_plan = plan(world, archive, overwrite)
     logger.info("%s: %d days from %s, %d to generate", history_plan.world.name,
                 history_plan.world.days, history_plan.world.start_date,
                 len(history_plan.pending))

@@ -17,8 +17,8 @@ from cavebank.compute import dask_client, map_with_progress
 
 
 @task(cache_policy=NO_CACHE)
-def plan(archive_url: str, events_url: str) -> inverse.InversePlan:
-    return inverse.plan_inverse(archive_url, events_url)
+def plan(archive_url: str, events_url: str, overwrite: bool) -> inverse.InversePlan:
+    return inverse.plan_inverse(archive_url, events_url, overwrite)
 
 
 @task(cache_policy=NO_CACHE)
@@ -50,12 +50,13 @@ def evaluate(archive_url: str, events_url: str) -> dict:
 
 
 @flow(name="inverse")
-def run_inverse(archive: str, events: str, scheduler: str | None = None) -> dict:
+def run_inverse(archive: str, events: str, scheduler: str | None = None,
+                overwrite: bool = False) -> dict:
     """Detect the events of every archive day into ``events`` and evaluate them against
-    the movement log."""
+    the movement log (``overwrite`` replaces a store made with other settings or code)."""
     logger = get_run_logger()
     t0 = time.perf_counter()
-    inverse_plan = plan(archive, events)
+    inverse_plan = plan(archive, events, overwrite)
     logger.info("%d archive days to process", len(inverse_plan.pending))
     done = detect_days(inverse_plan, scheduler)
     figures = evaluate(archive, events)

@@ -81,3 +81,11 @@ def test_longer_span_appends_and_other_world_is_refused(tmp_path):
     assert all((x == y).all() for x, y in zip(before, after, strict=True))
     with pytest.raises(ArchiveMismatch, match="another world"):
         history.plan_history(str(small_world(tmp_path, days=3, towed_share=0.5)), url)
+
+
+def test_overwrite_replaces_an_archive_of_another_world(tmp_path):
+    url = str(tmp_path / "a")
+    reference(small_world(tmp_path, days=1), url)
+    other = small_world(tmp_path, days=1, towed_share=0.5)
+    plan = history.plan_history(str(other), url, overwrite=True)
+    assert plan.pending == [0] and archive.days(url) == []

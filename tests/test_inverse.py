@@ -115,3 +115,12 @@ def test_flow(prefect_api, small_archive, tmp_path):
     assert saved["events"] == figures["events"] > 0
     assert eventstore.days(out) == archive.days(url)
     assert isinstance(eventstore.days(out)[0], dt.date)
+
+
+def test_overwrite_replaces_a_store_of_other_settings(small_archive, tmp_path, monkeypatch):
+    url, _ = small_archive
+    out = str(tmp_path / "events.zarr")
+    run_all(url, out)
+    monkeypatch.setattr(inverse, "fingerprint", lambda settings: "other")
+    plan = inverse.plan_inverse(url, out, overwrite=True)
+    assert plan.pending == archive.days(url) and eventstore.days(out) == []
