@@ -29,7 +29,10 @@ def zscore_ratio() -> dict:
     readings, _ = generate_day(load_world(CATALOG / "worlds" / "demo.yaml"), load_objects(),
                                layout, 0)
     det = load_settings()["detection"]
-    series = [deviation(readings.xyz[readings.sensor == j]) for j in range(layout.n_sensors)]
+    series = []
+    for j in range(layout.n_sensors):
+        xyz = readings.xyz[readings.sensor == j]
+        series.append(deviation(xyz, np.median(xyz, axis=0)))
     n = sum(len(s) for s in series)
     smoothed_zscore(series[0], det.lag, det.threshold, det.influence)   # compile
     t0 = time.perf_counter()

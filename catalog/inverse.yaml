@@ -23,5 +23,6 @@ fusion:
 motion:
   min_along_sensors: 6     # fewer activated along-line sensors: motion unknown
   min_kendall_tau: 0.8     # weaker monotone order of onsets: direction unknown
-  max_angle_ci_deg: 8.0    # wider 95 % interval of the angle fit: angle unknown
-  min_perp_sensors: 4
+  max_angle_ci_deg: 4.0    # wider 95 % interval of the angle fit: angle unknown
+  dipole_height_m: 0.8     # nose wheel above the sensor: 0.5 m axle + 0.3 m burial
+  max_lateral_m: 1.1       # the B_y / B_z ratio holds within sqrt(2) h of the sensor

@@ -148,14 +148,13 @@ class DetectionSettings:
     dt_s: float = 0.1
 
 
-def deviation(xyz: np.ndarray) -> np.ndarray:
-    """|s^t|: the magnitude of a sensor's readings against its baseline (its per-axis
-    median), nT."""
-    return np.linalg.norm(xyz - np.median(xyz, axis=0), axis=1)
+def deviation(xyz: np.ndarray, baseline: np.ndarray) -> np.ndarray:
+    """|s^t|: the magnitude of a sensor's readings against its baseline reading, nT."""
+    return np.linalg.norm(xyz - baseline, axis=1)
 
 
 def activations(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sensors: int,
-                s: DetectionSettings) -> tuple[np.ndarray, np.ndarray]:
+                s: DetectionSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Which readings are activated: per sensor, on its own irregular samples, where the
     smoothed z-score of |s^t| signals above its moving band (|s^t| >= tau(s^t)).
 
@@ -170,18 +169,22 @@ def activations(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sens
         bool per reading.
     deviation : np.ndarray
         |s^t| per reading, nT.
+    baseline : np.ndarray
+        (n_sensors, 3) each sensor's baseline: its per-axis median of the day, nT.
     """
     active = np.zeros(time_ns.size, dtype=bool)
     dev = np.zeros(time_ns.size)
+    baseline = np.zeros((n_sensors, 3))
     order = np.argsort(sensor, kind="stable")           # time order kept within a sensor
     bounds = np.searchsorted(sensor[order], np.arange(n_sensors + 1))
     for j in range(n_sensors):
         idx = order[bounds[j]:bounds[j + 1]]
         if idx.size:
-            dev[idx] = deviation(xyz[idx])
+            baseline[j] = np.median(xyz[idx], axis=0)
+            dev[idx] = deviation(xyz[idx], baseline[j])
             # |s^t| >= tau(s^t): only deviations above the band activate
             active[idx] = smoothed_zscore(dev[idx], s.lag, s.threshold, s.influence) > 0
-    return active, dev
+    return active, dev, baseline
 
 
 def segment_events(t_active_ns: np.ndarray, gap_s: float) -> list[tuple[int, int]]:

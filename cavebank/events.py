@@ -29,7 +29,7 @@ import yaml
 from cavebank.cluster import st_dbscan
 from cavebank.detect import DetectionSettings, activations, event_matrix, segment_events
 from cavebank.field import Layout
-from cavebank.motion import estimate_motion
+from cavebank.motion import estimate_motion, lateral_from_ratio
 from cavebank.objects import CATALOG
 
 FEATURES_PER_PERP = ("perp_occupancy", "perp_peak_log_nT")
@@ -75,18 +75,29 @@ def _fuse_clusters(t_s: np.ndarray, labels: np.ndarray, gap_s: float) -> list[np
     return [np.flatnonzero(np.isin(labels, g)) for g in groups]
 
 
-def detect_events(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, layout: Layout,
-                  cfg: dict) -> tuple[list[Event], np.ndarray]:
-    """Events of a day (rules 1-5).
+@dataclass
+class DayDetection:
+    """What detection found in a day of readings.
 
-    Returns
-    -------
+    Attributes
+    ----------
     events : list of Event, in time order
     active : bool per reading
     deviation : float per reading, |s^t| in nT
+    baseline : (n_sensors, 3) each sensor's baseline reading, nT
     """
+
+    events: list[Event]
+    active: np.ndarray
+    deviation: np.ndarray
+    baseline: np.ndarray
+
+
+def detect_events(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, layout: Layout,
+                  cfg: dict) -> DayDetection:
+    """Events of a day (rules 1-5)."""
     det: DetectionSettings = cfg["detection"]
-    active, dev = activations(time_ns, sensor, xyz, layout.n_sensors, det)
+    active, dev, baseline = activations(time_ns, sensor, xyz, layout.n_sensors, det)
     idx = np.flatnonzero(active)
     events: list[Event] = []
     cl = cfg["clustering"]
@@ -99,7 +110,8 @@ def detect_events(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, layo
             p = pts[group]
             events.append(Event(int(time_ns[p].min()), int(time_ns[p].max()), p))
     events.sort(key=lambda e: e.t_start)
-    return _fuse_events(events, time_ns, sensor, cfg["fusion"]), active, dev
+    return DayDetection(_fuse_events(events, time_ns, sensor, cfg["fusion"]), active, dev,
+                        baseline)
 
 
 def _fuse_events(events: list[Event], time_ns: np.ndarray, sensor: np.ndarray,
@@ -164,18 +176,29 @@ def feature_names(layout: Layout) -> list[str]:
             + ["n_active_perp", "n_active_along", "perp_extent_m", "duration_s"])
 
 
-def motion_of(event: Event, time_ns: np.ndarray, sensor: np.ndarray, layout: Layout,
-              cfg: dict):
-    """The motion vector of an event from its activated samples."""
-    t = (time_ns[event.points] - event.t_start) / 1e9
-    s = sensor[event.points]
-    along = layout.line[s] == "along"
+def motion_of(event: Event, time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray,
+              baseline: np.ndarray, layout: Layout, cfg: dict):
+    """The motion vector of an event from its activated samples.
 
-    def per_sensor(mask: np.ndarray, reduce: np.ufunc) -> tuple[np.ndarray, np.ndarray]:
-        o = np.argsort(s[mask], kind="stable")
-        ids, first = np.unique(s[mask][o], return_index=True)
-        return ids, (reduce.reduceat(t[mask][o], first) if ids.size else np.zeros(0))
-
-    ua, onset = per_sensor(along, np.minimum)
-    up, last = per_sensor(~along, np.maximum)
-    return estimate_motion(layout.xy[ua, 0], onset, layout.xy[up, 1], last, cfg["motion"])
+    Parameters
+    ----------
+    baseline : (n_sensors, 3) each sensor's baseline reading (nT)
+    """
+    p = event.points
+    t = (time_ns[p] - event.t_start) / 1e9
+    s = sensor[p]
+    along = np.flatnonzero(layout.line[s] == "along")
+    o = along[np.lexsort((t[along], s[along]))]          # by sensor, then time
+    ids, first = np.unique(s[o], return_index=True)
+    onset = t[o][first] if ids.size else np.zeros(0)
+    lateral = np.full(ids.size, np.nan)
+    if ids.size:
+        d = xyz[p[o]] - baseline[s[o]]                  # deviation vectors
+        mag = np.linalg.norm(d, axis=1)
+        peak = np.array([o_i + np.argmax(mag[o_i:o_j]) for o_i, o_j in
+                         zip(first, [*first[1:], o.size], strict=True)])
+        k = d[peak, 1] / d[peak, 2]
+        rho = lateral_from_ratio(k, cfg["motion"]["dipole_height_m"])
+        rho[np.abs(rho) > cfg["motion"]["max_lateral_m"]] = np.nan
+        lateral = layout.xy[ids, 1] + rho
+    return estimate_motion(layout.xy[ids, 0], onset, lateral, cfg["motion"])

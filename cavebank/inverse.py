@@ -69,14 +69,15 @@ def process_day(day: dt.date, plan: InversePlan) -> int:
     """Detect, cluster, fuse and describe one day's events and write them; returns the
     number of events."""
     t, s, xyz = archive.read_day(plan.archive, day)
-    events, _, dev = detect_events(t, s, xyz, plan.layout, plan.settings)
+    found = detect_events(t, s, xyz, plan.layout, plan.settings)
+    events = found.events
     det = plan.settings["detection"]
     mats, motion, feats = [], [], []
     for e in events:
         b = event_rows(e, t, s, plan.layout.n_sensors, det.dt_s)
         mats.append(b)
-        motion.append(motion_of(e, t, s, plan.layout, plan.settings))
-        feats.append(features(b, e, s, xyz, plan.layout, dev))
+        motion.append(motion_of(e, t, s, xyz, found.baseline, plan.layout, plan.settings))
+        feats.append(features(b, e, s, xyz, plan.layout, found.deviation))
     n_feat = len(feature_names(plan.layout))
     eventstore.write_day(
         plan.events, day, np.array([e.t_start for e in events], np.int64),

@@ -2,10 +2,16 @@
 
 From the along-line sensors: the onset (first activation) of each sensor moves with the
 object's front, so a robust (Theil-Sen) line through onset time against x gives the
-velocity along the guiding line: its sign is the direction, its size the speed. From the
-perpendicular line: a transverse line of the object (its main gear) crosses x = 0 at
-t(y) = t_m + dir (y - offset) tan(angle) / v, so the Theil-Sen slope of each sensor's last
-activation against y gives the angle. Fits that are too weak leave a component unknown.
+velocity along the guiding line: its sign is the direction, its size the speed.
+
+The angle comes from where the nose gear passes each along-line sensor. At its closest
+approach a dipole at height h above the sensor and lateral distance rho, with a moment
+along the (steep) Earth field, gives a field whose lateral and vertical deviations have
+the ratio k = B_y / B_z = 3 h rho / (2 h^2 - rho^2) (from B = mu0/4pi (3 (m.r) r - m) / r^3
+with m nearly vertical), so rho = (sqrt(9 h^2 + 8 k^2 h^2) - 3 h) / (2 k). The lateral
+path y(x) = offset + x tan(angle) of the nose gear is then a Theil-Sen line through the
+sensors' y + rho against x, whatever the direction. Fits that are too weak leave a
+component unknown.
 """
 
 from __future__ import annotations
@@ -35,16 +41,28 @@ class MotionEstimate:
 UNKNOWN = MotionEstimate(0, math.nan, math.nan)
 
 
-def estimate_motion(along_x: np.ndarray, along_onset_s: np.ndarray, perp_y: np.ndarray,
-                    perp_last_s: np.ndarray, cfg: dict) -> MotionEstimate:
+def lateral_from_ratio(k: np.ndarray, height_m: float) -> np.ndarray:
+    """rho (m): lateral position of a dipole relative to the sensor from k = B_y / B_z.
+
+    The root of k rho^2 + 3 h rho - 2 k h^2 = 0 near 0 (valid for |rho| < sqrt(2) h).
+    """
+    k = np.asarray(k, dtype=float)
+    h = height_m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho = (np.sqrt(9 * h * h + 8 * k * k * h * h) - 3 * h) / (2 * k)
+    return np.where(np.abs(k) < 1e-12, 0.0, rho)
+
+
+def estimate_motion(along_x: np.ndarray, along_onset_s: np.ndarray,
+                    along_lateral_m: np.ndarray, cfg: dict) -> MotionEstimate:
     """Estimate the motion vector of one event.
 
     Parameters
     ----------
     along_x : x (m) of the along-line sensors activated in the event
     along_onset_s : their first activation, seconds
-    perp_y : y (m) of the perpendicular-line sensors activated in the event
-    perp_last_s : their last activation, seconds
+    along_lateral_m : the lateral position (m) of what passed closest to each of them
+        (NaN where not known)
     cfg : dict
         The ``motion`` section of ``catalog/inverse.yaml``.
     """
@@ -57,10 +75,10 @@ def estimate_motion(along_x: np.ndarray, along_onset_s: np.ndarray, perp_y: np.n
     direction = 1 if slope > 0 else -1
     speed = abs(float(slope))
     angle = math.nan
-    if perp_y.size >= cfg["min_perp_sensors"] and np.ptp(perp_y) > 0:
-        fit = theilslopes(perp_last_s, perp_y, alpha=0.95)    # s per m across
-        to_deg = lambda s: math.degrees(math.atan(direction * speed * s))  # noqa: E731
-        lo, hi = sorted((to_deg(fit.low_slope), to_deg(fit.high_slope)))
+    ok = np.isfinite(along_lateral_m)
+    if ok.sum() >= cfg["min_along_sensors"] and np.ptp(along_x[ok]) > 0:
+        fit = theilslopes(along_lateral_m[ok], along_x[ok], alpha=0.95)
+        lo, hi = math.degrees(math.atan(fit.low_slope)), math.degrees(math.atan(fit.high_slope))
         if hi - lo <= cfg["max_angle_ci_deg"]:
-            angle = to_deg(fit.slope)
+            angle = math.degrees(math.atan(fit.slope))
     return MotionEstimate(direction, speed, angle)

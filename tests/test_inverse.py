@@ -55,7 +55,7 @@ def test_stored_matrices_are_exact(small_archive, tmp_path):
     plan = run_all(url, out)
     day = archive.days(url)[0]
     t, s, xyz = archive.read_day(url, day)
-    evs, _, _ = detect_events(t, s, xyz, plan.layout, plan.settings)
+    evs = detect_events(t, s, xyz, plan.layout, plan.settings).events
     stored = eventstore.read_events(out)
     stored = stored[stored.day == day].reset_index(drop=True)
     assert len(stored) == len(evs)

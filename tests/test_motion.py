@@ -4,12 +4,13 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from cavebank.hypotheses import RealHypothesis
-from cavebank.motion import estimate_motion
+from cavebank.motion import estimate_motion, lateral_from_ratio
 
-CFG = {"min_along_sensors": 6, "min_kendall_tau": 0.8, "max_angle_ci_deg": 8.0,
-       "min_perp_sensors": 4}
+CFG = {"min_along_sensors": 6, "min_kendall_tau": 0.8, "max_angle_ci_deg": 4.0}
 X = np.arange(-30.0, 31.0, 2.0)
 
 
@@ -18,24 +19,34 @@ def test_direction_and_speed_from_onsets(direction, speed):
     onset = (direction * X + 30) / speed            # the front reaches x at this time
     rng = np.random.default_rng(0)
     onset[::7] += rng.uniform(-2, 2, onset[::7].size)  # a few outliers
-    m = estimate_motion(X, onset, np.zeros(0), np.zeros(0), CFG)
+    m = estimate_motion(X, onset, np.full(X.size, np.nan), CFG)
     assert m.direction == direction and m.speed == pytest.approx(speed, rel=0.02)
 
 
-def test_angle_by_hand():
-    # dir +1 at 5 m/s, 3 degrees: the main gear crosses x = 0 at t = (y tan a) / v
-    y = np.arange(-6.0, 7.0)
-    last = 10 + y * math.tan(math.radians(3.0)) / 5.0
-    m = estimate_motion(X, (X + 30) / 5.0, y, last, CFG)
-    assert m.angle == pytest.approx(3.0, abs=1e-6)
+@pytest.mark.parametrize("direction", [1, -1])
+def test_angle_by_hand(direction):
+    # the nose gear's path y = 0.4 + x tan(3 deg), whichever way it goes
+    lateral = 0.4 + X * math.tan(math.radians(3.0))
+    m = estimate_motion(X, (direction * X + 30) / 5.0, lateral, CFG)
+    assert m.angle == pytest.approx(3.0, abs=1e-6) and m.direction == direction
+
+
+@given(frac=st.floats(-0.95, 0.95), h=st.floats(0.5, 1.5), m=st.floats(0.5, 50))
+def test_lateral_from_the_field_of_a_vertical_dipole(frac, h, m):
+    # a dipole pointing down at height h and lateral offset rho above the sensor, within
+    # the ratio's range |rho| < sqrt(2) h
+    from cavebank.world import dipole_field
+
+    rho = frac * math.sqrt(2) * h
+    b = dipole_field(np.array([0.0, -rho, -h]), np.array([0.0, 0.0, -m]))
+    assert lateral_from_ratio(b[1] / b[2], h) == pytest.approx(rho, abs=1e-9)
 
 
 def test_unknown_when_onsets_are_not_ordered():
     rng = np.random.default_rng(1)
-    m = estimate_motion(X, rng.permutation(X.size).astype(float), np.zeros(0), np.zeros(0),
-                        CFG)
+    m = estimate_motion(X, rng.permutation(X.size).astype(float), np.full(X.size, np.nan), CFG)
     assert m.direction == 0 and math.isnan(m.speed) and not m.known
-    assert not estimate_motion(X[:3], X[:3], np.zeros(0), np.zeros(0), CFG).known
+    assert not estimate_motion(X[:3], X[:3], np.zeros(3), CFG).known
 
 
 @pytest.mark.parametrize("cls,direction,speed,scenario", [
