@@ -142,6 +142,12 @@ def _inverse_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scheduler_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
+                   help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
+                        "else a LocalCluster)")
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cavebank`` command."""
     p = argparse.ArgumentParser(prog="cavebank", description=__doc__)
@@ -162,9 +168,7 @@ def parser() -> argparse.ArgumentParser:
     b = bank_cmd.add_parser("build", help="simulate a hypothesis space into a Zarr bank")
     b.add_argument("--space", required=True, help="hypothesis space YAML")
     b.add_argument("--out", required=True, help="store path or fsspec URL")
-    b.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
-                   help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
-                        "else a LocalCluster)")
+    _scheduler_option(b)
     b.add_argument("--overwrite", action="store_true",
                    help="replace a store made from another catalog, space or code "
                         "(a store of the same fingerprint is always resumed)")
@@ -184,9 +188,7 @@ def parser() -> argparse.ArgumentParser:
     w = world_cmd.add_parser("generate", help="generate a world's days into an archive")
     w.add_argument("--world", required=True, help="world YAML (catalog/worlds/*.yaml)")
     w.add_argument("--archive", required=True, help="archive folder or fsspec URL")
-    w.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
-                   help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
-                        "else a LocalCluster)")
+    _scheduler_option(w)
     w.add_argument("--overwrite", action="store_true",
                    help="replace an archive made by another world configuration or code")
     w.set_defaults(fn=_world_generate)
@@ -214,9 +216,7 @@ def parser() -> argparse.ArgumentParser:
     i = inv_cmd.add_parser("run", help="detect the events of every archive day, evaluate")
     i.add_argument("--archive", required=True)
     i.add_argument("--events", required=True, help="events store (Zarr)")
-    i.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
-                   help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
-                        "else a LocalCluster)")
+    _scheduler_option(i)
     i.add_argument("--overwrite", action="store_true",
                    help="replace an events store made with other settings or code")
     i.set_defaults(fn=_inverse_run)

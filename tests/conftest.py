@@ -78,3 +78,28 @@ def assert_same_store(a: str, b: str) -> None:
         assert (x.dtype, x.shape, x.chunks) == (y.dtype, y.shape, y.chunks), name
         assert dict(x.attrs) == dict(y.attrs), name
         assert np.array_equal(x[...], y[...]), name
+
+
+def run_and_kill(cmd: list[str], env: dict, progress, at_least: int,
+                 timeout_s: float = 240.0) -> None:
+    """Start ``cmd`` in its own process group and SIGKILL the whole group as soon as
+    ``progress()`` (a count read from the store it writes) reaches ``at_least``."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    proc = subprocess.Popen(cmd, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + timeout_s
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                if progress() >= at_least:
+                    break
+            except Exception:  # noqa: BLE001 - the store may not exist yet
+                pass
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()

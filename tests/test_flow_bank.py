@@ -2,11 +2,9 @@
 SIGKILL, and on an existing ``dask scheduler`` with ``dask worker`` processes."""
 
 import os
-import signal
 import socket
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -14,7 +12,7 @@ import zarr
 
 from cavebank import bank
 from cavebank.hypotheses import load_space
-from tests.conftest import assert_same_store
+from tests.conftest import assert_same_store, run_and_kill
 
 pytestmark = pytest.mark.slow
 
@@ -53,22 +51,9 @@ def test_killed_build_resumes_to_the_same_store(prefect_api, objects, write_spac
     out = str(tmp_path / "killed.zarr")
     cmd = [sys.executable, "-m", "cavebank.cli", "bank", "build", "--space", str(space),
            "--out", out]
-    proc = subprocess.Popen(cmd, env=_env(prefect_api), start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    done = 0
-    deadline = time.monotonic() + 180
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                done = int(zarr.open_group(out, mode="r")["chunk_done"][:].sum())
-            except Exception:  # noqa: BLE001 - the store may not exist yet
-                done = 0
-            if done >= 40:
-                break
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+    run_and_kill(cmd, _env(prefect_api),
+                 lambda: int(zarr.open_group(out, mode="r")["chunk_done"][:].sum()), 40)
+    done = int(zarr.open_group(out, mode="r")["chunk_done"][:].sum())
     pending = bank.pending_chunks(out)
     assert done >= 40 and 0 < len(pending) < 1080, "the build was not killed mid-run"
 

@@ -2,10 +2,8 @@
 appends; a changed world is refused."""
 
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import pandas as pd
 import pytest
@@ -13,7 +11,7 @@ import yaml
 
 from cavebank import archive, history
 from cavebank.archive import ArchiveMismatch
-from tests.conftest import ROOT, assert_same_store
+from tests.conftest import ROOT, assert_same_store, run_and_kill
 
 pytestmark = pytest.mark.slow
 
@@ -43,22 +41,7 @@ def test_killed_generation_resumes_to_the_same_archive(prefect_api, tmp_path):
     cmd = [sys.executable, "-m", "cavebank.cli", "world", "generate", "--world", str(world),
            "--archive", out]
     env = {**os.environ, "PREFECT_API_URL": prefect_api}
-    proc = subprocess.Popen(cmd, env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 240
-    n = 0
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                n = len(archive.days(out))
-            except Exception:  # noqa: BLE001 - not created yet
-                n = 0
-            if n >= 1:
-                break
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+    run_and_kill(cmd, env, lambda: len(archive.days(out)), 1)
     done = len(archive.days(out))
     assert 1 <= done < 6, "the generation was not killed mid-run"
     rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
