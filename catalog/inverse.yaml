@@ -26,3 +26,5 @@ motion:
   max_angle_ci_deg: 4.0    # wider 95 % interval of the angle fit: angle unknown
   dipole_height_m: 0.8     # nose wheel above the sensor: 0.5 m axle + 0.3 m burial
   max_lateral_m: 1.1       # the B_y / B_z ratio holds within sqrt(2) h of the sensor
+sequence:
+  max_tokens: 192      # activated samples kept (evenly in time) as the event's sequence

@@ -167,6 +167,29 @@ def features(b: np.ndarray, event: Event, sensor: np.ndarray, xyz: np.ndarray,
     return np.concatenate([occupancy, np.log10(1 + peak[perp]), extra]).astype(np.float32)
 
 
+TOKEN_FEATURES = ["dt_prev_s", "t_s", "x_m", "y_m", "perpendicular", "log10_dev_nT",
+                  "dir_x", "dir_y", "dir_z"]
+
+
+def tokens(event: Event, time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray,
+           baseline: np.ndarray, deviation: np.ndarray, layout: Layout,
+           max_tokens: int) -> np.ndarray:
+    """The event as a sequence for the Transformer: one token per activated sample, in
+    time order (evenly thinned to ``max_tokens``), with the irregular time step to the
+    previous token, the time since t0 (s), the sensor's position (m) and line, log10 of
+    1 + the deviation (nT) and the deviation's direction (:data:`TOKEN_FEATURES`)."""
+    p = event.points[np.argsort(time_ns[event.points], kind="stable")]
+    if p.size > max_tokens:
+        p = p[np.round(np.linspace(0, p.size - 1, max_tokens)).astype(int)]
+    t = (time_ns[p] - event.t_start) / 1e9
+    d = xyz[p] - baseline[sensor[p]]
+    norm = np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+    return np.column_stack([
+        np.diff(t, prepend=t[0]), t, layout.xy[sensor[p]],
+        (layout.line[sensor[p]] == "perpendicular").astype(float),
+        np.log10(1 + deviation[p]), d / norm]).astype(np.float32)
+
+
 def feature_names(layout: Layout) -> list[str]:
     """Names of :func:`features`' columns."""
     perp = np.flatnonzero(layout.line == "perpendicular")

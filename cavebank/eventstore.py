@@ -15,6 +15,9 @@ Zarr v3, one group per UTC day, written by one task and marked ``complete`` last
         angle      (event) float32  degrees, NaN unknown
         n_points   (event) int32    activated samples
         features   (event, feature) float32  see cavebank.events.features
+        n_tokens, token_offset (event)   the event's rows in ``tokens``
+        tokens     (token, token_feature) float32  the event as a sequence of activated
+                                         samples (cavebank.events.tokens)
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ def delete(url: str) -> None:
 
 
 def create_store(url: str, sensor_ids: list[str], layout: str, feature_names: list[str],
-                 fingerprint: str, settings: dict) -> None:
+                 fingerprint: str, settings: dict, token_features: list[str]) -> None:
     """Create an empty events store, or check that an existing one was made alike."""
     try:
         root = _root(url, "r")
@@ -73,7 +76,8 @@ def create_store(url: str, sensor_ids: list[str], layout: str, feature_names: li
     root = _root(url, "w")
     root.require_group("days")
     root.attrs.update({"format": FORMAT, "layout": layout, "sensor_ids": list(sensor_ids),
-                       "feature_names": feature_names, "fingerprint": fingerprint,
+                       "feature_names": feature_names, "token_features": token_features,
+                       "fingerprint": fingerprint,
                        "settings": settings})
 
 
@@ -87,7 +91,8 @@ def day_complete(url: str, day: dt.date) -> bool:
 
 def write_day(url: str, day: dt.date, t_start: np.ndarray, t_end: np.ndarray,
               matrices: list[np.ndarray], direction: np.ndarray, speed: np.ndarray,
-              angle: np.ndarray, n_points: np.ndarray, features: np.ndarray) -> None:
+              angle: np.ndarray, n_points: np.ndarray, features: np.ndarray,
+              tokens: list[np.ndarray]) -> None:
     """Write the events of one day (replacing an incomplete group), complete last."""
     root = _root(url, "r+")
     days = root.require_group("days")
@@ -126,6 +131,13 @@ def write_day(url: str, day: dt.date, t_start: np.ndarray, t_end: np.ndarray,
     put("angle", np.asarray(angle, np.float32), ["event"])
     put("n_points", np.asarray(n_points, np.int32), ["event"])
     put("features", np.asarray(features, np.float32).reshape(n, -1), ["event", "feature"])
+    n_tok = np.array([len(x) for x in tokens], dtype=np.int32)
+    put("n_tokens", n_tok, ["event"])
+    put("token_offset", np.concatenate([[0], np.cumsum(n_tok)[:-1]]).astype(np.int64)
+        if n else np.zeros(0, np.int64), ["event"])
+    width = len(root.attrs["token_features"])
+    put("tokens", np.concatenate(tokens).astype(np.float32) if n else
+        np.zeros((0, width), np.float32), ["token", "token_feature"])
     g.attrs.update({"n": n, "complete": True})
 
 
@@ -162,6 +174,18 @@ def read_features(url: str) -> tuple[np.ndarray, list[str]]:
     parts = [root[f"days/{d.isoformat()}"]["features"][...] for d in days(url)
              if root[f"days/{d.isoformat()}"].attrs["n"]]
     return (np.concatenate(parts) if parts else np.zeros((0, len(names)), np.float32)), names
+
+
+def read_tokens(url: str) -> list[np.ndarray]:
+    """The token sequence of every complete event (order of :func:`read_events`)."""
+    root = _root(url, "r")
+    out: list[np.ndarray] = []
+    for d in days(url):
+        g = root[f"days/{d.isoformat()}"]
+        if g.attrs["n"]:
+            tok, off, n = g["tokens"][...], g["token_offset"][:], g["n_tokens"][:]
+            out.extend(tok[o:o + k] for o, k in zip(off, n, strict=True))
+    return out
 
 
 def activation(url: str, event_id: str) -> np.ndarray:

@@ -13,12 +13,14 @@ import numpy as np
 import cavebank
 from cavebank import archive, eventstore
 from cavebank.events import (
+    TOKEN_FEATURES,
     detect_events,
     event_rows,
     feature_names,
     features,
     load_settings,
     motion_of,
+    tokens,
 )
 from cavebank.field import Layout, load_layout
 
@@ -60,7 +62,8 @@ def plan_inverse(archive_url: str, events_url: str, overwrite: bool = False) -> 
     fp = fingerprint(settings)
     if overwrite and eventstore.exists(events_url) and eventstore.fingerprint_of(events_url) != fp:
         eventstore.delete(events_url)
-    eventstore.create_store(events_url, ids, layout.name, feature_names(layout), fp, raw)
+    eventstore.create_store(events_url, ids, layout.name, feature_names(layout), fp, raw,
+                            TOKEN_FEATURES)
     pending = [d for d in archive.days(archive_url) if not eventstore.day_complete(events_url, d)]
     return InversePlan(archive_url, events_url, layout, settings, pending)
 
@@ -72,12 +75,15 @@ def process_day(day: dt.date, plan: InversePlan) -> int:
     found = detect_events(t, s, xyz, plan.layout, plan.settings)
     events = found.events
     det = plan.settings["detection"]
-    mats, motion, feats = [], [], []
+    mats, motion, feats, toks = [], [], [], []
+    max_tokens = plan.settings["sequence"]["max_tokens"]
     for e in events:
         b = event_rows(e, t, s, plan.layout.n_sensors, det.dt_s)
         mats.append(b)
         motion.append(motion_of(e, t, s, xyz, found.baseline, plan.layout, plan.settings))
         feats.append(features(b, e, s, xyz, plan.layout, found.deviation))
+        toks.append(tokens(e, t, s, xyz, found.baseline, found.deviation, plan.layout,
+                           max_tokens))
     n_feat = len(feature_names(plan.layout))
     eventstore.write_day(
         plan.events, day, np.array([e.t_start for e in events], np.int64),
@@ -86,5 +92,5 @@ def process_day(day: dt.date, plan: InversePlan) -> int:
         np.array([m.speed for m in motion], np.float32),
         np.array([m.angle for m in motion], np.float32),
         np.array([len(e.points) for e in events], np.int32),
-        np.array(feats, np.float32).reshape(len(events), n_feat))
+        np.array(feats, np.float32).reshape(len(events), n_feat), toks)
     return len(events)

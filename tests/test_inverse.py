@@ -124,3 +124,18 @@ def test_overwrite_replaces_a_store_of_other_settings(small_archive, tmp_path, m
     monkeypatch.setattr(inverse, "fingerprint", lambda settings: "other")
     plan = inverse.plan_inverse(url, out, overwrite=True)
     assert plan.pending == archive.days(url) and eventstore.days(out) == []
+
+
+def test_token_sequences(small_archive, tmp_path):
+    url, _ = small_archive
+    out = str(tmp_path / "events.zarr")
+    run_all(url, out)
+    toks = eventstore.read_tokens(out)
+    events = eventstore.read_events(out)
+    assert len(toks) == len(events)
+    for seq in toks:
+        assert 1 <= len(seq) <= 192 and seq.shape[1] == 9
+        assert np.all(seq[:, 0] >= 0) and np.all(np.diff(seq[:, 1]) >= 0)   # time order
+        assert np.allclose(np.linalg.norm(seq[:, 6:9], axis=1), 1.0, atol=1e-4)
+    # irregular: the time steps between tokens differ
+    assert len({round(float(v), 3) for seq in toks for v in seq[1:, 0]}) > 20
