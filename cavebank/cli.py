@@ -142,6 +142,15 @@ def _inverse_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from flows.train import train_models
+
+    train_models(events=args.events, archive=args.archive, out=args.out, device=args.device)
+    print((Path(args.out) / "table1.md").read_text())
+    print(f"models and Table 1 in {args.out}")
+    return 0
+
+
 def _scheduler_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
                    help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
@@ -224,6 +233,14 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument("--archive", required=True)
     i.add_argument("--events", required=True)
     i.set_defaults(fn=_inverse_evaluate)
+
+    tr = stages.add_parser("train", help="classifiers of events: Random, RF, XGBoost, "
+                                         "Transformer; Table 1")
+    tr.add_argument("--events", required=True)
+    tr.add_argument("--archive", required=True, help="for the movement log (labels)")
+    tr.add_argument("--out", required=True, help="folder for models and Table 1")
+    tr.add_argument("--device", default="cpu", help="torch device of the Transformer")
+    tr.set_defaults(fn=_train)
     return p
 
 
@@ -236,11 +253,12 @@ def main(argv: list[str] | None = None) -> int:
     from cavebank.bank import BankIncomplete, BankMismatch
     from cavebank.eventstore import EventStoreMismatch
     from cavebank.ingest import ImportRefused
+    from cavebank.models import ModelMismatch
 
     try:
         return args.fn(args)
     except (CatalogError, BankMismatch, BankIncomplete, ArchiveMismatch, ImportRefused,
-            EventStoreMismatch) as err:
+            EventStoreMismatch, ModelMismatch) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

@@ -196,3 +196,31 @@ def activation(url: str, event_id: str) -> np.ndarray:
     i = int(event_id.split("-")[1])
     lo, n = int(g["row_offset"][i]), int(g["n_rows"][i])
     return unpack(g["bits"][lo:lo + n], len(root.attrs["sensor_ids"]))
+
+
+def write_classification(url: str, event_days: np.ndarray, results: dict, model: str) -> None:
+    """Write per-event predictions into each day's group, as ``class_<task>`` (string,
+    ``unclassified`` below the threshold) and ``confidence_<task>`` (float32), one day
+    group at a time (a day's arrays are its own chunks).
+
+    Parameters
+    ----------
+    event_days : the ``day`` of every event, in :func:`read_events` order
+    results : task -> (classes, confidences), arrays in the same order
+    model : name of the model, stored as the group attribute ``classified_by``
+    """
+    root = _root(url, "r+")
+    for d in days(url):
+        g = root[f"days/{d.isoformat()}"]
+        mine = np.flatnonzero(event_days == d)
+        for task, (cls, conf) in results.items():
+            for key, values in ((f"class_{task}", np.array(cls[mine].tolist(),
+                                                           dtype=np.dtypes.StringDType())),
+                                (f"confidence_{task}", conf[mine].astype(np.float32))):
+                if key in g:
+                    del g[key]
+                a = g.create_array(key, shape=values.shape, chunks=(max(len(mine), 1),),
+                                   dtype=values.dtype, dimension_names=["event"])
+                if len(mine):
+                    a[:] = values
+        g.attrs["classified_by"] = model

@@ -1,0 +1,254 @@
+"""phi(E): classifiers of events behind one estimator interface.
+
+Every model has ``fit(inputs, y)``, ``predict(inputs)``, ``predict_proba(inputs)``,
+``classes_`` and ``calibrate(inputs, y)`` (temperature scaling of its probabilities on a
+validation split), and ``predict_or_unclassified`` gives ``UNCLASSIFIED`` below a
+confidence threshold (the paper's scenarios iii and iv). Inputs are
+:class:`cavebank.dataset.EventInputs`: the baselines read the engineered features, the
+Transformer the token sequences.
+
+- :class:`MajorityClassifier`: the paper's "Random" row, always the most frequent class.
+- :class:`ForestClassifier`: scikit-learn's random forest, balanced class weights.
+- :class:`BoostClassifier`: XGBoost (xgboost-cpu) with balanced sample weights.
+- :class:`TransformerClassifier`: a torch Transformer encoder over the event's activated
+  samples, with their irregular time steps as an input, class-weighted cross entropy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from scipy.optimize import minimize_scalar
+from torch import nn
+
+from cavebank.dataset import EventInputs
+
+UNCLASSIFIED = "unclassified"
+
+
+def _balanced_weights(codes: np.ndarray, n_classes: int) -> np.ndarray:
+    counts = np.bincount(codes, minlength=n_classes).astype(float)
+    w = np.where(counts > 0, len(codes) / (n_classes * np.maximum(counts, 1)), 0.0)
+    return w[codes]
+
+
+class _Base:
+    """Label coding, temperature calibration and the unclassified outcome."""
+
+    temperature: float = 1.0
+    classes_: np.ndarray
+
+    def _encode(self, y: np.ndarray) -> np.ndarray:
+        self.classes_ = np.unique(np.asarray(y).astype(str))
+        return np.searchsorted(self.classes_, np.asarray(y).astype(str))
+
+    def _raw_log_proba(self, inputs: EventInputs) -> np.ndarray:
+        raise NotImplementedError
+
+    def predict_proba(self, inputs: EventInputs) -> np.ndarray:
+        """Calibrated class probabilities, (n, n_classes) in the order of ``classes_``."""
+        z = self._raw_log_proba(inputs) / self.temperature
+        z -= z.max(axis=1, keepdims=True)
+        p = np.exp(z)
+        return p / p.sum(axis=1, keepdims=True)
+
+    def predict(self, inputs: EventInputs) -> np.ndarray:
+        """The most probable class of each event."""
+        return self.classes_[np.argmax(self.predict_proba(inputs), axis=1)]
+
+    def predict_or_unclassified(self, inputs: EventInputs, threshold: float) -> np.ndarray:
+        """The most probable class, or ``UNCLASSIFIED`` where its probability < threshold."""
+        p = self.predict_proba(inputs)
+        out = self.classes_[np.argmax(p, axis=1)].astype(object)
+        out[p.max(axis=1) < threshold] = UNCLASSIFIED
+        return out
+
+    def calibrate(self, inputs: EventInputs, y: np.ndarray) -> float:
+        """Fit the temperature on held-out events (minimum negative log-likelihood)."""
+        y = np.asarray(y).astype(str)
+        known = np.isin(y, self.classes_)
+        if not known.any():
+            return self.temperature
+        z = self._raw_log_proba(inputs.subset(np.flatnonzero(known)))
+        codes = np.searchsorted(self.classes_, y[known])
+
+        def nll(log_t: float) -> float:
+            s = z / math.exp(log_t)
+            s = s - s.max(axis=1, keepdims=True)
+            return float(-(s[np.arange(len(codes)), codes] - np.log(np.exp(s).sum(axis=1))).mean())
+
+        self.temperature = math.exp(minimize_scalar(nll, bounds=(-3, 3), method="bounded").x)
+        return self.temperature
+
+
+class MajorityClassifier(_Base):
+    """Always the most frequent training class (the paper's "Random" baseline)."""
+
+    def fit(self, inputs: EventInputs, y: np.ndarray) -> MajorityClassifier:
+        codes = self._encode(y)
+        self.prior_ = np.bincount(codes, minlength=len(self.classes_)) / len(codes)
+        return self
+
+    def _raw_log_proba(self, inputs: EventInputs) -> np.ndarray:
+        return np.log(np.tile(np.maximum(self.prior_, 1e-12), (len(inputs), 1)))
+
+
+class ForestClassifier(_Base):
+    """Random forest on the engineered features (balanced class weights)."""
+
+    def __init__(self, n_estimators: int = 300, max_depth: int | None = None, seed: int = 0):
+        self.params = {"n_estimators": n_estimators, "max_depth": max_depth}
+        self.seed = seed
+
+    def fit(self, inputs: EventInputs, y: np.ndarray) -> ForestClassifier:
+        from sklearn.ensemble import RandomForestClassifier
+
+        codes = self._encode(y)
+        self.model_ = RandomForestClassifier(**self.params, class_weight="balanced",
+                                             random_state=self.seed, n_jobs=-1)
+        self.model_.fit(inputs.features, codes)
+        return self
+
+    def _raw_log_proba(self, inputs: EventInputs) -> np.ndarray:
+        p = np.full((len(inputs), len(self.classes_)), 1e-6)
+        p[:, self.model_.classes_] += self.model_.predict_proba(inputs.features)
+        return np.log(p)
+
+
+class BoostClassifier(_Base):
+    """Gradient-boosted trees (XGBoost) on the engineered features."""
+
+    def __init__(self, max_depth: int = 6, learning_rate: float = 0.1,
+                 n_estimators: int = 300, seed: int = 0):
+        self.params = {"max_depth": max_depth, "learning_rate": learning_rate,
+                       "n_estimators": n_estimators}
+        self.seed = seed
+
+    def fit(self, inputs: EventInputs, y: np.ndarray) -> BoostClassifier:
+        from xgboost import XGBClassifier
+
+        codes = self._encode(y)
+        self.model_ = XGBClassifier(**self.params, random_state=self.seed, n_jobs=2,
+                                    tree_method="hist", objective="multi:softprob",
+                                    num_class=max(len(self.classes_), 2))
+        self.model_.fit(inputs.features, codes,
+                        sample_weight=_balanced_weights(codes, len(self.classes_)))
+        return self
+
+    def _raw_log_proba(self, inputs: EventInputs) -> np.ndarray:
+        p = self.model_.predict_proba(inputs.features)[:, :len(self.classes_)]
+        return np.log(np.maximum(p, 1e-9))
+
+
+# --- the Transformer -------------------------------------------------------------------
+
+_SCALE = np.array([1.0, 1 / 60, 1 / 34, 1 / 26, 1.0, 1 / 4, 1.0, 1.0, 1.0], np.float32)
+
+
+def _prepare(seq: np.ndarray) -> np.ndarray:
+    x = seq * _SCALE
+    x[:, 0] = np.log1p(np.clip(seq[:, 0], 0, None) * 10)      # irregular time steps
+    return x
+
+
+class _Encoder(nn.Module):
+    def __init__(self, n_in: int, n_classes: int, d_model: int, n_layers: int, heads: int,
+                 dropout: float):
+        super().__init__()
+        self.embed = nn.Linear(n_in, d_model)
+        layer = nn.TransformerEncoderLayer(d_model, heads, 2 * d_model, dropout,
+                                           batch_first=True)
+        self.encoder = nn.TransformerEncoder(layer, n_layers, enable_nested_tensor=False)
+        self.head = nn.Linear(d_model, n_classes)
+
+    def forward(self, x: torch.Tensor, pad: torch.Tensor) -> torch.Tensor:
+        h = self.encoder(self.embed(x), src_key_padding_mask=pad)
+        keep = (~pad).unsqueeze(-1).float()
+        return self.head((h * keep).sum(1) / keep.sum(1).clamp(min=1.0))
+
+
+def _batch(seqs: list[np.ndarray], max_len: int) -> tuple[torch.Tensor, torch.Tensor]:
+    n = min(max(len(s) for s in seqs), max_len)
+    x = np.zeros((len(seqs), n, seqs[0].shape[1]), np.float32)
+    pad = np.ones((len(seqs), n), bool)
+    for i, s in enumerate(seqs):
+        if len(s) > n:
+            s = s[np.round(np.linspace(0, len(s) - 1, n)).astype(int)]
+        x[i, :len(s)] = _prepare(s)
+        pad[i, :len(s)] = False
+    return torch.from_numpy(x), torch.from_numpy(pad)
+
+
+class TransformerClassifier(_Base):
+    """A Transformer encoder over an event's activated samples.
+
+    Parameters
+    ----------
+    d_model, n_layers, heads, dropout : the encoder's size
+    epochs, batch_size, lr : training
+    max_len : tokens per event (evenly thinned)
+    seed : for reproducible initialisation and batch order
+    device : "cpu" or "cuda"
+    """
+
+    def __init__(self, d_model: int = 48, n_layers: int = 2, heads: int = 4,
+                 dropout: float = 0.1, epochs: int = 6, batch_size: int = 64,
+                 lr: float = 2e-3, max_len: int = 128, seed: int = 0, device: str = "cpu"):
+        self.params = {"d_model": d_model, "n_layers": n_layers, "heads": heads,
+                       "dropout": dropout, "epochs": epochs, "batch_size": batch_size,
+                       "lr": lr, "max_len": max_len}
+        self.seed = seed
+        self.device = device
+
+    def _model(self, n_in: int) -> _Encoder:
+        p = self.params
+        return _Encoder(n_in, len(self.classes_), p["d_model"], p["n_layers"], p["heads"],
+                        p["dropout"])
+
+    def fit(self, inputs: EventInputs, y: np.ndarray) -> TransformerClassifier:
+        codes = self._encode(y)
+        torch.manual_seed(self.seed)
+        rng = np.random.default_rng(self.seed)
+        self.n_in_ = inputs.tokens[0].shape[1]
+        self.model_ = self._model(self.n_in_).to(self.device)
+        counts = np.bincount(codes, minlength=len(self.classes_)).astype(np.float32)
+        weight = torch.tensor(np.where(counts > 0, 1 / np.sqrt(np.maximum(counts, 1)), 0),
+                              dtype=torch.float32, device=self.device)
+        loss_fn = nn.CrossEntropyLoss(weight=weight / weight[counts > 0].mean())
+        opt = torch.optim.AdamW(self.model_.parameters(), lr=self.params["lr"])
+        p = self.params
+        steps = p["epochs"] * math.ceil(len(codes) / p["batch_size"])
+        sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=p["lr"], total_steps=steps)
+        # batches of similar length pad less
+        by_len = np.argsort([len(s) for s in inputs.tokens], kind="stable")
+        chunks = [by_len[i:i + p["batch_size"]] for i in range(0, len(by_len), p["batch_size"])]
+        self.model_.train()
+        for _ in range(p["epochs"]):
+            for j in rng.permutation(len(chunks)):
+                idx = chunks[j]
+                x, pad = _batch([inputs.tokens[i] for i in idx], p["max_len"])
+                target = torch.from_numpy(codes[idx]).to(self.device)
+                opt.zero_grad()
+                loss = loss_fn(self.model_(x.to(self.device), pad.to(self.device)), target)
+                loss.backward()
+                opt.step()
+                sched.step()
+        self.model_.eval()
+        return self
+
+    def _raw_log_proba(self, inputs: EventInputs) -> np.ndarray:
+        out = np.zeros((len(inputs), len(self.classes_)), np.float32)
+        order = np.argsort([len(s) for s in inputs.tokens], kind="stable")
+        with torch.no_grad():
+            for i in range(0, len(order), 256):
+                idx = order[i:i + 256]
+                x, pad = _batch([inputs.tokens[k] for k in idx], self.params["max_len"])
+                logits = self.model_(x.to(self.device), pad.to(self.device))
+                out[idx] = torch.log_softmax(logits, dim=1).cpu().numpy()
+        return out.astype(np.float64)
+
+
+MODELS = {"random": MajorityClassifier, "rf": ForestClassifier, "xgboost": BoostClassifier,
+          "transformer": TransformerClassifier}

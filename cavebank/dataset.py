@@ -1,0 +1,99 @@
+"""Labelled events for the classifiers: inputs, labels and a temporal split."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from cavebank import archive, eventstore
+from cavebank.evaluation import assign
+from cavebank.traffic import UNKNOWN_TYPE
+
+TASKS = ("arc", "cat17", "type")
+UNKNOWN_CLASS = "Unknown"
+
+
+@dataclass
+class EventInputs:
+    """What a classifier sees of events: engineered features and token sequences.
+
+    Attributes
+    ----------
+    features : (n, F) float32, see cavebank.events.features (+ speed and direction)
+    tokens : list of (n_i, T) float32 arrays, see cavebank.events.tokens
+    """
+
+    features: np.ndarray
+    tokens: list[np.ndarray]
+
+    def __len__(self) -> int:
+        return len(self.tokens)
+
+    def subset(self, idx: np.ndarray) -> EventInputs:
+        """The events at ``idx``."""
+        return EventInputs(self.features[idx], [self.tokens[i] for i in idx])
+
+
+@dataclass
+class LabelledEvents:
+    """Aircraft events matched to one movement with a known type.
+
+    Attributes
+    ----------
+    inputs : EventInputs
+    labels : DataFrame with ``arc``, ``cat17``, ``type`` (str), ``day``, ``event_id``
+    fingerprint : str
+        sha256 of the events store's fingerprint and the event ids used.
+    """
+
+    inputs: EventInputs
+    labels: pd.DataFrame
+    fingerprint: str
+
+    def split(self, train_share: float = 0.6, val_share: float = 0.15
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Temporal split by day: the earliest days train, the next validate, the last
+        test. Returns index arrays."""
+        days = np.array(sorted(set(self.labels["day"])))
+        if len(days) < 3:
+            raise ValueError(f"a temporal split needs at least 3 days of events, got {len(days)}")
+        i = min(max(int(len(days) * train_share), 1), len(days) - 2)
+        j = min(max(int(len(days) * (train_share + val_share)), i + 1), len(days) - 1)
+        a, b = days[i], days[j]
+        d = self.labels["day"].to_numpy()
+        return np.flatnonzero(d < a), np.flatnonzero((d >= a) & (d < b)), np.flatnonzero(d >= b)
+
+
+def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20
+                  ) -> LabelledEvents:
+    """Join events to the movement log and keep the unambiguous, labelled aircraft.
+
+    An event is kept when it overlaps exactly one movement, an aircraft whose type the
+    log names. Types with fewer than ``min_type_count`` such events become ``Unknown``.
+    """
+    events = eventstore.read_events(events_url)
+    features, _ = eventstore.read_features(events_url)
+    tokens = eventstore.read_tokens(events_url)
+    log = archive.read_movements(archive_url).reset_index(drop=True)
+    a = assign(events, log)
+    keep = (a["movement"] >= 0) & (a["n_overlapping"] == 1)
+    mv = log.iloc[a.loc[keep, "movement"].to_numpy()].reset_index(drop=True)
+    ok = ((mv["kind"] == "aircraft") & (mv["object"] != UNKNOWN_TYPE)).to_numpy()
+    idx = np.flatnonzero(keep.to_numpy())[ok]
+    mv = mv[ok].reset_index(drop=True)
+    ev = events.iloc[idx].reset_index(drop=True)
+    extra = np.column_stack([np.nan_to_num(ev["speed"].to_numpy(), nan=-1.0),
+                             ev["direction"].to_numpy()]).astype(np.float32)
+    types = mv["object"].astype(str)
+    counts = types.value_counts()
+    types = types.where(types.map(counts) >= min_type_count, UNKNOWN_CLASS)
+    labels = pd.DataFrame({"arc": mv["arc"].astype(str),
+                           "cat17": mv["cat17"].astype(int).astype(str), "type": types,
+                           "day": ev["day"].to_numpy(), "event_id": ev["event_id"].to_numpy()})
+    fp = hashlib.sha256((eventstore.fingerprint_of(events_url) or "").encode()
+                        + "\n".join(labels["event_id"]).encode()).hexdigest()
+    inputs = EventInputs(np.hstack([features[idx], extra]), [tokens[i] for i in idx])
+    return LabelledEvents(inputs, labels, fp)

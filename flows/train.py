@@ -1,0 +1,34 @@
+"""Train phi(E): the baselines of the paper's Table 1 and the Transformer, per task."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from prefect import flow, get_run_logger, task
+from prefect.artifacts import create_markdown_artifact, create_table_artifact
+from prefect.cache_policies import NO_CACHE
+
+from cavebank import training
+
+
+@task(cache_policy=NO_CACHE)
+def train(events: str, archive: str, out: str, device: str) -> list[dict]:
+    return training.train_all(events, archive, out, device=device)
+
+
+@flow(name="train")
+def train_models(events: str, archive: str, out: str, device: str = "cpu") -> list[dict]:
+    """Train Random, RF, XGBoost and the Transformer for ARC, cat17 and type on the
+    labelled events (temporal split), save them under ``out`` with Table 1, and write the
+    Transformer's classification back to the events store."""
+    logger = get_run_logger()
+    rows = train(events, archive, out, device)
+    md = (Path(out) / "table1.md").read_text()
+    create_markdown_artifact(key="table1", markdown="# Table 1\n\n" + md,
+                             description="weighted precision, recall, F1 on the test split")
+    create_table_artifact(key="table1-rows", table=[
+        {k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()
+         if k in ("model", "task", "precision", "recall", "f1", "unclassified_share")}
+        for r in rows])
+    logger.info("Table 1 in %s", Path(out) / "table1.md")
+    return rows
