@@ -10,10 +10,11 @@ search:
     - {n_estimators: 200, max_depth: null}
     - {n_estimators: 200, max_depth: 16}
   xgboost:
-    - {max_depth: 4, learning_rate: 0.15, n_estimators: 200}
-    - {max_depth: 6, learning_rate: 0.1, n_estimators: 300}
+    - {max_depth: 4, learning_rate: 0.15, n_estimators: 150}
+    - {max_depth: 6, learning_rate: 0.1, n_estimators: 200}
+  # 64 tokens of d_model 32 cost 0.9 ms per event and epoch here (128 of 48: 3.7 ms)
   transformer:
-    - {d_model: 32, n_layers: 2, epochs: 4, lr: 0.003}
-    - {d_model: 48, n_layers: 2, epochs: 4, lr: 0.002}
+    - {d_model: 32, n_layers: 2, max_len: 64, epochs: 6, lr: 0.003}
+    - {d_model: 32, n_layers: 2, max_len: 64, epochs: 6, lr: 0.001}
 # the search fits on at most this many training events per candidate (budget)
-search_max_train: 6000
+search_max_train: 4000

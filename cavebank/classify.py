@@ -11,7 +11,8 @@ Transformer the token sequences.
 - :class:`ForestClassifier`: scikit-learn's random forest, balanced class weights.
 - :class:`BoostClassifier`: XGBoost (xgboost-cpu) with balanced sample weights.
 - :class:`TransformerClassifier`: a torch Transformer encoder over the event's activated
-  samples, with their irregular time steps as an input, class-weighted cross entropy.
+  samples, with their irregular time steps as an input; its pooled output and the
+  event's engineered features feed the class head; class-weighted cross entropy.
 """
 
 from __future__ import annotations
@@ -154,19 +155,24 @@ def _prepare(seq: np.ndarray) -> np.ndarray:
 
 
 class _Encoder(nn.Module):
-    def __init__(self, n_in: int, n_classes: int, d_model: int, n_layers: int, heads: int,
-                 dropout: float):
+    """Token embedding, Transformer encoder, masked mean pool; the pooled sequence and the
+    event's standardised engineered features feed the class head."""
+
+    def __init__(self, n_in: int, n_features: int, n_classes: int, d_model: int,
+                 n_layers: int, heads: int, dropout: float):
         super().__init__()
         self.embed = nn.Linear(n_in, d_model)
         layer = nn.TransformerEncoderLayer(d_model, heads, 2 * d_model, dropout,
                                            batch_first=True)
         self.encoder = nn.TransformerEncoder(layer, n_layers, enable_nested_tensor=False)
-        self.head = nn.Linear(d_model, n_classes)
+        self.features = nn.Sequential(nn.Linear(n_features, d_model), nn.GELU())
+        self.head = nn.Sequential(nn.Dropout(dropout), nn.Linear(2 * d_model, n_classes))
 
-    def forward(self, x: torch.Tensor, pad: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, pad: torch.Tensor, feats: torch.Tensor) -> torch.Tensor:
         h = self.encoder(self.embed(x), src_key_padding_mask=pad)
         keep = (~pad).unsqueeze(-1).float()
-        return self.head((h * keep).sum(1) / keep.sum(1).clamp(min=1.0))
+        pooled = (h * keep).sum(1) / keep.sum(1).clamp(min=1.0)
+        return self.head(torch.cat([pooled, self.features(feats)], dim=1))
 
 
 def _batch(seqs: list[np.ndarray], max_len: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -193,26 +199,33 @@ class TransformerClassifier(_Base):
     device : "cpu" or "cuda"
     """
 
-    def __init__(self, d_model: int = 48, n_layers: int = 2, heads: int = 4,
+    def __init__(self, d_model: int = 32, n_layers: int = 2, heads: int = 4,
                  dropout: float = 0.1, epochs: int = 6, batch_size: int = 64,
-                 lr: float = 2e-3, max_len: int = 128, seed: int = 0, device: str = "cpu"):
+                 lr: float = 3e-3, max_len: int = 64, seed: int = 0, device: str = "cpu"):
         self.params = {"d_model": d_model, "n_layers": n_layers, "heads": heads,
                        "dropout": dropout, "epochs": epochs, "batch_size": batch_size,
                        "lr": lr, "max_len": max_len}
         self.seed = seed
         self.device = device
 
-    def _model(self, n_in: int) -> _Encoder:
+    def _model(self, n_in: int, n_features: int) -> _Encoder:
         p = self.params
-        return _Encoder(n_in, len(self.classes_), p["d_model"], p["n_layers"], p["heads"],
-                        p["dropout"])
+        return _Encoder(n_in, n_features, len(self.classes_), p["d_model"], p["n_layers"],
+                        p["heads"], p["dropout"])
+
+    def _feats(self, inputs: EventInputs, idx: np.ndarray) -> torch.Tensor:
+        f = (inputs.features[idx] - self.feature_mean_) / self.feature_std_
+        return torch.from_numpy(f.astype(np.float32)).to(self.device)
 
     def fit(self, inputs: EventInputs, y: np.ndarray) -> TransformerClassifier:
         codes = self._encode(y)
         torch.manual_seed(self.seed)
         rng = np.random.default_rng(self.seed)
         self.n_in_ = inputs.tokens[0].shape[1]
-        self.model_ = self._model(self.n_in_).to(self.device)
+        self.feature_mean_ = inputs.features.mean(axis=0)
+        self.feature_std_ = np.where(inputs.features.std(axis=0) > 0,
+                                     inputs.features.std(axis=0), 1.0)
+        self.model_ = self._model(self.n_in_, inputs.features.shape[1]).to(self.device)
         counts = np.bincount(codes, minlength=len(self.classes_)).astype(np.float32)
         weight = torch.tensor(np.where(counts > 0, 1 / np.sqrt(np.maximum(counts, 1)), 0),
                               dtype=torch.float32, device=self.device)
@@ -231,7 +244,9 @@ class TransformerClassifier(_Base):
                 x, pad = _batch([inputs.tokens[i] for i in idx], p["max_len"])
                 target = torch.from_numpy(codes[idx]).to(self.device)
                 opt.zero_grad()
-                loss = loss_fn(self.model_(x.to(self.device), pad.to(self.device)), target)
+                logits = self.model_(x.to(self.device), pad.to(self.device),
+                                     self._feats(inputs, idx))
+                loss = loss_fn(logits, target)
                 loss.backward()
                 opt.step()
                 sched.step()
@@ -245,7 +260,8 @@ class TransformerClassifier(_Base):
             for i in range(0, len(order), 256):
                 idx = order[i:i + 256]
                 x, pad = _batch([inputs.tokens[k] for k in idx], self.params["max_len"])
-                logits = self.model_(x.to(self.device), pad.to(self.device))
+                logits = self.model_(x.to(self.device), pad.to(self.device),
+                                     self._feats(inputs, idx))
                 out[idx] = torch.log_softmax(logits, dim=1).cpu().numpy()
         return out.astype(np.float64)
 

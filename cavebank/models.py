@@ -52,6 +52,8 @@ def save(model, folder: str | Path, task: str, fingerprint: str) -> Path:
         meta["prior"] = model.prior_.tolist()
     elif isinstance(model, TransformerClassifier):
         meta["n_in"] = model.n_in_
+        meta["feature_mean"] = model.feature_mean_.tolist()
+        meta["feature_std"] = model.feature_std_.tolist()
         torch.save(model.model_.state_dict(), out / "weights.pt")
     elif isinstance(model, BoostClassifier):
         model.model_.save_model(out / "weights.ubj")
@@ -85,7 +87,9 @@ def load(folder: str | Path, fingerprint: str):
         model = TransformerClassifier(**p, seed=meta["seed"])
         model.classes_ = np.array(meta["classes"])
         model.n_in_ = meta["n_in"]
-        model.model_ = model._model(model.n_in_)
+        model.feature_mean_ = np.array(meta["feature_mean"])
+        model.feature_std_ = np.array(meta["feature_std"])
+        model.model_ = model._model(model.n_in_, len(model.feature_mean_))
         model.model_.load_state_dict(torch.load(folder / "weights.pt", weights_only=True))
         model.model_.eval()
     elif kind == "BoostClassifier":

@@ -1,0 +1,70 @@
+"""Training end to end on a small world: Table 1, saved models, predictions written back
+to the events store, the Prefect flow."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+import zarr
+
+from cavebank import eventstore, history, inverse, models, training
+from cavebank.dataset import load_labelled
+from tests.conftest import ROOT
+
+pytestmark = pytest.mark.slow
+
+CFG = {"split": {"train_share": 0.6, "val_share": 0.2}, "min_type_count": 3,
+       "confidence_threshold": 0.5, "seed": 0, "search_max_train": 200,
+       "search": {"random": [{}], "rf": [{"n_estimators": 30}, {"n_estimators": 30,
+                                                                "max_depth": 6}],
+                  "xgboost": [{"n_estimators": 30, "max_depth": 3}],
+                  "transformer": [{"d_model": 16, "epochs": 2, "max_len": 32}]}}
+
+
+@pytest.fixture(scope="module")
+def small_events(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("train")
+    world = tmp / "w.yaml"
+    world.write_text(yaml.safe_dump({
+        "base": str(ROOT / "catalog" / "worlds" / "demo.yaml"), "name": "train", "days": 5,
+        "traffic": {"movements_per_day": {"min": 25, "max": 30}}}))
+    arch, events = str(tmp / "archive"), str(tmp / "events.zarr")
+    plan = history.plan_history(str(world), arch)
+    for i in plan.pending:
+        history.generate_and_write_day(i, plan)
+    iplan = inverse.plan_inverse(arch, events)
+    for d in iplan.pending:
+        inverse.process_day(d, iplan)
+    return arch, events
+
+
+def test_temporal_split_keeps_days_apart(small_events):
+    arch, events = small_events
+    data = load_labelled(events, arch, min_type_count=3)
+    train, val, test = data.split(0.6, 0.2)
+    days = data.labels["day"].to_numpy()
+    assert days[train].max() < days[val].min() <= days[val].max() < days[test].min()
+    assert set(data.labels["arc"]) <= set("ABCDEF")
+
+
+def test_train_all_writes_table_models_and_predictions(small_events, tmp_path):
+    arch, events = small_events
+    rows = training.train_all(events, arch, tmp_path, cfg=CFG)
+    assert {(r["model"], r["task"]) for r in rows} == {
+        (m, t) for m in ("Random", "RF", "XGBoost", "Transformer")
+        for t in ("arc", "cat17", "type")}
+    table = (tmp_path / "table1.md").read_text()
+    assert "| Transformer |" in table and "arc f1" in table
+    for r in rows:
+        assert 0 <= r["f1"] <= 1
+    fp = load_labelled(events, arch, 3).fingerprint
+    m = models.load(tmp_path / "type" / "transformer", fp)
+    assert m.classes_.size >= 2
+    g = zarr.open_group(events, mode="r")[f"days/{eventstore.days(events)[0].isoformat()}"]
+    cls = np.array(g["class_arc"][:].tolist())
+    conf = g["confidence_arc"][:]
+    assert cls.size == g.attrs["n"] and np.all((conf >= 0) & (conf <= 1))
+    assert set(cls) <= set("ABCDEF") | {"unclassified"}
+    assert g.attrs["classified_by"] == "transformer"
+    json.loads((tmp_path / "rows.json").read_text())
