@@ -68,3 +68,12 @@ def test_train_all_writes_table_models_and_predictions(small_events, tmp_path):
     assert set(cls) <= set("ABCDEF") | {"unclassified"}
     assert g.attrs["classified_by"] == "transformer"
     json.loads((tmp_path / "rows.json").read_text())
+
+
+def test_train_flow(prefect_api, small_events, tmp_path, monkeypatch):
+    from flows.train import train_models
+
+    arch, events = small_events
+    monkeypatch.setattr(training, "load_config", lambda path=None: CFG)
+    rows = train_models(events=events, archive=arch, out=str(tmp_path))
+    assert len(rows) == 12 and (tmp_path / "table1.csv").exists()
