@@ -103,3 +103,20 @@ def run_and_kill(cmd: list[str], env: dict, progress, at_least: int,
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
+
+
+def demo_world_archive(tmp: Path, name: str, days: int, movements: tuple[int, int],
+                       generate: int | None = None):
+    """A world derived from the demo world (``days`` long, ``movements`` a day) and an
+    archive holding its first ``generate`` days (all by default); returns (url, plan)."""
+    from cavebank import history
+
+    world = tmp / f"{name}.yaml"
+    world.write_text(yaml.safe_dump({
+        "base": str(ROOT / "catalog" / "worlds" / "demo.yaml"), "name": name, "days": days,
+        "traffic": {"movements_per_day": {"min": movements[0], "max": movements[1]}}}))
+    url = str(tmp / f"{name}-archive")
+    plan = history.plan_history(str(world), url)
+    for i in plan.pending[:generate]:
+        history.generate_and_write_day(i, plan)
+    return url, plan

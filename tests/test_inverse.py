@@ -5,26 +5,17 @@ import datetime as dt
 
 import numpy as np
 import pytest
-import yaml
 import zarr
 
 from cavebank import archive, eventstore, history, inverse
 from cavebank.events import detect_events, event_rows
-from tests.conftest import ROOT, assert_same_store
+from tests.conftest import assert_same_store, demo_world_archive
 
 
 @pytest.fixture(scope="module")
 def small_archive(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("world")
-    world = tmp / "w.yaml"
-    world.write_text(yaml.safe_dump({
-        "base": str(ROOT / "catalog" / "worlds" / "demo.yaml"), "name": "small", "days": 3,
-        "traffic": {"movements_per_day": {"min": 12, "max": 16}}}))
-    url = str(tmp / "archive")
-    plan = history.plan_history(str(world), url)
-    for i in plan.pending[:2]:                     # two days now, the third later
-        history.generate_and_write_day(i, plan)
-    return url, plan
+    # two days now, the third later
+    return demo_world_archive(tmp_path_factory.mktemp("world"), "small", 3, (12, 16), 2)
 
 
 def run_all(archive_url, events_url):

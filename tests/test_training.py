@@ -5,12 +5,11 @@ import json
 
 import numpy as np
 import pytest
-import yaml
 import zarr
 
-from cavebank import eventstore, history, inverse, models, training
+from cavebank import eventstore, inverse, models, training
 from cavebank.dataset import load_labelled
-from tests.conftest import ROOT
+from tests.conftest import demo_world_archive
 
 pytestmark = pytest.mark.slow
 
@@ -25,14 +24,8 @@ CFG = {"split": {"train_share": 0.6, "val_share": 0.2}, "min_type_count": 3,
 @pytest.fixture(scope="module")
 def small_events(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("train")
-    world = tmp / "w.yaml"
-    world.write_text(yaml.safe_dump({
-        "base": str(ROOT / "catalog" / "worlds" / "demo.yaml"), "name": "train", "days": 5,
-        "traffic": {"movements_per_day": {"min": 25, "max": 30}}}))
-    arch, events = str(tmp / "archive"), str(tmp / "events.zarr")
-    plan = history.plan_history(str(world), arch)
-    for i in plan.pending:
-        history.generate_and_write_day(i, plan)
+    arch, _ = demo_world_archive(tmp, "train", 5, (25, 30))
+    events = str(tmp / "events.zarr")
     iplan = inverse.plan_inverse(arch, events)
     for d in iplan.pending:
         inverse.process_day(d, iplan)
