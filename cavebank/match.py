@@ -1,0 +1,112 @@
+"""Time-invariant matching of an event against simulations (the paper's sdist).
+
+For an event B(E) (n_k rows) and a simulation B(D_S) (n_l rows), both over the same
+sensors, H[i, j] is the Hamming distance between row i of the event and row j of the
+simulation. When the event has more rows, the roles swap (H is transposed), so that the
+shorter matrix slides along the longer one; sdist is the smallest sum along a
+full-length diagonal (of length min(n_k, n_l)):
+
+    sdist = min over o in 0..|n_l - n_k| of sum_i H'[i, i + o]
+
+with H' the (short x long) Hamming matrix. :func:`sdist` is that definition literally;
+:func:`sdist_many` the fast kernel on bit-packed rows (XOR and popcount of 64-bit words),
+equal to it on every input.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from cavebank.bank import pack
+
+
+def sdist(event: np.ndarray, sim: np.ndarray) -> int:
+    """The paper's distance between two bool matrices (rows: time, columns: sensors).
+
+    An empty matrix has only the empty diagonal, whose sum is 0.
+    """
+    e = np.asarray(event, dtype=bool)
+    s = np.asarray(sim, dtype=bool)
+    if e.shape[1] != s.shape[1]:
+        raise ValueError(f"different sensors: {e.shape[1]} and {s.shape[1]} columns")
+    h = (e[:, None, :] != s[None, :, :]).sum(axis=2)        # (n_k, n_l) Hamming matrix
+    if h.shape[0] > h.shape[1]:
+        h = h.T
+    n_short, n_long = h.shape
+    if n_short == 0:
+        return 0
+    return int(min(np.trace(h, offset=o) for o in range(n_long - n_short + 1)))
+
+
+@numba.njit(cache=True, inline="always")
+def _popcount(x: np.uint64) -> np.uint64:
+    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return (x * np.uint64(0x0101010101010101)) >> np.uint64(56)
+
+
+@numba.njit(cache=True, nogil=True)
+def _sdist_words(a: np.ndarray, b: np.ndarray) -> int:
+    """sdist of two packed matrices (rows x words), ``a`` no longer than ``b``."""
+    n_short, n_long, words = a.shape[0], b.shape[0], a.shape[1]
+    if n_short == 0:
+        return 0
+    best = -1
+    for o in range(n_long - n_short + 1):
+        total = 0
+        for i in range(n_short):
+            for w in range(words):
+                total += _popcount(a[i, w] ^ b[i + o, w])
+            if best >= 0 and total >= best:
+                break                                   # this diagonal cannot win
+        if best < 0 or total < best:
+            best = total
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def _sdist_batch(event: np.ndarray, sims: np.ndarray, offsets: np.ndarray,
+                 lengths: np.ndarray) -> np.ndarray:
+    out = np.empty(lengths.size, dtype=np.int64)
+    for k in range(lengths.size):
+        s = sims[offsets[k]:offsets[k] + lengths[k]]
+        if event.shape[0] <= s.shape[0]:
+            out[k] = _sdist_words(event, s)
+        else:
+            out[k] = _sdist_words(s, event)
+    return out
+
+
+def packed_words(matrix: np.ndarray) -> np.ndarray:
+    """A bool (rows, sensors) matrix as (rows, words) uint64 (bank packing)."""
+    n_bytes = 8 * -(-matrix.shape[1] // 64) if matrix.shape[1] else 8
+    return pack(np.asarray(matrix, dtype=bool), n_bytes).view("<u8")
+
+
+def sdist_many(event: np.ndarray, sims) -> np.ndarray:
+    """sdist of one event against many simulations, on bit-packed rows.
+
+    Parameters
+    ----------
+    event : bool (n_rows, n_sensors)
+    sims : sequence of bool (n_rows_i, n_sensors) matrices
+
+    Returns
+    -------
+    np.ndarray
+        int64 distances, equal to ``[sdist(event, s) for s in sims]``.
+    """
+    sims = [np.asarray(s, dtype=bool) for s in sims]
+    if not sims:
+        return np.zeros(0, dtype=np.int64)
+    n_sensors = np.asarray(event).shape[1]
+    for s in sims:
+        if s.shape[1] != n_sensors:
+            raise ValueError(f"different sensors: {n_sensors} and {s.shape[1]} columns")
+    lengths = np.array([s.shape[0] for s in sims], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+    stacked = packed_words(np.concatenate(sims)) if lengths.sum() else \
+        np.zeros((0, max(1, -(-n_sensors // 64))), np.uint64)
+    return _sdist_batch(packed_words(event), np.ascontiguousarray(stacked), offsets, lengths)
