@@ -44,12 +44,13 @@ def test_sdist_is_the_papers_definition(p):
 
 
 @settings(max_examples=300, deadline=None)
-@given(p=pair(), more=st.lists(st.integers(0, 15), max_size=6), seed=st.integers(0, 99))
-def test_kernel_equals_sdist(p, more, seed):
+@given(p=pair(), more=st.lists(st.integers(0, 15), max_size=6), seed=st.integers(0, 99),
+       kernel=st.sampled_from(["runs", "bits"]))
+def test_kernels_equal_sdist(p, more, seed, kernel):
     e, s = p
     rng = np.random.default_rng(seed)
     sims = [s] + [rng.random((n, e.shape[1])) < 0.3 for n in more]
-    assert sdist_many(e, sims).tolist() == [sdist(e, x) for x in sims]
+    assert sdist_many(e, sims, kernel).tolist() == [sdist(e, x) for x in sims]
 
 
 def test_by_hand():
