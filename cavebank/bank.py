@@ -30,6 +30,7 @@ import yaml
 import zarr
 
 import cavebank
+from cavebank.errors import CatalogError
 from cavebank.field import Layout, load_layout
 from cavebank.hypotheses import HypothesisSpace
 from cavebank.objects import CATALOG, ObjectType
@@ -139,8 +140,6 @@ def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
     cavebank.errors.CatalogError
         If the start position puts some type in range at t = 0.
     """
-    from cavebank.errors import CatalogError
-
     layout = load_layout(space.layout)
     model = sensor_model(space)
     used = {t: objects[t] for t in space.types}

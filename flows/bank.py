@@ -35,10 +35,10 @@ def prepare_store(out: str, bank_plan: bank.BankPlan, overwrite: bool) -> list[i
 @task(cache_policy=NO_CACHE)
 def simulate_chunks(out: str, bank_plan: bank.BankPlan, pending: list[int],
                     scheduler: str | None) -> int:
-    n = len(bank_plan.hypotheses)
-    todo = sum(len(range(n)[bank_plan.chunk_slice(c)]) for c in pending)
     if not pending:
         return 0
+    n = len(bank_plan.hypotheses)
+    todo = sum(s.stop - s.start for s in map(bank_plan.chunk_slice, pending))
     with dask_client(scheduler) as client:
         shared = client.scatter(bank_plan, broadcast=True)
         return map_with_progress(client, bank.build_chunk, pending, out, shared,
