@@ -82,6 +82,11 @@ def delete(url: str) -> None:
     fs.rm(root, recursive=True)
 
 
+def layout_name(url: str) -> str:
+    """The name of the sensor layout an archive was made for."""
+    return str(_readings(url, "r").attrs["layout"])
+
+
 def sensor_ids(url: str) -> list[str]:
     """The sensor ids of an archive, in index order."""
     return list(_readings(url, "r").attrs["sensor_ids"])

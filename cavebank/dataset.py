@@ -67,16 +67,25 @@ class LabelledEvents:
         return np.flatnonzero(d < a), np.flatnonzero((d >= a) & (d < b)), np.flatnonzero(d >= b)
 
 
-def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20
-                  ) -> LabelledEvents:
+def read_inputs(events_url: str) -> tuple[pd.DataFrame, EventInputs]:
+    """Every event of a store (labelled or not): its row of ``read_events`` and its inputs
+    (engineered features plus speed and direction, token sequences)."""
+    events = eventstore.read_events(events_url)
+    features, _ = eventstore.read_features(events_url)
+    extra = np.column_stack([np.nan_to_num(events["speed"].to_numpy(), nan=-1.0),
+                             events["direction"].to_numpy()]).astype(np.float32)
+    return events, EventInputs(np.hstack([features, extra]), eventstore.read_tokens(events_url))
+
+
+def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20,
+                  read: tuple[pd.DataFrame, EventInputs] | None = None) -> LabelledEvents:
     """Join events to the movement log and keep the unambiguous, labelled aircraft.
 
     An event is kept when it overlaps exactly one movement, an aircraft whose type the
     log names. Types with fewer than ``min_type_count`` such events become ``Unknown``.
+    ``read`` is what :func:`read_inputs` returned for the store, when already at hand.
     """
-    events = eventstore.read_events(events_url)
-    features, _ = eventstore.read_features(events_url)
-    tokens = eventstore.read_tokens(events_url)
+    events, everything = read or read_inputs(events_url)
     log = archive.read_movements(archive_url).reset_index(drop=True)
     a = assign(events, log)
     keep = (a["movement"] >= 0) & (a["n_overlapping"] == 1)
@@ -85,8 +94,6 @@ def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20
     idx = np.flatnonzero(keep.to_numpy())[ok]
     mv = mv[ok].reset_index(drop=True)
     ev = events.iloc[idx].reset_index(drop=True)
-    extra = np.column_stack([np.nan_to_num(ev["speed"].to_numpy(), nan=-1.0),
-                             ev["direction"].to_numpy()]).astype(np.float32)
     types = mv["object"].astype(str)
     counts = types.value_counts()
     types = types.where(types.map(counts) >= min_type_count, UNKNOWN_CLASS)
@@ -95,5 +102,4 @@ def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20
                            "day": ev["day"].to_numpy(), "event_id": ev["event_id"].to_numpy()})
     fp = hashlib.sha256((eventstore.fingerprint_of(events_url) or "").encode()
                         + "\n".join(labels["event_id"]).encode()).hexdigest()
-    inputs = EventInputs(np.hstack([features[idx], extra]), [tokens[i] for i in idx])
-    return LabelledEvents(inputs, labels, fp)
+    return LabelledEvents(everything.subset(idx), labels, fp)

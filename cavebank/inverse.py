@@ -54,7 +54,7 @@ def plan_inverse(archive_url: str, events_url: str, overwrite: bool = False) -> 
     """
     settings = load_settings()
     ids = archive.sensor_ids(archive_url)
-    layout = load_layout(archive._readings(archive_url, "r").attrs["layout"])
+    layout = load_layout(archive.layout_name(archive_url))
     if [str(s) for s in layout.sensor_id] != ids:
         raise archive.ArchiveMismatch(f"{archive_url}: sensors differ from layout {layout.name}")
     raw = {k: (asdict(v) if hasattr(v, "__dataclass_fields__") else v)

@@ -13,7 +13,7 @@ import yaml
 
 from cavebank import eventstore, models
 from cavebank.classify import MODELS
-from cavebank.dataset import TASKS, EventInputs, LabelledEvents, load_labelled
+from cavebank.dataset import TASKS, EventInputs, LabelledEvents, load_labelled, read_inputs
 from cavebank.metrics import weighted_prf
 from cavebank.objects import CATALOG
 
@@ -99,20 +99,10 @@ def write_table(table: pd.DataFrame, out: Path) -> tuple[Path, Path]:
     return csv, md
 
 
-def all_inputs(events_url: str) -> EventInputs:
-    """Inputs of every event of the store (labelled or not), in read_events order."""
-    ev = eventstore.read_events(events_url)
-    feats, _ = eventstore.read_features(events_url)
-    extra = np.column_stack([np.nan_to_num(ev["speed"].to_numpy(), nan=-1.0),
-                             ev["direction"].to_numpy()]).astype(np.float32)
-    return EventInputs(np.hstack([feats, extra]), eventstore.read_tokens(events_url))
-
-
-def write_back(events_url: str, out: Path, name: str, fingerprint: str, threshold: float
-               ) -> None:
-    """Predictions of the saved ``name`` models for every event, into the events store."""
-    inputs = all_inputs(events_url)
-    ev = eventstore.read_events(events_url)
+def write_back(events_url: str, events: pd.DataFrame, inputs: EventInputs, out: Path,
+               name: str, fingerprint: str, threshold: float) -> None:
+    """Predictions of the saved ``name`` models for every event (``events`` and
+    ``inputs`` as :func:`cavebank.dataset.read_inputs` gives them), into the store."""
     results = {}
     for task in TASKS:
         m = models.load(out / task / name, fingerprint)
@@ -121,7 +111,7 @@ def write_back(events_url: str, out: Path, name: str, fingerprint: str, threshol
         conf = proba.max(axis=1)
         cls[conf < threshold] = "unclassified"
         results[task] = (cls.astype(str), conf.astype(np.float32))
-    eventstore.write_classification(events_url, ev["day"].to_numpy(), results, name)
+    eventstore.write_classification(events_url, events["day"].to_numpy(), results, name)
 
 
 def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MODELS),
@@ -131,7 +121,8 @@ def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MO
     cfg = cfg or load_config()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    data = load_labelled(events_url, archive_url, cfg["min_type_count"])
+    events, inputs = read_inputs(events_url)          # the store is read once
+    data = load_labelled(events_url, archive_url, cfg["min_type_count"], (events, inputs))
     split = data.split(cfg["split"]["train_share"], cfg["split"]["val_share"])
     rows = []
     for task in tasks:
@@ -141,5 +132,6 @@ def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MO
             rows.append(row)
     write_table(table1(rows), out)
     (out / "rows.json").write_text(pd.DataFrame(rows).to_json(orient="records", indent=2))
-    write_back(events_url, out, names[-1], data.fingerprint, cfg["confidence_threshold"])
+    write_back(events_url, events, inputs, out, names[-1], data.fingerprint,
+               cfg["confidence_threshold"])
     return rows
