@@ -8,7 +8,7 @@ The angle comes from where the nose gear passes each along-line sensor. At its c
 approach a dipole at height h above the sensor and lateral distance rho, with a moment
 along the (steep) Earth field, gives a field whose lateral and vertical deviations have
 the ratio k = B_y / B_z = 3 h rho / (2 h^2 - rho^2) (from B = mu0/4pi (3 (m.r) r - m) / r^3
-with m nearly vertical), so rho = (sqrt(9 h^2 + 8 k^2 h^2) - 3 h) / (2 k). The lateral
+with m nearly vertical), so rho = 4 h k / (3 + sqrt(9 + 8 k^2)). The lateral
 path y(x) = offset + x tan(angle) of the nose gear is then a Theil-Sen line through the
 sensors' y + rho against x, whatever the direction. Fits that are too weak leave a
 component unknown.
@@ -47,10 +47,8 @@ def lateral_from_ratio(k: np.ndarray, height_m: float) -> np.ndarray:
     The root of k rho^2 + 3 h rho - 2 k h^2 = 0 near 0 (valid for |rho| < sqrt(2) h).
     """
     k = np.asarray(k, dtype=float)
-    h = height_m
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rho = (np.sqrt(9 * h * h + 8 * k * k * h * h) - 3 * h) / (2 * k)
-    return np.where(np.abs(k) < 1e-12, 0.0, rho)
+    # (sqrt(9 h^2 + 8 k^2 h^2) - 3 h) / (2 k), rationalised: exact at k = 0, no cancellation
+    return 4 * height_m * k / (np.sqrt(9 + 8 * k * k) + 3)
 
 
 def estimate_motion(along_x: np.ndarray, along_onset_s: np.ndarray,
