@@ -337,3 +337,50 @@ def activation(ds: xr.Dataset, i: int) -> np.ndarray:
     n = int(ds["n_rows"].values[i])
     bits = np.asarray(ds["bits"][i, :n].values)
     return unpack(bits, ds.sizes["sensor"])
+
+
+def read_coordinates(url: str, storage_options: dict | None = None) -> pd.DataFrame:
+    """The bank's hypothesis coordinates (``type``, ``arc``, ``cat17``, ``direction``,
+    ``speed`` m/s, ``angle`` degrees, ``offset`` m, ``n_rows``), one row per hypothesis
+    in store order; reads no activation matrix."""
+    root = _open_group(url, "r", storage_options)
+    cols = {}
+    for c in COORDS:
+        v = root[c][:]
+        cols[c] = np.array(v.tolist(), dtype=str) if v.dtype.kind in "OT" else v
+    return pd.DataFrame(cols)
+
+
+def read_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The padded bits (hypothesis, max_rows, bytes) and n_rows of some hypotheses
+    (sorted indices), reading only the store chunks that hold them."""
+    root = _open_group(url, "r", storage_options)
+    bits, n_rows = root["bits"], root["n_rows"]
+    cs = bits.chunks[0]
+    hypotheses = np.asarray(hypotheses, dtype=np.int64)
+    out = np.zeros((hypotheses.size, *bits.shape[1:]), np.uint8)
+    rows = np.zeros(hypotheses.size, np.int32)
+    chunk_of = hypotheses // cs
+    for c in np.unique(chunk_of):
+        mine = np.flatnonzero(chunk_of == c)
+        lo = int(c) * cs
+        hi = min(lo + cs, bits.shape[0])
+        out[mine] = bits[lo:hi][hypotheses[mine] - lo]
+        rows[mine] = n_rows[lo:hi][hypotheses[mine] - lo]
+    return out, rows
+
+
+def read_fingerprint(url: str, storage_options: dict | None = None) -> str:
+    """The fingerprint a bank was built with."""
+    return str(_open_group(url, "r", storage_options).attrs["fingerprint"])
+
+
+def read_chunk_size(url: str, storage_options: dict | None = None) -> int:
+    """Hypotheses per store chunk (one build task each)."""
+    return int(_open_group(url, "r", storage_options)["bits"].chunks[0])
+
+
+def read_n_sensors(url: str, storage_options: dict | None = None) -> int:
+    """Sensors (columns of B) of a bank."""
+    return int(_open_group(url, "r", storage_options)["sensor"].shape[0])

@@ -151,6 +151,32 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _match_run(args: argparse.Namespace) -> int:
+    from flows.match import run_matching
+
+    summary = run_matching(events=args.events, bank=args.bank, out=args.out,
+                           archive=args.archive, scheduler=args.scheduler,
+                           overwrite=args.overwrite, settings=args.settings)
+    for k, v in summary.items():
+        print(f"{k:>16}: {v:.4g}" if isinstance(v, float) else f"{k:>16}: {v}")
+    print(f"matches: {args.out} (ranked/*.parquet, scores/*/*.parquet)")
+    return 0
+
+
+def _match_show(args: argparse.Namespace) -> int:
+    from cavebank.matching import read_matches
+
+    m = read_matches(args.out)
+    if args.event:
+        m = m[m["event_id"] == args.event]
+        if m.empty:
+            raise SystemExit(f"error: no event {args.event} in {args.out}")
+    cols = ["event_id", "scenario", "n_hred", "d_min", "n_htilde", "n_groups",
+            "predicted_type", "true_type", "rank_type", "rank_cat17", "rank_arc"]
+    print(m[cols].head(args.rows).to_string(index=False))
+    return 0
+
+
 def _scheduler_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
                    help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
@@ -241,6 +267,24 @@ def parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", required=True, help="folder for models and Table 1")
     tr.add_argument("--device", default="cpu", help="torch device of the Transformer")
     tr.set_defaults(fn=_train)
+
+    ma = stages.add_parser("match", help="matching: every event against its H_red of the bank")
+    ma_cmd = ma.add_subparsers(dest="command", required=True)
+    i = ma_cmd.add_parser("run", help="score, rank and summarise (settings: catalog/match.yaml)")
+    i.add_argument("--events", required=True, help="events store (Zarr)")
+    i.add_argument("--bank", required=True, help="hypothesis bank (Zarr)")
+    i.add_argument("--out", required=True, help="results store (folder)")
+    i.add_argument("--archive", help="archive whose movement log gives the true classes")
+    i.add_argument("--settings", help="matching settings (default: catalog/match.yaml)")
+    _scheduler_option(i)
+    i.add_argument("--overwrite", action="store_true",
+                   help="replace results made with other settings, inputs or code")
+    i.set_defaults(fn=_match_run)
+    i = ma_cmd.add_parser("show", help="print ranked events")
+    i.add_argument("--out", required=True, help="results store (folder)")
+    i.add_argument("--event", help="one event id")
+    i.add_argument("--rows", type=int, default=20)
+    i.set_defaults(fn=_match_show)
     return p
 
 
@@ -253,12 +297,14 @@ def main(argv: list[str] | None = None) -> int:
     from cavebank.bank import BankIncomplete, BankMismatch
     from cavebank.eventstore import EventStoreMismatch
     from cavebank.ingest import ImportRefused
+    from cavebank.matching import MatchMismatch
     from cavebank.models import ModelMismatch
+    from cavebank.reduction import UnknownClass
 
     try:
         return args.fn(args)
     except (CatalogError, BankMismatch, BankIncomplete, ArchiveMismatch, ImportRefused,
-            EventStoreMismatch, ModelMismatch) as err:
+            EventStoreMismatch, ModelMismatch, MatchMismatch, UnknownClass) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

@@ -77,28 +77,42 @@ def read_inputs(events_url: str) -> tuple[pd.DataFrame, EventInputs]:
     return events, EventInputs(np.hstack([features, extra]), eventstore.read_tokens(events_url))
 
 
+def truth(events: pd.DataFrame, log: pd.DataFrame) -> pd.DataFrame:
+    """The true type, cat17 and ARC of each event (``type``, ``cat17``, ``arc``; empty
+    strings where unknown): known when the event overlaps exactly one movement, an
+    aircraft whose type the log names."""
+    log = log.reset_index(drop=True)
+    a = assign(events, log)
+    keep = ((a["movement"] >= 0) & (a["n_overlapping"] == 1)).to_numpy()
+    mv = log.iloc[np.where(keep, a["movement"].to_numpy(), 0)] if len(log) else log
+    out = pd.DataFrame({"type": "", "cat17": "", "arc": ""}, index=events.index)
+    if not len(log):
+        return out
+    ok = keep & (mv["kind"] == "aircraft").to_numpy() & (mv["object"] != UNKNOWN_TYPE).to_numpy()
+    mv = mv[ok]
+    out.loc[ok, "type"] = mv["object"].astype(str).to_numpy()
+    out.loc[ok, "cat17"] = mv["cat17"].astype(int).astype(str).to_numpy()
+    out.loc[ok, "arc"] = mv["arc"].astype(str).to_numpy()
+    return out
+
+
 def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20,
                   read: tuple[pd.DataFrame, EventInputs] | None = None) -> LabelledEvents:
     """Join events to the movement log and keep the unambiguous, labelled aircraft.
 
-    An event is kept when it overlaps exactly one movement, an aircraft whose type the
-    log names. Types with fewer than ``min_type_count`` such events become ``Unknown``.
-    ``read`` is what :func:`read_inputs` returned for the store, when already at hand.
+    An event is kept when :func:`truth` knows it. Types with fewer than
+    ``min_type_count`` such events become ``Unknown``. ``read`` is what
+    :func:`read_inputs` returned for the store, when already at hand.
     """
     events, everything = read or read_inputs(events_url)
-    log = archive.read_movements(archive_url).reset_index(drop=True)
-    a = assign(events, log)
-    keep = (a["movement"] >= 0) & (a["n_overlapping"] == 1)
-    mv = log.iloc[a.loc[keep, "movement"].to_numpy()].reset_index(drop=True)
-    ok = ((mv["kind"] == "aircraft") & (mv["object"] != UNKNOWN_TYPE)).to_numpy()
-    idx = np.flatnonzero(keep.to_numpy())[ok]
-    mv = mv[ok].reset_index(drop=True)
+    known = truth(events, archive.read_movements(archive_url))
+    idx = np.flatnonzero((known["type"] != "").to_numpy())
+    known = known.iloc[idx].reset_index(drop=True)
     ev = events.iloc[idx].reset_index(drop=True)
-    types = mv["object"].astype(str)
+    types = known["type"]
     counts = types.value_counts()
     types = types.where(types.map(counts) >= min_type_count, UNKNOWN_CLASS)
-    labels = pd.DataFrame({"arc": mv["arc"].astype(str),
-                           "cat17": mv["cat17"].astype(int).astype(str), "type": types,
+    labels = pd.DataFrame({"arc": known["arc"], "cat17": known["cat17"], "type": types,
                            "day": ev["day"].to_numpy(), "event_id": ev["event_id"].to_numpy()})
     fp = hashlib.sha256((eventstore.fingerprint_of(events_url) or "").encode()
                         + "\n".join(labels["event_id"]).encode()).hexdigest()

@@ -224,3 +224,37 @@ def write_classification(url: str, event_days: np.ndarray, results: dict, model:
                 if len(mine):
                     a[:] = values
         g.attrs["classified_by"] = model
+
+
+def read_classification(url: str, tasks: tuple[str, ...]) -> pd.DataFrame:
+    """The written-back class and confidence of every complete event (order of
+    :func:`read_events`): columns ``class_<task>`` (empty string where a day has none)
+    and ``confidence_<task>`` (NaN there)."""
+    root = _root(url, "r")
+    frames = []
+    for d in days(url):
+        g = root[f"days/{d.isoformat()}"]
+        n = g.attrs["n"]
+        if not n:
+            continue
+        cols = {}
+        for task in tasks:
+            c, p = f"class_{task}", f"confidence_{task}"
+            cols[c] = np.array(g[c][:].tolist(), dtype=str) if c in g else np.full(n, "")
+            cols[p] = g[p][:].astype(np.float64) if p in g else np.full(n, np.nan)
+        frames.append(pd.DataFrame(cols))
+    if not frames:
+        return pd.DataFrame({f"{k}_{t}": [] for t in tasks for k in ("class", "confidence")})
+    return pd.concat(frames, ignore_index=True)
+
+
+def read_day_activations(url: str, day: dt.date) -> tuple[list[str], list[np.ndarray]]:
+    """Event ids and B(E) (bool n_rows x n_sensors) of every event of one day."""
+    root = _root(url, "r")
+    g = root[f"days/{day.isoformat()}"]
+    if not g.attrs["n"]:
+        return [], []
+    n_sensors = len(root.attrs["sensor_ids"])
+    bits, off, n = g["bits"][...], g["row_offset"][:], g["n_rows"][:]
+    ids = [str(x) for x in g["event_id"][:].tolist()]
+    return ids, [unpack(bits[o:o + k], n_sensors) for o, k in zip(off, n, strict=True)]

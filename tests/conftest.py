@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import os
+import socket
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -120,3 +123,58 @@ def demo_world_archive(tmp: Path, name: str, days: int, movements: tuple[int, in
     for i in plan.pending[:generate]:
         history.generate_and_write_day(i, plan)
     return url, plan
+
+
+@pytest.fixture(scope="session")
+def demo_bank(objects, tmp_path_factory):
+    """The demo bank (catalog/spaces/demo.yaml), built in process; yields its URL."""
+    from cavebank import bank
+    from cavebank.hypotheses import load_space
+
+    plan = bank.plan_bank(load_space(ROOT / "catalog" / "spaces" / "demo.yaml", objects),
+                          objects)
+    url = str(tmp_path_factory.mktemp("bank") / "demo-bank.zarr")
+    bank.create_store(url, plan)
+    for c in range(plan.n_chunks):
+        bank.build_chunk(c, url, plan)
+    return url
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dask_worker_processes():
+    """A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1; yields
+    the address and the worker processes (a test may kill one)."""
+    from distributed import Client
+
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    bindir = os.path.dirname(sys.executable)
+    scheduler = subprocess.Popen([os.path.join(bindir, "dask"), "scheduler", "--host",
+                                  "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers = [subprocess.Popen(
+        [os.path.join(bindir, "dask"), "worker", address, "--nthreads", "1",
+         "--host", "127.0.0.1", "--no-dashboard", "--no-nanny"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(2)]
+    try:
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, workers
+    finally:
+        for p in [*workers, scheduler]:
+            if p.poll() is None:
+                p.terminate()
+        for p in [*workers, scheduler]:
+            p.wait(timeout=30)
+
+
+@pytest.fixture
+def dask_processes(dask_worker_processes):
+    """The address of a real ``dask scheduler`` with two ``dask worker`` processes."""
+    return dask_worker_processes[0]

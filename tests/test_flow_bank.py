@@ -2,7 +2,6 @@
 SIGKILL, and on an existing ``dask scheduler`` with ``dask worker`` processes."""
 
 import os
-import socket
 import subprocess
 import sys
 
@@ -63,39 +62,6 @@ def test_killed_build_resumes_to_the_same_store(prefect_api, objects, write_spac
     assert f"{len(pending):,} built now" in rerun.stdout
     reference_store(str(tmp_path / "ref.zarr"), space, objects)
     assert_same_store(out, str(tmp_path / "ref.zarr"))
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture
-def dask_processes():
-    """A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1."""
-    from distributed import Client
-
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    bindir = os.path.dirname(sys.executable)
-    procs = [subprocess.Popen([os.path.join(bindir, "dask"), "scheduler", "--host", "127.0.0.1",
-                               "--port", str(port), "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    for _ in range(2):
-        procs.append(subprocess.Popen(
-            [os.path.join(bindir, "dask"), "worker", address, "--nthreads", "1",
-             "--host", "127.0.0.1", "--no-dashboard"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-    try:
-        with Client(address, timeout=60) as client:
-            client.wait_for_workers(2, timeout=60)
-        yield address
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            p.wait(timeout=30)
 
 
 def test_flow_on_an_existing_scheduler(prefect_api, dask_processes, objects, write_space,

@@ -1,0 +1,16 @@
+# Matching (cavebank.matching): H_red, the kernel, ranking and how the work is cut.
+reduction:
+  # The classification task whose predicted class restricts the types of H_red: a
+  # predicted ARC letter stands for all its types, a cat17 category for its types.
+  # Events the classifier left unclassified match every type (a wildcard).
+  category: arc
+  speed_tolerance_mps: 1.0   # bank speeds within this of the estimate (1 m/s grid)
+  angle_tolerance_deg: 2.0   # bank angles within this of the estimate (2 degree grid)
+kernel: runs                 # runs | bits | torch (cavebank.match.sdist_many)
+min_overlap_rows: null       # null: the paper's full-length diagonals; N: partial matching
+top_k: 10
+# Work units: events of days_per_batch consecutive days (fixed calendar windows from
+# 1970-01-01, so appended days only reopen the last window) x bank_block_chunks chunks of
+# the bank.
+days_per_batch: 28
+bank_block_chunks: 16

@@ -1,0 +1,351 @@
+"""Matching an events store against a bank: H_red, sdist over work units, ranking.
+
+The work is cut into units (event batch, bank block): an event batch is the events of a
+fixed window of ``days_per_batch`` calendar days (windows counted from 1970-01-01, so an
+appended day reopens only the last window), a bank block ``bank_block_chunks``
+consecutive chunks of the bank. A unit scores every event of its batch against the part
+of the event's H_red that lies in its block; only units with such pairs exist. When all
+units of a batch are written, the batch is ranked.
+
+The results store (a folder; Parquet, one writer per file, each written to a temporary
+name and renamed, so a killed task leaves nothing half-written)::
+
+    matches/
+      matches.json                  format, fingerprint, settings, bank, events
+      scores/<batch>/block-NNNN.parquet
+          event_id (string), hypothesis (int32, bank index), distance (int32, sdist)
+      ranked/<batch>.parquet        one row per event, see RANKED_COLUMNS
+
+``<batch>`` is the window's first day and a digest of the event ids it holds
+(``2024-01-01-1a2b3c4d``): a window whose events changed gets a new name and the old
+files are removed. A rerun skips what is written, so a killed run resumes and ends with
+the files an uninterrupted run writes.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import yaml
+
+import cavebank
+from cavebank import archive, bank, eventstore
+from cavebank.dataset import truth
+from cavebank.hypotheses import RealHypothesis
+from cavebank.match import SimulationSet, sdist_many
+from cavebank.objects import CATALOG
+from cavebank.ranking import TASKS, rank_event
+from cavebank.reduction import BankIndex, Tolerances
+
+FORMAT = "cavebank-matches/1"
+SETTINGS = CATALOG / "match.yaml"
+_CODE = ("match.py", "reduction.py", "ranking.py", "matching.py")
+NOT_CLASSIFIED = ("", "unclassified", "Unknown")
+RANKED_COLUMNS = {
+    "event_id": "string", "day": "date", "scenario": "i..iv, the paper's four scenarios",
+    "hred_class": "the class that restricted H_red ('' = every type)",
+    "n_hred": "size of H_red", "d_min": "sdist of H̃ (-1: H_red empty)",
+    "n_htilde": "size of H̃", "htilde": "list of bank indices of H̃",
+    "top_hypotheses": "list of the top-k bank indices", "top_distances": "their sdist",
+    "n_groups": "dissimilarity groups", "predicted_<task>": "type, cat17, arc (tie rule: "
+    "cavebank.ranking)", "true_<task>": "from the movement log ('' unknown)",
+    "rank_<task>": "group rank of the true class (0 not in H_red, -1 truth unknown)",
+}
+
+
+class MatchMismatch(RuntimeError):
+    """A results store made with other settings, bank, events or code."""
+
+
+def load_settings(path: str | Path = SETTINGS) -> dict:
+    """``catalog/match.yaml``, checked."""
+    s = yaml.safe_load(Path(path).read_text())
+    if s["reduction"]["category"] not in TASKS:
+        raise ValueError(f"{path}: reduction.category must be one of {TASKS}")
+    if s["kernel"] not in ("runs", "bits", "torch"):
+        raise ValueError(f"{path}: kernel must be runs, bits or torch")
+    return s
+
+
+@dataclass(frozen=True, eq=False)
+class MatchPlan:
+    """A matching run: inputs, settings, the events and their H_real, the units."""
+
+    events_url: str
+    bank_url: str
+    out: str
+    settings: dict
+    fingerprint: str
+    n_sensors: int
+    index: BankIndex
+    events: pd.DataFrame            # event_id, day, batch, hred_class, motion, truth
+    batches: list[str]
+    blocks: list[tuple[int, int]]
+    units: list[tuple[str, int]]
+    pending_units: list[tuple[str, int]] = field(default_factory=list)
+    pending_batches: list[str] = field(default_factory=list)
+
+    @property
+    def tolerances(self) -> Tolerances:
+        r = self.settings["reduction"]
+        return Tolerances(r["speed_tolerance_mps"], r["angle_tolerance_deg"])
+
+    def real(self, row) -> RealHypothesis:
+        """H_real of one row of ``events``."""
+        return RealHypothesis.from_estimates(row.hred_class or None, int(row.direction),
+                                             float(row.speed), float(row.angle))
+
+    def hred(self, events: pd.DataFrame) -> list[np.ndarray]:
+        """H_red of each event (sorted bank indices); equal H_real computed once."""
+        cache: dict[tuple, np.ndarray] = {}
+        out = []
+        for row in events.itertuples(index=False):
+            real = self.real(row)
+            key = (real.object_class, real.direction, real.speed, real.angle)
+            if key not in cache:
+                cache[key] = self.index.select(real, self.tolerances)
+            out.append(cache[key])
+        return out
+
+
+def _digest(parts: list[str]) -> str:
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
+
+
+def fingerprint(settings: dict, bank_url: str, events_url: str) -> str:
+    """sha256 of the settings, the bank's and the events store's fingerprints, the
+    classifier that wrote the classes, and the code of the matching modules."""
+    root = eventstore._root(events_url, "r")
+    classified = sorted({str(root[f"days/{d.isoformat()}"].attrs.get("classified_by", ""))
+                         for d in eventstore.days(events_url)})
+    code = b"".join(Path(cavebank.__file__).with_name(f).read_bytes() for f in _CODE)
+    doc = {"settings": settings, "bank": bank.read_fingerprint(bank_url),
+           "events": eventstore.fingerprint_of(events_url), "classified_by": classified,
+           "code": hashlib.sha256(code).hexdigest()}
+    return _digest([json.dumps(doc, sort_keys=True)])
+
+
+def _hred_class(classes: pd.DataFrame, category: str) -> np.ndarray:
+    c = classes[f"class_{category}"].astype(str).to_numpy()
+    known = ~np.isin(c, NOT_CLASSIFIED)
+    prefix = "" if category == "type" else f"{category}:"
+    return np.where(known, np.char.add(prefix, c), "")
+
+
+def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | None = None,
+                  settings: dict | None = None, overwrite: bool = False) -> MatchPlan:
+    """Check or create the results store, find H_red of every event and list the work.
+
+    Parameters
+    ----------
+    events_url, bank_url : the events store and the bank
+    out : folder of the results store
+    archive_url : archive whose movement log gives the true classes (optional)
+    settings : :func:`load_settings` (default ``catalog/match.yaml``)
+    overwrite : replace a results store made with other settings, inputs or code
+    """
+    settings = settings or load_settings()
+    fp = fingerprint(settings, bank_url, events_url)
+    root = Path(out)
+    meta = root / "matches.json"
+    if meta.exists():
+        old = json.loads(meta.read_text())
+        if old.get("fingerprint") != fp:
+            if not overwrite:
+                raise MatchMismatch(f"{out} holds matches of other settings, bank, events or "
+                                    f"code (fingerprint {old.get('fingerprint')}); pass "
+                                    f"overwrite to replace them")
+            shutil.rmtree(root)
+    root.mkdir(parents=True, exist_ok=True)
+    if not meta.exists():
+        _atomic_write_text(meta, json.dumps({
+            "format": FORMAT, "fingerprint": fp, "settings": settings, "bank": bank_url,
+            "events": events_url, "archive": archive_url, "columns": RANKED_COLUMNS},
+            indent=1))
+    events = eventstore.read_events(events_url)
+    classes = eventstore.read_classification(events_url, TASKS)
+    events["hred_class"] = _hred_class(classes, settings["reduction"]["category"])
+    known = truth(events, archive.read_movements(archive_url)) if archive_url else \
+        pd.DataFrame({t: "" for t in TASKS}, index=events.index)
+    for t in TASKS:
+        events[f"true_{t}"] = known[t].to_numpy()
+    window = int(settings["days_per_batch"])
+    epoch = dt.date(1970, 1, 1)
+    start = [epoch + dt.timedelta(days=(d - epoch).days // window * window)
+             for d in events["day"]]
+    events["batch"] = ""
+    start = np.array(start)
+    for s in sorted(set(start)):
+        mine = start == s
+        digest = _digest(list(events.loc[mine, "event_id"]))[:8]
+        events.loc[mine, "batch"] = f"{s.isoformat()}-{digest}"
+    coords = bank.read_coordinates(bank_url)
+    chunk = bank.read_chunk_size(bank_url)
+    block = chunk * int(settings["bank_block_chunks"])
+    blocks = [(lo, min(lo + block, len(coords))) for lo in range(0, len(coords), block)]
+    plan = MatchPlan(events_url, bank_url, out, settings, fp, bank.read_n_sensors(bank_url),
+                     BankIndex(coords), events,
+                     sorted(set(events["batch"])), blocks, [])
+    units = []
+    for b in plan.batches:
+        hit = np.zeros(len(blocks), bool)
+        for h in plan.hred(events[events["batch"] == b]):
+            hit[np.unique(h // block)] = True
+        units += [(b, int(k)) for k in np.flatnonzero(hit)]
+    _remove_stale(root, set(plan.batches))
+    pending_units = [u for u in units if not _unit_path(out, *u).exists()]
+    pending_batches = [b for b in plan.batches if not _ranked_path(out, b).exists()]
+    plan.index.clear()
+    return MatchPlan(**{**plan.__dict__, "units": units, "pending_units": pending_units,
+                        "pending_batches": pending_batches})
+
+
+def _unit_path(out: str, batch: str, block: int) -> Path:
+    return Path(out) / "scores" / batch / f"block-{block:04d}.parquet"
+
+
+def _ranked_path(out: str, batch: str) -> Path:
+    return Path(out) / "ranked" / f"{batch}.parquet"
+
+
+def _remove_stale(root: Path, batches: set[str]) -> None:
+    """Files of batches whose events changed (an appended day reopens its window)."""
+    for p in (root / "scores").glob("*") if (root / "scores").exists() else []:
+        if p.name not in batches:
+            shutil.rmtree(p)
+    for p in (root / "ranked").glob("*.parquet") if (root / "ranked").exists() else []:
+        if p.stem not in batches:
+            p.unlink()
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _atomic_write_table(path: Path, table: pa.Table) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    pq.write_table(table, tmp, compression="zstd")
+    os.replace(tmp, path)
+
+
+def _batch_matrices(plan: MatchPlan, events: pd.DataFrame) -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    for day in sorted(set(events["day"])):
+        ids, mats = eventstore.read_day_activations(plan.events_url, day)
+        out.update(zip(ids, mats, strict=True))
+    return out
+
+
+def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
+    """sdist of every event of ``batch`` against its H_red within bank block ``block``;
+    writes the unit's scores file and returns the number of pairs scored."""
+    path = _unit_path(plan.out, batch, block)
+    events = plan.events[plan.events["batch"] == batch]
+    lo, hi = plan.blocks[block]
+    hred = [h[(h >= lo) & (h < hi)] for h in plan.hred(events)]
+    need = np.unique(np.concatenate(hred)) if hred else np.zeros(0, np.int64)
+    ids, hyps, dists = [], [], []
+    if need.size:
+        bits, n_rows = bank.read_rows(plan.bank_url, need)
+        sims = SimulationSet.from_padded(bits, n_rows, plan.n_sensors)
+        matrices = _batch_matrices(plan, events)
+        m = plan.settings.get("min_overlap_rows")
+        for event_id, h in zip(events["event_id"], hred, strict=True):
+            if not h.size:
+                continue
+            d = sdist_many(matrices[event_id], sims, plan.settings["kernel"], m,
+                           which=np.searchsorted(need, h))
+            ids.append(np.full(h.size, event_id, dtype=object))
+            hyps.append(h)
+            dists.append(d)
+    def cat(xs: list[np.ndarray], dtype) -> np.ndarray:
+        return np.concatenate(xs).astype(dtype) if xs else np.zeros(0, dtype)
+
+    table = pa.table({"event_id": pa.array(cat(ids, object), pa.string()),
+                      "hypothesis": pa.array(cat(hyps, np.int32)),
+                      "distance": pa.array(cat(dists, np.int32))})
+    _atomic_write_table(path, table)
+    return table.num_rows
+
+
+def rank_batch(plan: MatchPlan, batch: str) -> int:
+    """Rank every event of a batch from its units' scores; writes the batch's ranked
+    file and returns the number of events."""
+    events = plan.events[plan.events["batch"] == batch]
+    files = [_unit_path(plan.out, b, k) for b, k in plan.units if b == batch]
+    missing = [str(f) for f in files if not f.exists()]
+    if missing:
+        raise FileNotFoundError(f"batch {batch}: units not scored: {', '.join(missing)}")
+    scores = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) if files else \
+        pd.DataFrame({"event_id": [], "hypothesis": [], "distance": []})
+    groups = {k: g for k, g in scores.groupby("event_id", sort=False)}
+    top_k = int(plan.settings["top_k"])
+    rows = []
+    for row in events.itertuples(index=False):
+        g = groups.get(row.event_id)
+        hyps = g["hypothesis"].to_numpy(np.int64) if g is not None else np.zeros(0, np.int64)
+        dist = g["distance"].to_numpy(np.int64) if g is not None else np.zeros(0, np.int64)
+        r = rank_event(hyps, dist, plan.index.labels,
+                       {t: getattr(row, f"true_{t}") for t in TASKS}, top_k)
+        rows.append({
+            "event_id": row.event_id, "day": row.day, "scenario": plan.real(row).scenario,
+            "hred_class": row.hred_class, "n_hred": r.n_hred, "d_min": r.d_min,
+            "n_htilde": int(r.htilde.size), "htilde": r.htilde.tolist(),
+            "top_hypotheses": r.top_hypotheses.tolist(),
+            "top_distances": r.top_distances.tolist(), "n_groups": r.n_groups,
+            **{f"predicted_{t}": r.predicted[t] for t in TASKS},
+            **{f"true_{t}": getattr(row, f"true_{t}") for t in TASKS},
+            **{f"rank_{t}": r.group_rank[t] for t in TASKS}})
+    _atomic_write_table(_ranked_path(plan.out, batch), pa.Table.from_pylist(rows, _SCHEMA))
+    return len(rows)
+
+
+_SCHEMA = pa.schema(
+    [("event_id", pa.string()), ("day", pa.date32()), ("scenario", pa.string()),
+     ("hred_class", pa.string()), ("n_hred", pa.int64()), ("d_min", pa.int64()),
+     ("n_htilde", pa.int64()), ("htilde", pa.list_(pa.int64())),
+     ("top_hypotheses", pa.list_(pa.int64())), ("top_distances", pa.list_(pa.int64())),
+     ("n_groups", pa.int64())]
+    + [(f"predicted_{t}", pa.string()) for t in TASKS]
+    + [(f"true_{t}", pa.string()) for t in TASKS]
+    + [(f"rank_{t}", pa.int64()) for t in TASKS])
+
+
+def run_local(plan: MatchPlan) -> None:
+    """Every pending unit and batch in this process, in order (the reference the
+    distributed flow must equal)."""
+    for b, k in plan.pending_units:
+        score_unit(plan, b, k)
+    for b in plan.pending_batches:
+        rank_batch(plan, b)
+
+
+def read_matches(out: str) -> pd.DataFrame:
+    """All ranked events of a results store, in event order."""
+    files = sorted((Path(out) / "ranked").glob("*.parquet"))
+    if not files:
+        return _SCHEMA.empty_table().to_pandas()
+    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) \
+        .sort_values("event_id", ignore_index=True)
+
+
+def read_scores(out: str) -> pd.DataFrame:
+    """Every (event, hypothesis, distance) of a results store, sorted."""
+    files = sorted((Path(out) / "scores").glob("*/*.parquet"))
+    if not files:
+        return pd.DataFrame({"event_id": [], "hypothesis": [], "distance": []})
+    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) \
+        .sort_values(["event_id", "hypothesis"], ignore_index=True)
