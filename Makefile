@@ -35,6 +35,9 @@ bank: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
 	$(BIN)/python benchmarks/bench_detect.py
+	test -f data/demo-bank.zarr/zarr.json || $(BIN)/cavebank bank build \
+	    --space catalog/spaces/demo.yaml --out data/demo-bank.zarr
+	$(BIN)/python benchmarks/bench_match.py
 
 ## bench-world: the two-year default world (about 17 minutes, 5 GB of disk), then the
 ## inverse models over it

@@ -4,6 +4,10 @@ reduction:
   # predicted ARC letter stands for all its types, a cat17 category for its types.
   # Events the classifier left unclassified match every type (a wildcard).
   category: arc
+  # Probabilistic reduction (beyond the paper, its future work): null uses the class the
+  # classifier names; a mass p in (0, 1] takes its most probable classes until their
+  # probability reaches p.
+  probability_mass: null
   speed_tolerance_mps: 1.0   # bank speeds within this of the estimate (1 m/s grid)
   angle_tolerance_deg: 2.0   # bank angles within this of the estimate (2 degree grid)
 kernel: runs                 # runs | bits | torch (cavebank.match.sdist_many)

@@ -200,29 +200,41 @@ def activation(url: str, event_id: str) -> np.ndarray:
 
 def write_classification(url: str, event_days: np.ndarray, results: dict, model: str) -> None:
     """Write per-event predictions into each day's group, as ``class_<task>`` (string,
-    ``unclassified`` below the threshold) and ``confidence_<task>`` (float32), one day
-    group at a time (a day's arrays are its own chunks).
+    ``unclassified`` below the threshold) and ``confidence_<task>`` (float32), and, where
+    given, ``proba_<task>`` (event, class) float32 with the class names in its attribute
+    ``classes``; one day group at a time (a day's arrays are its own chunks).
 
     Parameters
     ----------
     event_days : the ``day`` of every event, in :func:`read_events` order
-    results : task -> (classes, confidences), arrays in the same order
+    results : task -> (classes, confidences) or (classes, confidences, (names, proba)),
+        arrays in the same order
     model : name of the model, stored as the group attribute ``classified_by``
     """
     root = _root(url, "r+")
     for d in days(url):
         g = root[f"days/{d.isoformat()}"]
         mine = np.flatnonzero(event_days == d)
-        for task, (cls, conf) in results.items():
-            for key, values in ((f"class_{task}", np.array(cls[mine].tolist(),
-                                                           dtype=np.dtypes.StringDType())),
-                                (f"confidence_{task}", conf[mine].astype(np.float32))):
+        for task, result in results.items():
+            cls, conf = result[0], result[1]
+            arrays = [(f"class_{task}", np.array(cls[mine].tolist(),
+                                                 dtype=np.dtypes.StringDType()), {}),
+                      (f"confidence_{task}", conf[mine].astype(np.float32), {})]
+            if len(result) > 2:
+                names, proba = result[2]
+                arrays.append((f"proba_{task}", proba[mine].astype(np.float32),
+                               {"classes": [str(c) for c in names]}))
+            elif f"proba_{task}" in g:
+                del g[f"proba_{task}"]
+            for key, values, attrs in arrays:
                 if key in g:
                     del g[key]
-                a = g.create_array(key, shape=values.shape, chunks=(max(len(mine), 1),),
-                                   dtype=values.dtype, dimension_names=["event"])
+                dims = ["event", f"class_{task}"][:values.ndim]
+                a = g.create_array(key, shape=values.shape,
+                                   chunks=tuple(max(s, 1) for s in values.shape),
+                                   dtype=values.dtype, dimension_names=dims, attributes=attrs)
                 if len(mine):
-                    a[:] = values
+                    a[...] = values
         g.attrs["classified_by"] = model
 
 
@@ -246,6 +258,29 @@ def read_classification(url: str, tasks: tuple[str, ...]) -> pd.DataFrame:
     if not frames:
         return pd.DataFrame({f"{k}_{t}": [] for t in tasks for k in ("class", "confidence")})
     return pd.concat(frames, ignore_index=True)
+
+
+def read_probabilities(url: str, task: str) -> tuple[list[str], np.ndarray]:
+    """Class names and the (event, class) probabilities of one task over every complete
+    event (order of :func:`read_events`); a day without them gives NaN rows."""
+    root = _root(url, "r")
+    groups = [root[f"days/{d.isoformat()}"] for d in days(url)]
+    groups = [g for g in groups if g.attrs["n"]]
+    names: list[str] | None = None
+    for g in groups:
+        if f"proba_{task}" in g:
+            names = list(g[f"proba_{task}"].attrs["classes"])
+            break
+    if names is None:
+        return [], np.zeros((sum(g.attrs["n"] for g in groups), 0), np.float32)
+    parts = []
+    for g in groups:
+        a = g[f"proba_{task}"] if f"proba_{task}" in g else None
+        if a is None or list(a.attrs["classes"]) != names:
+            parts.append(np.full((g.attrs["n"], len(names)), np.nan, np.float32))
+        else:
+            parts.append(a[...])
+    return names, np.concatenate(parts)
 
 
 def read_day_activations(url: str, day: dt.date) -> tuple[list[str], list[np.ndarray]]:

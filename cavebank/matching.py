@@ -72,6 +72,9 @@ def load_settings(path: str | Path = SETTINGS) -> dict:
     s = yaml.safe_load(Path(path).read_text())
     if s["reduction"]["category"] not in TASKS:
         raise ValueError(f"{path}: reduction.category must be one of {TASKS}")
+    mass = s["reduction"].get("probability_mass")
+    if mass is not None and not 0 < mass <= 1:
+        raise ValueError(f"{path}: reduction.probability_mass must lie in (0, 1]")
     if s["kernel"] not in ("runs", "bits", "torch"):
         raise ValueError(f"{path}: kernel must be runs, bits or torch")
     return s
@@ -101,9 +104,12 @@ class MatchPlan:
         return Tolerances(r["speed_tolerance_mps"], r["angle_tolerance_deg"])
 
     def real(self, row) -> RealHypothesis:
-        """H_real of one row of ``events``."""
-        return RealHypothesis.from_estimates(row.hred_class or None, int(row.direction),
-                                             float(row.speed), float(row.angle))
+        """H_real of one row of ``events`` (``hred_class``: classes joined by ``|``)."""
+        classes = tuple(row.hred_class.split("|")) if row.hred_class else None
+        if classes is not None and len(classes) == 1:
+            classes = classes[0]
+        return RealHypothesis.from_estimates(classes, int(row.direction), float(row.speed),
+                                             float(row.angle))
 
     def hred(self, events: pd.DataFrame) -> list[np.ndarray]:
         """H_red of each event (sorted bank indices); equal H_real computed once."""
@@ -135,11 +141,28 @@ def fingerprint(settings: dict, bank_url: str, events_url: str) -> str:
     return _digest([json.dumps(doc, sort_keys=True)])
 
 
-def _hred_class(classes: pd.DataFrame, category: str) -> np.ndarray:
-    c = classes[f"class_{category}"].astype(str).to_numpy()
-    known = ~np.isin(c, NOT_CLASSIFIED)
+def hred_classes(events_url: str, category: str, mass: float | None) -> np.ndarray:
+    """The class(es) that restrict H_red of every event, joined by ``|`` ('' = every type).
+
+    Without ``mass`` the classifier's answer (unclassified: every type). With it, the
+    probabilistic reduction: the most probable classes until their probability reaches
+    ``mass`` (at least one; ``Unknown`` dropped, only ``Unknown`` = every type); events
+    without stored probabilities keep the classifier's answer.
+    """
     prefix = "" if category == "type" else f"{category}:"
-    return np.where(known, np.char.add(prefix, c), "")
+    c = eventstore.read_classification(events_url, (category,))[f"class_{category}"]
+    c = c.astype(str).to_numpy()
+    out = np.where(np.isin(c, NOT_CLASSIFIED), "", np.char.add(prefix, c)).astype(object)
+    if mass is None:
+        return out
+    names, proba = eventstore.read_probabilities(events_url, category)
+    names = np.array(names, dtype=object)
+    for i in np.flatnonzero(np.isfinite(proba).all(axis=1)) if proba.size else []:
+        order = np.argsort(-proba[i], kind="stable")
+        n = int(np.searchsorted(np.cumsum(proba[i][order]), mass) + 1)
+        top = [f"{prefix}{x}" for x in names[order[:n]] if x not in NOT_CLASSIFIED]
+        out[i] = "|".join(top)
+    return out
 
 
 def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | None = None,
@@ -173,8 +196,8 @@ def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | N
             "events": events_url, "archive": archive_url, "columns": RANKED_COLUMNS},
             indent=1))
     events = eventstore.read_events(events_url)
-    classes = eventstore.read_classification(events_url, TASKS)
-    events["hred_class"] = _hred_class(classes, settings["reduction"]["category"])
+    r = settings["reduction"]
+    events["hred_class"] = hred_classes(events_url, r["category"], r.get("probability_mass"))
     known = truth(events, archive.read_movements(archive_url)) if archive_url else \
         pd.DataFrame({t: "" for t in TASKS}, index=events.index)
     for t in TASKS:

@@ -63,8 +63,11 @@ def save(model, folder: str | Path, task: str, fingerprint: str) -> Path:
     return out
 
 
-def load(folder: str | Path, fingerprint: str):
+def load(folder: str | Path, fingerprint: str | None):
     """Read a model saved by :func:`save`.
+
+    ``fingerprint`` is that of the events it must have been trained on; None loads it to
+    classify other events (new days), checking only the library versions.
 
     Raises
     ------
@@ -73,7 +76,7 @@ def load(folder: str | Path, fingerprint: str):
     """
     folder = Path(folder)
     meta = json.loads((folder / "model.json").read_text())
-    if meta["fingerprint"] != fingerprint:
+    if fingerprint is not None and meta["fingerprint"] != fingerprint:
         raise ModelMismatch(f"{folder}: trained on other events (fingerprint "
                             f"{meta['fingerprint'][:12]}, expected {fingerprint[:12]})")
     if meta["versions"] != _versions():

@@ -99,19 +99,30 @@ def write_table(table: pd.DataFrame, out: Path) -> tuple[Path, Path]:
     return csv, md
 
 
-def write_back(events_url: str, events: pd.DataFrame, inputs: EventInputs, out: Path,
-               name: str, fingerprint: str, threshold: float) -> None:
-    """Predictions of the saved ``name`` models for every event (``events`` and
-    ``inputs`` as :func:`cavebank.dataset.read_inputs` gives them), into the store."""
+def classify(events_url: str, models_dir: str | Path, name: str = "transformer",
+             threshold: float | None = None, fingerprint: str | None = None,
+             read: tuple[pd.DataFrame, EventInputs] | None = None) -> int:
+    """Predictions of the saved ``name`` models for every event of a store, written into
+    it: class (``unclassified`` below ``threshold``), confidence and the calibrated
+    probabilities of every class (see :func:`cavebank.eventstore.write_classification`).
+
+    ``fingerprint`` (the training events') is checked when given; None classifies any
+    events (new days). ``read`` is what :func:`read_inputs` returned, when at hand.
+    Returns the number of events.
+    """
+    threshold = load_config()["confidence_threshold"] if threshold is None else threshold
+    events, inputs = read or read_inputs(events_url)
     results = {}
     for task in TASKS:
-        m = models.load(out / task / name, fingerprint)
+        m = models.load(Path(models_dir) / task / name, fingerprint)
         proba = m.predict_proba(inputs)
         cls = m.classes_[np.argmax(proba, axis=1)].astype(object)
         conf = proba.max(axis=1)
         cls[conf < threshold] = "unclassified"
-        results[task] = (cls.astype(str), conf.astype(np.float32))
+        results[task] = (cls.astype(str), conf.astype(np.float32),
+                         (m.classes_.astype(str), proba.astype(np.float32)))
     eventstore.write_classification(events_url, events["day"].to_numpy(), results, name)
+    return len(events)
 
 
 def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MODELS),
@@ -132,6 +143,6 @@ def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MO
             rows.append(row)
     write_table(table1(rows), out)
     (out / "rows.json").write_text(pd.DataFrame(rows).to_json(orient="records", indent=2))
-    write_back(events_url, events, inputs, out, names[-1], data.fingerprint,
-               cfg["confidence_threshold"])
+    classify(events_url, out, names[-1], cfg["confidence_threshold"], data.fingerprint,
+             (events, inputs))
     return rows

@@ -39,9 +39,30 @@ def matched_inputs(tmp_path_factory, demo_bank):
     cls = np.where((known["arc"] != "") & (np.arange(len(events)) % 2 == 0), known["arc"],
                    "unclassified").astype(object)
     conf = np.where(cls == "unclassified", 0.3, 0.9)
+    names = np.array(["A", "B", "C", "D", "E", "F"])
+    proba = np.random.default_rng(1).dirichlet(np.ones(6) * 0.5, len(events)).astype(np.float32)
     eventstore.write_classification(events_url, events["day"].to_numpy(),
-                                    {"arc": (cls, conf)}, "test")
+                                    {"arc": (cls, conf, (names, proba))}, "test")
     return archive_url, events_url, demo_bank
+
+
+def test_probabilistic_reduction_takes_classes_up_to_the_mass(matched_inputs):
+    _, events_url, _ = matched_inputs
+    names, proba = eventstore.read_probabilities(events_url, "arc")
+    assert names == ["A", "B", "C", "D", "E", "F"]
+    plain = matching.hred_classes(events_url, "arc", None)
+    cls = eventstore.read_classification(events_url, ("arc",))["class_arc"]
+    assert list(plain) == ["" if c == "unclassified" else f"arc:{c}" for c in cls]
+    for mass in (0.3, 0.8, 1.0):
+        got = matching.hred_classes(events_url, "arc", mass)
+        for p, g in zip(proba, got, strict=True):
+            chosen = [c[4:] for c in g.split("|")]
+            # the most probable classes, in order, and no fewer than reach the mass
+            order = [names[k] for k in np.argsort(-p, kind="stable")]
+            assert chosen == order[:len(chosen)]
+            mass_taken = sum(p[names.index(c)] for c in chosen)
+            assert mass_taken >= min(mass, p.sum()) - 1e-6 or len(chosen) == 6
+            assert len(chosen) == 1 or mass_taken - p[names.index(chosen[-1])] < mass
 
 
 def small_settings(tmp_path, **over):
