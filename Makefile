@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 export DO_NOT_TRACK := 1
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
 
-.PHONY: run test bank bench bench-world catalog lint clean
+.PHONY: run serve test bank bench bench-world catalog lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -17,11 +17,12 @@ $(STAMP): pyproject.toml
 ## run: the main job on the embedded default (demo bank and demo world, local Dask,
 ## Prefect's embedded API)
 run: $(STAMP)
-	$(BIN)/cavebank bank build --space catalog/spaces/demo.yaml --out data/demo-bank.zarr --overwrite
-	$(BIN)/cavebank world generate --world catalog/worlds/demo.yaml --archive data/demo-archive \
-	    --overwrite
-	$(BIN)/cavebank inverse run --archive data/demo-archive --events data/demo-events.zarr \
-	    --overwrite
+	$(BIN)/cavebank pipeline run --config catalog/pipelines/demo.yaml --overwrite
+
+## serve: a prefect server on 127.0.0.1:4200 and the nightly, weekly and bank-refresh
+## deployments of the demo pipeline (Ctrl-C stops both)
+serve: $(STAMP)
+	$(BIN)/python -m flows.schedules --config catalog/pipelines/demo.yaml --start-server
 
 ## test: the whole test suite
 test: $(STAMP)
@@ -35,9 +36,10 @@ bank: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py
 	$(BIN)/python benchmarks/bench_detect.py
-	test -f data/demo-bank.zarr/zarr.json || $(BIN)/cavebank bank build \
-	    --space catalog/spaces/demo.yaml --out data/demo-bank.zarr
-	$(BIN)/python benchmarks/bench_match.py
+	test -f data/demo/bank.zarr/zarr.json || $(BIN)/cavebank bank build \
+	    --space catalog/spaces/demo.yaml --out data/demo/bank.zarr
+	$(BIN)/python benchmarks/bench_match.py --bank data/demo/bank.zarr \
+	    --events data/demo/events.zarr
 
 ## bench-world: the two-year default world (about 17 minutes, 5 GB of disk), then the
 ## inverse models over it

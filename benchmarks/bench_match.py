@@ -1,6 +1,6 @@
 """Pair scores per second of the sdist kernels against the literal definition.
 
-    python benchmarks/bench_match.py [--bank data/demo-bank.zarr] [--pairs 2000]
+    python benchmarks/bench_match.py [--bank data/demo/bank.zarr] [--pairs 2000]
 
 Realistic matrices: a short and a long recorded event (the events store's events at the
 10th and 90th percentile of row counts; without a store, bank matrices at those
@@ -89,8 +89,8 @@ def realistic_events(ds, events_url: str, rng: np.random.Generator
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--bank", default="data/demo-bank.zarr")
-    p.add_argument("--events", default="data/demo-events.zarr",
+    p.add_argument("--bank", default="data/demo/bank.zarr")
+    p.add_argument("--events", default="data/demo/events.zarr",
                    help="events store with recorded events (optional)")
     p.add_argument("--pairs", type=int, default=2000)
     p.add_argument("--literal", type=int, default=30, help="pairs scored by the literal sdist")

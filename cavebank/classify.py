@@ -134,8 +134,11 @@ class BoostClassifier(_Base):
         self.model_ = XGBClassifier(**self.params, random_state=self.seed, n_jobs=2,
                                     tree_method="hist", objective="multi:softprob",
                                     num_class=max(len(self.classes_), 2))
-        self.model_.fit(inputs.features, codes,
-                        sample_weight=_balanced_weights(codes, len(self.classes_)))
+        x, w = inputs.features, _balanced_weights(codes, len(self.classes_))
+        if len(self.classes_) == 1:     # XGBoost needs two classes: a weightless second
+            x, codes = np.vstack([x, x[:1]]), np.append(codes, 1)
+            w = np.append(w, 1e-9)
+        self.model_.fit(x, codes, sample_weight=w)
         return self
 
     def _raw_log_proba(self, inputs: EventInputs) -> np.ndarray:

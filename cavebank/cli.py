@@ -177,6 +177,39 @@ def _match_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _classify(args: argparse.Namespace) -> int:
+    from flows.train import classify_events
+
+    n = classify_events(events=args.events, models=args.models)
+    print(f"classified {n:,} events of {args.events}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from flows.report import write_report
+
+    matches = {}
+    for item in args.matches:
+        name, sep, folder = item.partition("=")
+        if not sep:
+            raise SystemExit(f"error: --matches wants NAME=FOLDER, got {item!r}")
+        matches[name] = folder
+    figures = write_report(events=args.events, archive=args.archive, models=args.models,
+                           matches=matches, out=args.out)
+    print(Path(figures["report"]).read_text())
+    print(f"report: {figures['report']}")
+    return 0
+
+
+def _pipeline_run(args: argparse.Namespace) -> int:
+    from flows.pipeline import pipeline
+
+    figures = pipeline(config=args.config, scheduler=args.scheduler, overwrite=args.overwrite)
+    print(Path(figures["report"]).read_text())
+    print(f"pipeline done in {figures['wall_s']:.0f} s; the report: {figures['report']}")
+    return 0
+
+
 def _scheduler_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
                    help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
@@ -267,6 +300,30 @@ def parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", required=True, help="folder for models and Table 1")
     tr.add_argument("--device", default="cpu", help="torch device of the Transformer")
     tr.set_defaults(fn=_train)
+
+    cl = stages.add_parser("classify", help="classify events with saved models (new days)")
+    cl.add_argument("--events", required=True)
+    cl.add_argument("--models", required=True, help="folder written by cavebank train")
+    cl.set_defaults(fn=_classify)
+
+    rp = stages.add_parser("report", help="Table 1 with CavePerception, group-rank PNGs")
+    rp.add_argument("--events", required=True)
+    rp.add_argument("--archive", required=True, help="for the movement log (labels)")
+    rp.add_argument("--models", required=True, help="folder written by cavebank train")
+    rp.add_argument("--matches", nargs="+", required=True, metavar="NAME=FOLDER",
+                    help="Table 1 row name and results store, e.g. CavePerception=data/m")
+    rp.add_argument("--out", required=True, help="report folder")
+    rp.set_defaults(fn=_report)
+
+    pl = stages.add_parser("pipeline", help="every stage, end to end (Algorithm 1)")
+    pl_cmd = pl.add_subparsers(dest="command", required=True)
+    i = pl_cmd.add_parser("run", help="bank, history, inverse, train, match, report")
+    i.add_argument("--config", default="catalog/pipelines/demo.yaml",
+                   help="pipeline YAML (default: catalog/pipelines/demo.yaml)")
+    _scheduler_option(i)
+    i.add_argument("--overwrite", action="store_true",
+                   help="replace stores made with other settings or code")
+    i.set_defaults(fn=_pipeline_run)
 
     ma = stages.add_parser("match", help="matching: every event against its H_red of the bank")
     ma_cmd = ma.add_subparsers(dest="command", required=True)

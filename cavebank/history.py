@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import datetime as dt
+from dataclasses import dataclass, replace
 
 from cavebank import archive
 from cavebank.field import Layout, load_layout
@@ -23,7 +24,8 @@ class HistoryPlan:
     pending: list[int]
 
 
-def plan_history(world_file: str, url: str, overwrite: bool = False) -> HistoryPlan:
+def plan_history(world_file: str, url: str, overwrite: bool = False,
+                 through: dt.date | None = None) -> HistoryPlan:
     """Load the world, create or check the archive, and list the days still to make.
 
     Parameters
@@ -31,6 +33,9 @@ def plan_history(world_file: str, url: str, overwrite: bool = False) -> HistoryP
     overwrite : bool
         Delete an archive whose days were made by another world configuration (or code)
         instead of refusing it.
+    through : date, optional
+        Extend the world to this day (the nightly schedule's previous day); days are
+        appended, the world's other settings stay.
 
     Raises
     ------
@@ -38,10 +43,12 @@ def plan_history(world_file: str, url: str, overwrite: bool = False) -> HistoryP
         If a complete day was made from another world configuration.
     """
     world = load_world(world_file)
+    if through is not None:
+        world = replace(world, days=max(world.days, (through - world.start_date).days + 1))
     layout = load_layout(world.layout)
     if overwrite and archive.exists(url):
         try:
-            plan_history(world_file, url)
+            plan_history(world_file, url, through=through)
         except archive.ArchiveMismatch:
             archive.delete(url)
     archive.create_archive(url, layout)

@@ -16,9 +16,10 @@ name and renamed, so a killed task leaves nothing half-written)::
           event_id (string), hypothesis (int32, bank index), distance (int32, sdist)
       ranked/<batch>.parquet        one row per event, see RANKED_COLUMNS
 
-``<batch>`` is the window's first day and a digest of the event ids it holds
-(``2024-01-01-1a2b3c4d``): a window whose events changed gets a new name and the old
-files are removed. A rerun skips what is written, so a killed run resumes and ends with
+``<batch>`` is the window's first day and a digest of the event ids it holds and the
+classes that restrict their H_red (``2024-01-01-1a2b3c4d``): a window whose events or
+classification changed (an appended day, a retrained classifier) gets a new name and the
+old files are removed. A rerun skips what is written, so a killed run resumes and ends with
 the files an uninterrupted run writes.
 """
 
@@ -67,9 +68,18 @@ class MatchMismatch(RuntimeError):
     """A results store made with other settings, bank, events or code."""
 
 
+def _merge(base: dict, over: dict) -> dict:
+    return {**base, **{k: _merge(base[k], v) if isinstance(v, dict) and
+                       isinstance(base.get(k), dict) else v for k, v in over.items()}}
+
+
 def load_settings(path: str | Path = SETTINGS) -> dict:
-    """``catalog/match.yaml``, checked."""
-    s = yaml.safe_load(Path(path).read_text())
+    """``catalog/match.yaml`` (or another file; ``base: OTHER.yaml`` inherits from
+    another and overrides it), checked."""
+    path = Path(path)
+    s = yaml.safe_load(path.read_text())
+    if "base" in s:
+        s = _merge(load_settings(path.parent / s.pop("base")), s)
     if s["reduction"]["category"] not in TASKS:
         raise ValueError(f"{path}: reduction.category must be one of {TASKS}")
     mass = s["reduction"].get("probability_mass")
@@ -129,14 +139,11 @@ def _digest(parts: list[str]) -> str:
 
 
 def fingerprint(settings: dict, bank_url: str, events_url: str) -> str:
-    """sha256 of the settings, the bank's and the events store's fingerprints, the
-    classifier that wrote the classes, and the code of the matching modules."""
-    root = eventstore._root(events_url, "r")
-    classified = sorted({str(root[f"days/{d.isoformat()}"].attrs.get("classified_by", ""))
-                         for d in eventstore.days(events_url)})
+    """sha256 of the settings, the bank's and the events store's fingerprints and the
+    code of the matching modules (the classes of the events enter each batch's name)."""
     code = b"".join(Path(cavebank.__file__).with_name(f).read_bytes() for f in _CODE)
     doc = {"settings": settings, "bank": bank.read_fingerprint(bank_url),
-           "events": eventstore.fingerprint_of(events_url), "classified_by": classified,
+           "events": eventstore.fingerprint_of(events_url),
            "code": hashlib.sha256(code).hexdigest()}
     return _digest([json.dumps(doc, sort_keys=True)])
 
@@ -210,7 +217,8 @@ def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | N
     start = np.array(start)
     for s in sorted(set(start)):
         mine = start == s
-        digest = _digest(list(events.loc[mine, "event_id"]))[:8]
+        digest = _digest(list(events.loc[mine, "event_id"] + "\t"
+                              + events.loc[mine, "hred_class"]))[:8]
         events.loc[mine, "batch"] = f"{s.isoformat()}-{digest}"
     coords = bank.read_coordinates(bank_url)
     chunk = bank.read_chunk_size(bank_url)

@@ -7,6 +7,7 @@ one, and raising ``days`` in the world file appends the new days.
 
 from __future__ import annotations
 
+import datetime as dt
 import time
 
 from prefect import flow, get_run_logger, task
@@ -18,8 +19,9 @@ from cavebank.compute import dask_client, map_with_progress
 
 
 @task(cache_policy=NO_CACHE)
-def plan(world_file: str, archive: str, overwrite: bool) -> history.HistoryPlan:
-    return history.plan_history(world_file, archive, overwrite)
+def plan(world_file: str, archive: str, overwrite: bool,
+         through: dt.date | None) -> history.HistoryPlan:
+    return history.plan_history(world_file, archive, overwrite, through)
 
 
 @task(cache_policy=NO_CACHE)
@@ -36,7 +38,7 @@ def generate_days(history_plan: history.HistoryPlan, scheduler: str | None) -> i
 
 @flow(name="generate-history")
 def generate_history(world: str, archive: str, scheduler: str | None = None,
-                     overwrite: bool = False) -> dict:
+                     overwrite: bool = False, through: dt.date | None = None) -> dict:
     """Fill ``archive`` with the readings and movement log of the world in ``world``.
 
     Parameters
@@ -49,10 +51,12 @@ def generate_history(world: str, archive: str, scheduler: str | None = None,
         Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else a LocalCluster).
     overwrite : bool
         Replace an archive made by another world configuration or code.
+    through : date, optional
+        Extend the world to this day (appending days).
     """
     logger = get_run_logger()
     t0 = time.perf_counter()
-    history_plan = plan(world, archive, overwrite)
+    history_plan = plan(world, archive, overwrite, through)
     logger.info("%s: %d days from %s, %d to generate", history_plan.world.name,
                 history_plan.world.days, history_plan.world.start_date,
                 len(history_plan.pending))

@@ -32,3 +32,12 @@ def train_models(events: str, archive: str, out: str, device: str = "cpu") -> li
         for r in rows])
     logger.info("Table 1 in %s", Path(out) / "table1.md")
     return rows
+
+
+@flow(name="classify")
+def classify_events(events: str, models: str) -> int:
+    """Classify every event of ``events`` with the saved Transformer models (new days of
+    the nightly schedule) and write classes and probabilities back."""
+    n = training.classify(events, models)
+    get_run_logger().info("classified %d events with %s", n, models)
+    return n

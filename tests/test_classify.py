@@ -44,6 +44,17 @@ def test_each_model_learns_a_separable_set(name):
     assert p.shape == (120, 3) and np.allclose(p.sum(axis=1), 1.0)
 
 
+@pytest.mark.parametrize("name", list(MODELS))
+def test_a_single_class_is_always_predicted(name):
+    """A task where every training event has one class (a small world's types, all
+    ``Unknown``) still fits and predicts it for every event."""
+    X, _ = separable(60)
+    m = MODELS[name](**SMALL[name]).fit(X.subset(np.arange(40)), np.array(["Unknown"] * 40))
+    test = X.subset(np.arange(40, 60))
+    assert m.predict(test).tolist() == ["Unknown"] * 20
+    assert m.predict_proba(test).shape == (20, 1)
+
+
 def test_majority_is_the_most_frequent_class():
     X, y = separable()
     y = y.copy()

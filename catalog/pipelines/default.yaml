@@ -1,0 +1,8 @@
+# The full run: the default bank (107,360 hypotheses) and the two-year default world.
+name: default
+space: catalog/spaces/default.yaml
+world: catalog/worlds/default.yaml
+data: data/default
+match: catalog/match.yaml
+probabilistic_match: catalog/match-probabilistic.yaml
+inbox: null

@@ -1,0 +1,135 @@
+"""Reports: Table 1 with the CavePerception rows, group-rank histograms (the paper's
+Fig. 3), the share of true classes in the first three group ranks, one page linking all.
+
+CavePerception is scored on the same test split (days apart) and the same labels as the
+classifiers of Table 1: its predicted type, cat17 and ARC are those of the matching's tie
+rule (:mod:`cavebank.ranking`); a predicted type outside the classifiers' type classes
+counts as ``Unknown``, the class those rare types carry in Table 1.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from cavebank import matching  # noqa: E402
+from cavebank.dataset import UNKNOWN_CLASS, load_labelled  # noqa: E402
+from cavebank.metrics import weighted_prf  # noqa: E402
+from cavebank.ranking import TASKS  # noqa: E402
+from cavebank.training import load_config, table1, write_table  # noqa: E402
+
+TASK_NAMES = {"type": "aircraft type", "cat17": "17 geometric categories", "arc": "ARC"}
+MAX_RANK = 20
+
+
+def test_labels(events_url: str, archive_url: str, cfg: dict | None = None) -> pd.DataFrame:
+    """The labelled events of Table 1's test split: ``event_id`` and one column per task."""
+    cfg = cfg or load_config()
+    data = load_labelled(events_url, archive_url, cfg["min_type_count"])
+    _, _, test = data.split(cfg["split"]["train_share"], cfg["split"]["val_share"])
+    return data.labels.iloc[test].reset_index(drop=True)
+
+
+def matched_test(matches: pd.DataFrame, labels: pd.DataFrame) -> pd.DataFrame:
+    """The matches of the test events, with their Table 1 labels (``label_<task>``)."""
+    m = labels.rename(columns={t: f"label_{t}" for t in TASKS}).merge(
+        matches, on="event_id", how="left", validate="one_to_one")
+    known_types = set(labels["type"])
+    m["predicted_type"] = m["predicted_type"].fillna("")
+    m.loc[~m["predicted_type"].isin(known_types), "predicted_type"] = UNKNOWN_CLASS
+    for t in ("cat17", "arc"):
+        m[f"predicted_{t}"] = m[f"predicted_{t}"].fillna("")
+    return m
+
+
+def rows(name: str, m: pd.DataFrame) -> list[dict]:
+    """Table 1 rows (weighted precision, recall, F1) of a matched test split."""
+    out = []
+    for t in TASKS:
+        p, r, f = weighted_prf(m[f"label_{t}"].to_numpy(), m[f"predicted_{t}"].to_numpy())
+        out.append({"model": name, "task": t, "precision": p, "recall": r, "f1": f})
+    return out
+
+
+def top3_share(m: pd.DataFrame, task: str) -> float:
+    """Share of events whose true class lies in group ranks 1 to 3."""
+    r = m[f"rank_{task}"].to_numpy()
+    r = r[r >= 0]
+    return float(np.mean((r >= 1) & (r <= 3))) if r.size else float("nan")
+
+
+def plot_group_ranks(m: pd.DataFrame, task: str, out: Path, title: str) -> Path:
+    """Histogram of the group rank of the true class (as in the paper's Fig. 3): ranks 1
+    to MAX_RANK, then the ranks beyond, then events whose true class is not in H_red."""
+    r = m[f"rank_{task}"].to_numpy()
+    r = r[r >= 0]
+    counts = [int((r == k).sum()) for k in range(1, MAX_RANK + 1)]
+    counts += [int((r > MAX_RANK).sum()), int((r == 0).sum())]
+    labels = [str(k) for k in range(1, MAX_RANK + 1)] + [f">{MAX_RANK}", "not in\nH_red"]
+    share = np.array(counts) / max(r.size, 1)
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    colors = ["tab:green"] * 3 + ["tab:blue"] * (MAX_RANK - 3) + ["tab:gray", "tab:red"]
+    ax.bar(range(len(counts)), share, color=colors)
+    ax.set_xticks(range(len(counts)), labels, fontsize=8)
+    ax.set_xlabel("group rank of the true class")
+    ax.set_ylabel("share of test events")
+    ax.set_title(f"{title}: {TASK_NAMES[task]} ({r.size:,} events, "
+                 f"{top3_share(m, task):.1%} in ranks 1-3)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def write_report(events_url: str, archive_url: str, models_dir: str | Path,
+                 matches: dict[str, str], out: str | Path) -> dict:
+    """Table 1 (the classifiers' rows from ``models_dir``, one CavePerception row per
+    results store in ``matches``: row name -> folder), the group-rank PNGs and shares of
+    every results store, and ``report.md`` linking them. Returns the figures."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    classifier_rows = pd.read_json(Path(models_dir) / "rows.json")
+    labels = test_labels(events_url, archive_url)
+    all_rows = classifier_rows[["model", "task", "precision", "recall", "f1"]] \
+        .to_dict("records")
+    figures: dict = {"n_test": len(labels), "stores": {}}
+    pngs = []
+    for name, folder in matches.items():
+        m = matched_test(matching.read_matches(folder), labels)
+        all_rows += rows(name, m)
+        slug = name.lower().replace(" ", "-").replace("(", "").replace(")", "")
+        f = {"mean_hred": float(m["n_hred"].mean()),
+             "hred_lacks_truth": {t: float((m[f"rank_{t}"] == 0).mean()) for t in TASKS}}
+        for t in TASKS:
+            f[f"top3_{t}"] = top3_share(m, t)
+            pngs.append((name, t, plot_group_ranks(m, t, out / f"group-rank-{slug}-{t}.png",
+                                                  name).name))
+        figures["stores"][name] = f
+    table = table1(all_rows)
+    csv, md = write_table(table, out)
+    figures["table1"] = {f"{m} {t}": float(table.loc[m, (t, "f1")])
+                         for m in table.index for t in TASKS}
+    lines = ["# CavePerception report", "",
+             f"Test split: {len(labels):,} labelled aircraft events (days apart from "
+             "training). Weighted precision, recall and F1.", "",
+             f"## Table 1 ([CSV]({csv.name}))", "", md.read_text(), "",
+             "## Group ranks of the true class", "",
+             "| results | " + " | ".join(f"{t} in ranks 1-3" for t in TASKS) + " | mean H_red |",
+             "|---|" + "---|" * (len(TASKS) + 1)]
+    for name, f in figures["stores"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{f[f'top3_{t}']:.1%}" for t in TASKS)
+                     + f" | {f['mean_hred']:,.0f} |")
+    lines.append("")
+    for name, t, png in pngs:
+        lines += [f"### {name}: {TASK_NAMES[t]}", "", f"![{name} {t}]({png})", ""]
+    lines += ["## Sources", "", f"- events: `{events_url}`", f"- archive: `{archive_url}`",
+              f"- models: `{models_dir}`"] + [f"- {n}: `{p}`" for n, p in matches.items()]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    figures["report"] = str(out / "report.md")
+    return figures

@@ -1,0 +1,31 @@
+"""Reports: Table 1 with the CavePerception rows, group-rank PNGs, one report page, and
+the same as Prefect Markdown and table artifacts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from prefect import flow, get_run_logger
+from prefect.artifacts import create_markdown_artifact, create_table_artifact
+
+from cavebank import report
+
+
+@flow(name="report")
+def write_report(events: str, archive: str, models: str, matches: dict[str, str],
+                 out: str) -> dict:
+    """Write ``out/report.md`` (Table 1 as Markdown and CSV, group-rank histograms).
+
+    Parameters
+    ----------
+    matches : dict
+        Table 1 row name -> results store of the matching (e.g. ``CavePerception``).
+    """
+    figures = report.write_report(events, archive, models, matches, out)
+    page = Path(figures["report"])
+    create_markdown_artifact(key="cave-perception-report", markdown=page.read_text(),
+                             description=f"report page: {page}")
+    create_table_artifact(key="table1-f1", table=[
+        {"row": k, "weighted_f1": round(v, 4)} for k, v in figures["table1"].items()])
+    get_run_logger().info("report: %s", page)
+    return figures

@@ -1,0 +1,123 @@
+"""The scheduled flows and their deployments: nightly (the previous day through detect,
+classify, match and the reports), weekly (retrain, rematch, report), and a bank refresh
+that rebuilds the bank when the catalog or space changed.
+
+    python -m flows.schedules [--config catalog/pipelines/demo.yaml] [--start-server]
+
+serves the three deployments against ``PREFECT_API_URL``, or against a ``prefect server``
+it starts on 127.0.0.1:4200 first (``--start-server``; ``make serve``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+from pathlib import Path
+
+import zarr
+from prefect import flow, get_run_logger, serve
+
+from cavebank import archive, bank
+from cavebank.hypotheses import load_space
+from cavebank.ingest import import_readings
+from cavebank.objects import load_objects
+from cavebank.pipeline import load_pipeline
+from cavebank.prefect_server import prefect_server
+from flows.bank import build_bank
+from flows.history import generate_history
+from flows.inverse import run_inverse
+from flows.pipeline import match_and_report
+from flows.train import classify_events, train_models
+
+#: cron strings (UTC): nightly after midnight, weekly on Sunday night, refresh hourly
+NIGHTLY_CRON = "30 1 * * *"
+WEEKLY_CRON = "0 3 * * 0"
+REFRESH_CRON = "15 * * * *"
+
+
+@flow(name="nightly")
+def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = None) -> dict:
+    """The previous day: import the inbox's readings files (or, for a synthetic world,
+    generate its next day), detect, classify with the saved models, match (only the
+    reopened window is redone) and update the reports."""
+    c = load_pipeline(config)
+    logger = get_run_logger()
+    if c.inbox:
+        for f in sorted(Path(c.inbox).glob("*")):
+            if f.suffix.lower() in (".csv", ".parquet"):
+                logger.info("%s", import_readings(f, c.archive).text())
+    else:
+        last = max(archive.days(c.archive), default=None) if archive.exists(c.archive) \
+            else None
+        through = last + dt.timedelta(days=1) if last else None
+        generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
+                         through=through)
+    run_inverse(archive=c.archive, events=c.events, scheduler=scheduler)
+    classify_events(events=c.events, models=c.models)
+    return match_and_report(config, scheduler, overwrite=False)
+
+
+@flow(name="weekly")
+def weekly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = None) -> dict:
+    """Retrain the classifiers on every labelled event, then rematch (windows whose
+    classes changed are redone) and update the reports."""
+    c = load_pipeline(config)
+    train_models(events=c.events, archive=c.archive, out=c.models)
+    return match_and_report(config, scheduler, overwrite=False)
+
+
+@flow(name="bank-refresh")
+def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
+                 scheduler: str | None = None) -> dict:
+    """Rebuild the bank when its catalog, space or code changed (its fingerprint differs
+    from the one the catalog gives now); then rematch and report when there is something
+    to match. Returns whether it rebuilt."""
+    c = load_pipeline(config)
+    objects = load_objects()
+    wanted = bank.plan_bank(load_space(c.space, objects), objects, space_file=c.space)
+    try:
+        current = bank.read_fingerprint(c.bank)
+    except (FileNotFoundError, zarr.errors.GroupNotFoundError, KeyError):
+        current = None
+    if current == wanted.fingerprint and not bank.pending_chunks(c.bank):
+        get_run_logger().info("bank %s is up to date", c.bank)
+        return {"rebuilt": False}
+    build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=True)
+    if Path(c.models).exists() and Path(c.events).exists():
+        match_and_report(config, scheduler, overwrite=True)
+    return {"rebuilt": True}
+
+
+def deployments(config: str) -> list:
+    """The three deployments of a pipeline configuration, with their cron schedules."""
+    params = {"config": config}
+    return [nightly.to_deployment(name="nightly", cron=NIGHTLY_CRON, parameters=params),
+            weekly.to_deployment(name="weekly", cron=WEEKLY_CRON, parameters=params),
+            bank_refresh.to_deployment(name="bank-refresh", cron=REFRESH_CRON,
+                                       parameters=params)]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", default="catalog/pipelines/demo.yaml")
+    p.add_argument("--start-server", action="store_true",
+                   help="start a prefect server on 127.0.0.1 first (stopped on exit)")
+    p.add_argument("--port", type=int, default=4200)
+    a = p.parse_args()
+    config = str(Path(a.config).resolve())
+    if not a.start_server:
+        serve(*deployments(config))
+        return
+    with prefect_server(a.port) as url:
+        print(f"prefect server: {url.removesuffix('/api')} (UI); serving nightly, weekly, "
+              f"bank-refresh of {config}", flush=True)
+        os.environ["PREFECT_API_URL"] = url
+        from prefect.settings import PREFECT_API_URL, temporary_settings
+        with temporary_settings({PREFECT_API_URL: url}):
+            serve(*deployments(config))
+
+
+if __name__ == "__main__":
+    main()
