@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 export DO_NOT_TRACK := 1
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
 
-.PHONY: run serve test bank bench bench-world catalog lint clean
+.PHONY: run serve test bank bench bench-world two-year catalog lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -47,6 +47,14 @@ bench-world: $(STAMP)
 	$(BIN)/python benchmarks/bench_world.py --archive data/default-archive
 	$(BIN)/python benchmarks/bench_detect.py --archive data/default-archive \
 	    --events data/default-events.zarr
+
+## two-year: the whole pipeline on the default bank and the two-year default world, into
+## data/default (about an hour here, 8 GB of disk); wall time and peak memory in
+## data/two-year.time
+two-year: $(STAMP)
+	mkdir -p data
+	/usr/bin/time -v -o data/two-year.time $(BIN)/cavebank pipeline run \
+	    --config catalog/pipelines/default.yaml
 
 ## catalog: rebuild catalog/aircraft.csv from the FAA Aircraft Characteristics Database
 catalog: $(STAMP)

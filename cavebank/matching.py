@@ -105,6 +105,7 @@ class MatchPlan:
     batches: list[str]
     blocks: list[tuple[int, int]]
     units: list[tuple[str, int]]
+    unit_pairs: dict[tuple[str, int], int] = field(default_factory=dict)
     pending_units: list[tuple[str, int]] = field(default_factory=list)
     pending_batches: list[str] = field(default_factory=list)
 
@@ -227,17 +228,19 @@ def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | N
     plan = MatchPlan(events_url, bank_url, out, settings, fp, bank.read_n_sensors(bank_url),
                      BankIndex(coords), events,
                      sorted(set(events["batch"])), blocks, [])
-    units = []
+    pairs: dict[tuple[str, int], int] = {}
     for b in plan.batches:
-        hit = np.zeros(len(blocks), bool)
+        count = np.zeros(len(blocks), np.int64)
         for h in plan.hred(events[events["batch"] == b]):
-            hit[np.unique(h // block)] = True
-        units += [(b, int(k)) for k in np.flatnonzero(hit)]
+            count += np.bincount(h // block, minlength=len(blocks))
+        pairs.update({(b, int(k)): int(count[k]) for k in np.flatnonzero(count)})
+    units = list(pairs)
     _remove_stale(root, set(plan.batches))
     pending_units = [u for u in units if not _unit_path(out, *u).exists()]
     pending_batches = [b for b in plan.batches if not _ranked_path(out, b).exists()]
     plan.index.clear()
-    return MatchPlan(**{**plan.__dict__, "units": units, "pending_units": pending_units,
+    return MatchPlan(**{**plan.__dict__, "units": units, "unit_pairs": pairs,
+                        "pending_units": pending_units,
                         "pending_batches": pending_batches})
 
 

@@ -42,10 +42,11 @@ def score_and_rank(match_plan: matching.MatchPlan, scheduler: str | None) -> int
     with dask_client(scheduler) as client:
         shared = client.scatter(match_plan, broadcast=True)
         if match_plan.pending_units:
+            total = sum(match_plan.unit_pairs.values())
+            todo = sum(match_plan.unit_pairs[u] for u in match_plan.pending_units)
             map_with_progress(client, _unit, match_plan.pending_units, shared,
-                              desc="matching units", total=len(match_plan.units),
-                              initial=len(match_plan.units) - len(match_plan.pending_units),
-                              unit="unit")
+                              desc="matching", total=total, initial=total - todo,
+                              unit="pair")
         map_with_progress(client, _batch, match_plan.pending_batches, shared,
                           desc="ranking", total=len(match_plan.events), unit="event")
     return len(match_plan.pending_units)

@@ -82,6 +82,7 @@ def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path):
     coords = bank.read_coordinates(bank_url)
     events = plan.events
     assert len(ranked) == len(events) and set(ranked["event_id"]) == set(events["event_id"])
+    assert sum(plan.unit_pairs.values()) == len(scores)      # the progress bar's total
     assert (events["hred_class"] != "").any() and (events["hred_class"] == "").any()
     rng = np.random.default_rng(0)
     tol = Tolerances(s["reduction"]["speed_tolerance_mps"], s["reduction"]["angle_tolerance_deg"])
