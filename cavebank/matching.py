@@ -367,6 +367,11 @@ def run_local(plan: MatchPlan) -> None:
         rank_batch(plan, b)
 
 
+def read_meta(out: str) -> dict:
+    """``matches.json`` of a results store: format, fingerprint, settings, inputs."""
+    return json.loads((Path(out) / "matches.json").read_text())
+
+
 def read_matches(out: str) -> pd.DataFrame:
     """All ranked events of a results store, in event order."""
     files = sorted((Path(out) / "ranked").glob("*.parquet"))

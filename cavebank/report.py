@@ -9,6 +9,7 @@ counts as ``Unknown``, the class those rare types carry in Table 1.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import matplotlib
@@ -18,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from cavebank import matching  # noqa: E402
+from cavebank import bank, eventstore, fusion, matching  # noqa: E402
 from cavebank.dataset import UNKNOWN_CLASS, load_labelled  # noqa: E402
 from cavebank.metrics import weighted_prf  # noqa: E402
 from cavebank.ranking import TASKS  # noqa: E402
@@ -28,12 +29,43 @@ TASK_NAMES = {"type": "aircraft type", "cat17": "17 geometric categories", "arc"
 MAX_RANK = 20
 
 
-def test_labels(events_url: str, archive_url: str, cfg: dict | None = None) -> pd.DataFrame:
-    """The labelled events of Table 1's test split: ``event_id`` and one column per task."""
+def split_labels(events_url: str, archive_url: str, cfg: dict | None = None
+                 ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The labelled events of Table 1's validation and test splits: ``event_id`` and one
+    column per task."""
     cfg = cfg or load_config()
     data = load_labelled(events_url, archive_url, cfg["min_type_count"])
-    _, _, test = data.split(cfg["split"]["train_share"], cfg["split"]["val_share"])
-    return data.labels.iloc[test].reset_index(drop=True)
+    _, val, test = data.split(cfg["split"]["train_share"], cfg["split"]["val_share"])
+    return (data.labels.iloc[val].reset_index(drop=True),
+            data.labels.iloc[test].reset_index(drop=True))
+
+
+def fused_rows(name: str, events_url: str, folder: str, val: pd.DataFrame,
+               test: pd.DataFrame) -> tuple[list[dict], dict]:
+    """Table 1 rows of the fused answer (weight chosen on ``val``, scored on ``test``)
+    and the chosen weights with their validation trials."""
+    coords = bank.read_coordinates(matching.read_meta(folder)["bank"])
+    bank_labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
+                   "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
+    order = {e: i for i, e in enumerate(eventstore.read_events(events_url)["event_id"])}
+    files = sorted((Path(folder) / "scores").glob("*/*.parquet"))
+    ids = list(val["event_id"]) + list(test["event_id"])
+    out, chosen = [], {}
+    for t in TASKS:
+        classes, proba = eventstore.read_probabilities(events_url, t)
+        if not classes:
+            raise ValueError(f"{events_url}: no class probabilities for {t}; run "
+                             f"cavebank classify first")
+        dist = fusion.class_distances(files, ids, fusion.class_codes(bank_labels[t], classes),
+                                      len(classes))
+        p = proba[[order[e] for e in ids]]
+        n = len(val)
+        lam, trials = fusion.choose_lambda(p[:n], dist[:n], val[t].to_numpy(), classes)
+        pred = fusion.predictions(p[n:], dist[n:], classes, lam).to_numpy()
+        pr, rc, f1 = weighted_prf(test[t].to_numpy(), pred)
+        out.append({"model": name, "task": t, "precision": pr, "recall": rc, "f1": f1})
+        chosen[t] = {"lambda": lam, "validation": trials}
+    return out, chosen
 
 
 def matched_test(matches: pd.DataFrame, labels: pd.DataFrame) -> pd.DataFrame:
@@ -95,16 +127,19 @@ def write_report(events_url: str, archive_url: str, models_dir: str | Path,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     classifier_rows = pd.read_json(Path(models_dir) / "rows.json")
-    labels = test_labels(events_url, archive_url)
+    val, labels = split_labels(events_url, archive_url)
     all_rows = classifier_rows[["model", "task", "precision", "recall", "f1"]] \
         .to_dict("records")
-    figures: dict = {"n_test": len(labels), "stores": {}}
+    figures: dict = {"n_test": len(labels), "n_validation": len(val), "stores": {}}
     pngs = []
-    for name, folder in matches.items():
+    for k, (name, folder) in enumerate(matches.items()):
         m = matched_test(matching.read_matches(folder), labels)
-        all_rows += rows(name, m)
+        fused, chosen = fused_rows(name, events_url, folder, val, labels)
+        all_rows += fused
+        if k == 0:
+            all_rows += rows(f"{name}: matching alone", m)
         slug = name.lower().replace(" ", "-").replace("(", "").replace(")", "")
-        f = {"mean_hred": float(m["n_hred"].mean()),
+        f = {"mean_hred": float(m["n_hred"].mean()), "fusion": chosen,
              "hred_lacks_truth": {t: float((m[f"rank_{t}"] == 0).mean()) for t in TASKS}}
         for t in TASKS:
             f[f"top3_{t}"] = top3_share(m, t)
@@ -130,6 +165,13 @@ def write_report(events_url: str, archive_url: str, models_dir: str | Path,
         lines += [f"### {name}: {TASK_NAMES[t]}", "", f"![{name} {t}]({png})", ""]
     lines += ["## Sources", "", f"- events: `{events_url}`", f"- archive: `{archive_url}`",
               f"- models: `{models_dir}`"] + [f"- {n}: `{p}`" for n, p in matches.items()]
+    lines += ["## Fusion weights (chosen on the validation split)", "",
+              "| results | " + " | ".join(TASKS) + " |", "|---|" + "---|" * len(TASKS)]
+    for name, f in figures["stores"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{f['fusion'][t]['lambda']:g}"
+                                               for t in TASKS) + " |")
+    lines.append("")
     (out / "report.md").write_text("\n".join(lines) + "\n")
+    (out / "figures.json").write_text(json.dumps(figures, indent=1, default=float))
     figures["report"] = str(out / "report.md")
     return figures
