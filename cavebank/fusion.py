@@ -63,9 +63,10 @@ def fuse(proba: np.ndarray, distances: np.ndarray, lam: float) -> np.ndarray:
     logp = np.log(np.maximum(np.nan_to_num(proba, nan=0.0), 1e-12))
     d_min = distances.min(axis=1, keepdims=True)
     has = np.isfinite(d_min[:, 0])
-    excess = (distances - d_min) / np.maximum(d_min, 1.0)
-    s = np.where(np.isfinite(distances), logp - lam * np.nan_to_num(excess, posinf=0.0),
-                 -np.inf)
+    finite = np.isfinite(distances)
+    base = np.where(has[:, None], d_min, 0.0)
+    excess = np.where(finite, distances - base, 0.0) / np.maximum(base, 1.0)
+    s = np.where(finite, logp - lam * excess, -np.inf)
     fused = np.argmax(s, axis=1)
     return np.where(has, fused, np.argmax(logp, axis=1))
 
