@@ -37,13 +37,20 @@ def class_codes(bank_labels: np.ndarray, classes: list[str]) -> np.ndarray:
     return np.array([index.get(str(x), unknown) for x in bank_labels], dtype=np.int64)
 
 
-def class_distances(score_files: list[Path], event_ids: list[str], codes: np.ndarray,
-                    n_classes: int) -> np.ndarray:
-    """(event, class) best sdist over each event's H_red (inf where H_red holds no
-    hypothesis of the class), for the events ``event_ids``, reading the matching's
-    score files one at a time."""
+def class_distances(score_files: list[Path], event_ids: list[str],
+                    codes: dict[str, np.ndarray], n_classes: dict[str, int]
+                    ) -> dict[str, np.ndarray]:
+    """Per task, the (event, class) best sdist over each event's H_red (inf where H_red
+    holds no hypothesis of the class), for the events ``event_ids``; the matching's score
+    files are read once, one at a time.
+
+    Parameters
+    ----------
+    codes : task -> :func:`class_codes` of the bank
+    n_classes : task -> number of classes
+    """
     row = {e: i for i, e in enumerate(event_ids)}
-    out = np.full((len(event_ids), n_classes), np.inf)
+    out = {t: np.full((len(event_ids), n_classes[t]), np.inf) for t in codes}
     for f in score_files:
         t = pq.read_table(f).to_pandas()
         r = t["event_id"].map(row)
@@ -51,10 +58,12 @@ def class_distances(score_files: list[Path], event_ids: list[str], codes: np.nda
         if not keep.any():
             continue
         ev = r[keep].to_numpy(np.int64)
-        cl = codes[t["hypothesis"].to_numpy(np.int64)[keep]]
+        hyp = t["hypothesis"].to_numpy(np.int64)[keep]
         d = t["distance"].to_numpy(np.float64)[keep]
-        ok = cl >= 0
-        np.minimum.at(out, (ev[ok], cl[ok]), d[ok])
+        for task, c in codes.items():
+            cl = c[hyp]
+            ok = cl >= 0
+            np.minimum.at(out[task], (ev[ok], cl[ok]), d[ok])
     return out
 
 

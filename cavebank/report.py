@@ -50,16 +50,21 @@ def fused_rows(name: str, events_url: str, folder: str, val: pd.DataFrame,
     order = {e: i for i, e in enumerate(eventstore.read_events(events_url)["event_id"])}
     files = sorted((Path(folder) / "scores").glob("*/*.parquet"))
     ids = list(val["event_id"]) + list(test["event_id"])
-    out, chosen = [], {}
-    for t in TASKS:
-        classes, proba = eventstore.read_probabilities(events_url, t)
+    probabilities = {t: eventstore.read_probabilities(events_url, t) for t in TASKS}
+    for t, (classes, _) in probabilities.items():
         if not classes:
             raise ValueError(f"{events_url}: no class probabilities for {t}; run "
                              f"cavebank classify first")
-        dist = fusion.class_distances(files, ids, fusion.class_codes(bank_labels[t], classes),
-                                      len(classes))
-        p = proba[[order[e] for e in ids]]
-        n = len(val)
+    dists = fusion.class_distances(
+        files, ids, {t: fusion.class_codes(bank_labels[t], c) for t, (c, _) in
+                     probabilities.items()},
+        {t: len(c) for t, (c, _) in probabilities.items()})
+    out, chosen = [], {}
+    rows_of = [order[e] for e in ids]
+    n = len(val)
+    for t in TASKS:
+        classes, proba = probabilities[t]
+        dist, p = dists[t], proba[rows_of]
         lam, trials = fusion.choose_lambda(p[:n], dist[:n], val[t].to_numpy(), classes)
         pred = fusion.predictions(p[n:], dist[n:], classes, lam).to_numpy()
         pr, rc, f1 = weighted_prf(test[t].to_numpy(), pred)

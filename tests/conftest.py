@@ -171,7 +171,11 @@ def dask_worker_processes():
             if p.poll() is None:
                 p.terminate()
         for p in [*workers, scheduler]:
-            p.wait(timeout=30)
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:      # a worker still closing: stop it
+                p.kill()
+                p.wait()
 
 
 @pytest.fixture

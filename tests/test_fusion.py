@@ -33,8 +33,11 @@ def test_class_distances_are_minima_over_the_score_files(tmp_path):
         e, h, d = zip(*rows, strict=True)
         pq.write_table(pa.table({"event_id": list(e), "hypothesis": pa.array(h, pa.int32()),
                                  "distance": pa.array(d, pa.int32())}), tmp_path / f"{k}.parquet")
-    got = fusion.class_distances(sorted(tmp_path.glob("*.parquet")), ["e1", "e2"], codes, 3)
-    np.testing.assert_array_equal(got, [[5, np.inf, 4], [8, 7, np.inf]])
+    got = fusion.class_distances(sorted(tmp_path.glob("*.parquet")), ["e1", "e2"],
+                                 {"type": codes, "one": np.zeros(4, np.int64)},
+                                 {"type": 3, "one": 1})
+    np.testing.assert_array_equal(got["type"], [[5, np.inf, 4], [8, 7, np.inf]])
+    np.testing.assert_array_equal(got["one"], [[4], [7]])
 
 
 def test_the_weight_is_the_best_on_the_labelled_events():
