@@ -151,9 +151,20 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _require(path: str | None, what: str, marker: str = "") -> None:
+    """Stop with a clear error when an input store or file is missing."""
+    if path is not None and not Path(path, marker).exists():
+        raise SystemExit(f"error: {what} {path} does not exist"
+                         + (f" (no {marker})" if marker else ""))
+
+
 def _match_run(args: argparse.Namespace) -> int:
     from flows.match import run_matching
 
+    _require(args.events, "events store", "zarr.json")
+    _require(args.bank, "bank", "zarr.json")
+    _require(args.archive, "archive")
+    _require(args.settings, "matching settings")
     summary = run_matching(events=args.events, bank=args.bank, out=args.out,
                            archive=args.archive, scheduler=args.scheduler,
                            overwrite=args.overwrite, settings=args.settings)
@@ -180,6 +191,8 @@ def _match_show(args: argparse.Namespace) -> int:
 def _classify(args: argparse.Namespace) -> int:
     from flows.train import classify_events
 
+    _require(args.events, "events store", "zarr.json")
+    _require(args.models, "models folder")
     n = classify_events(events=args.events, models=args.models)
     print(f"classified {n:,} events of {args.events}")
     return 0
@@ -188,11 +201,15 @@ def _classify(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from flows.report import write_report
 
+    _require(args.events, "events store", "zarr.json")
+    _require(args.archive, "archive")
+    _require(args.models, "models folder", "rows.json")
     matches = {}
     for item in args.matches:
         name, sep, folder = item.partition("=")
         if not sep:
             raise SystemExit(f"error: --matches wants NAME=FOLDER, got {item!r}")
+        _require(folder, f"results store of {name}", "matches.json")
         matches[name] = folder
     figures = write_report(events=args.events, archive=args.archive, models=args.models,
                            matches=matches, out=args.out)
@@ -204,6 +221,7 @@ def _report(args: argparse.Namespace) -> int:
 def _pipeline_run(args: argparse.Namespace) -> int:
     from flows.pipeline import pipeline
 
+    _require(args.config, "pipeline configuration")
     figures = pipeline(config=args.config, scheduler=args.scheduler, overwrite=args.overwrite)
     print(Path(figures["report"]).read_text())
     print(f"pipeline done in {figures['wall_s']:.0f} s; the report: {figures['report']}")
