@@ -219,18 +219,19 @@ def _runs_of(words: np.ndarray, offsets: np.ndarray, lengths: np.ndarray, n_sens
     return sensor, start, stop, run_offset, prefix, prefix_offset
 
 
-@numba.njit(cache=True, nogil=True)
-def _sdist_runs_pair(s_sensor, s_start, s_stop, s_prefix, e_start, e_stop, e_ptr, e_prefix,
-                     z: int, d: np.ndarray) -> int:
+@numba.njit(cache=True, nogil=True, inline="always")
+def _sdist_runs_pair(sensor, start, stop, r0: int, r1: int, prefix, p0: int, s_rows: int,
+                     e_start, e_stop, e_ptr, e_prefix, z: int, d: np.ndarray) -> int:
     """sdist of a simulation and an event from their runs.
 
-    The simulation's runs are walked in order; the event's runs of the same sensor are
+    The simulation's runs are ``sensor/start/stop[r0:r1]`` (walked in order), its row
+    prefix ``prefix[p0:p0 + s_rows + 1]``; the event's runs of sensor s are
     ``e_ptr[s]:e_ptr[s + 1]``. ``z`` zero rows pad the longer matrix on each side; ``d``
     is scratch of at least n_short + n_long + z + 2 entries. C(o) is accumulated as second
     differences over x = o + n_short (every ramp of a run pair starts at some
     o >= -n_short, so no impulse falls below index 0 and the loop has no branch).
     """
-    e_rows, s_rows = e_prefix.size - 1, s_prefix.size - 1
+    e_rows = e_prefix.size - 1
     event_short = e_rows <= s_rows
     a_rows, b_rows = (e_rows, s_rows) if event_short else (s_rows, e_rows)
     if a_rows == 0:
@@ -238,28 +239,45 @@ def _sdist_runs_pair(s_sensor, s_start, s_stop, s_prefix, e_start, e_stop, e_ptr
     n_off = b_rows - a_rows + 2 * z + 1                 # offsets o = -z .. b - a + z
     d[:a_rows + b_rows + z + 2] = 0
     base = a_rows + 1                                   # ramp(o - u) starts at d[u + base]
-    for j in range(s_sensor.size):
-        sn = s_sensor[j]
-        for i in range(e_ptr[sn], e_ptr[sn + 1]):
-            if event_short:
-                p, q, r, t = e_start[i], e_stop[i], s_start[j], s_stop[j]
-            else:
-                p, q, r, t = s_start[j], s_stop[j], e_start[i], e_stop[i]
-            # short run [p, q) against long run [r, t) at offset o:
-            # |[p, q) & [r - o, t - o)| = ramp(o-(r-q)) - ramp(o-(r-p))
-            #                             - ramp(o-(t-q)) + ramp(o-(t-p))
-            d[r - q + base] += 1
-            d[r - p + base] -= 1
-            d[t - q + base] -= 1
-            d[t - p + base] += 1
-    a_prefix, b_prefix = (e_prefix, s_prefix) if event_short else (s_prefix, e_prefix)
+    # short run [p, q) against long run [r, t) at offset o:
+    # |[p, q) & [r - o, t - o)| = ramp(o-(r-q)) - ramp(o-(r-p)) - ramp(o-(t-q)) + ramp(o-(t-p))
+    if event_short:
+        for j in range(r0, r1):
+            r, t = start[j] + base, stop[j] + base
+            for i in range(e_ptr[sensor[j]], e_ptr[sensor[j] + 1]):
+                p, q = e_start[i], e_stop[i]
+                d[r - q] += 1
+                d[r - p] -= 1
+                d[t - q] -= 1
+                d[t - p] += 1
+    else:
+        for j in range(r0, r1):
+            p, q = start[j], stop[j]
+            for i in range(e_ptr[sensor[j]], e_ptr[sensor[j] + 1]):
+                r, t = e_start[i] + base, e_stop[i] + base
+                d[r - q] += 1
+                d[r - p] -= 1
+                d[t - q] -= 1
+                d[t - p] += 1
     slope = 0
     cross = 0
     for x in range(a_rows - z):                         # offsets below -z
         slope += d[x]
         cross += slope
-    a_total = a_prefix[a_rows]
+    if event_short:
+        a_total = e_prefix[a_rows]
+    else:
+        a_total = prefix[p0 + a_rows]
+    b_prefix = prefix[p0:p0 + s_rows + 1] if event_short else e_prefix
     best = -1
+    if z == 0:                  # full-length diagonals: every window lies inside b
+        for x in range(n_off):
+            slope += d[x + a_rows]
+            cross += slope
+            total = a_total + b_prefix[x + a_rows] - b_prefix[x] - 2 * cross
+            if best < 0 or total < best:
+                best = total
+        return best
     for x in range(n_off):
         slope += d[x + a_rows - z]
         cross += slope
@@ -287,12 +305,12 @@ def _sdist_runs(e_sensor, e_start, e_stop, e_prefix, sensor, start, stop, run_of
     d = np.zeros(3 * longest + 2, np.int64)
     e_rows = e_prefix.size - 1
     for n, k in enumerate(which):
-        r0, r1 = run_offset[k], run_offset[k + 1]
-        sp = prefix[prefix_offset[k]:prefix_offset[k + 1]]
-        n_short = min(e_rows, sp.size - 1)
+        s_rows = prefix_offset[k + 1] - prefix_offset[k] - 1
+        n_short = min(e_rows, s_rows)
         z = 0 if min_overlap <= 0 else max(n_short - min_overlap, 0)
-        out[n] = _sdist_runs_pair(sensor[r0:r1], start[r0:r1], stop[r0:r1], sp, e_start,
-                                  e_stop, e_ptr, e_prefix, z, d)
+        out[n] = _sdist_runs_pair(sensor, start, stop, run_offset[k], run_offset[k + 1],
+                                  prefix, prefix_offset[k], s_rows, e_start, e_stop, e_ptr,
+                                  e_prefix, z, d)
     return out
 
 
