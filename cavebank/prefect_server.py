@@ -54,3 +54,5 @@ def prefect_server(port: int = 4200, home: str | None = None,
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+        if log is not subprocess.DEVNULL:
+            log.close()
