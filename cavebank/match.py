@@ -314,6 +314,45 @@ def _sdist_runs(e_sensor, e_start, e_stop, e_prefix, sensor, start, stop, run_of
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def _runs_of_matrix(m: np.ndarray):
+    """Runs of ones per column of one bool matrix (sorted by sensor, then start) and the
+    prefix sums of its row counts: the event's side of the ``runs`` kernel."""
+    n_rows, n_sensors = m.shape
+    count = 0
+    for s in range(n_sensors):
+        prev = False
+        for r in range(n_rows):
+            if m[r, s] and not prev:
+                count += 1
+            prev = m[r, s]
+    sensor = np.empty(count, np.int32)
+    start = np.empty(count, np.int32)
+    stop = np.empty(count, np.int32)
+    j = 0
+    for s in range(n_sensors):
+        prev = False
+        for r in range(n_rows):
+            on = m[r, s]
+            if on and not prev:
+                sensor[j] = s
+                start[j] = r
+            if prev and not on:
+                stop[j] = r
+                j += 1
+            prev = on
+        if prev:
+            stop[j] = n_rows
+            j += 1
+    prefix = np.zeros(n_rows + 1, np.int64)
+    for r in range(n_rows):
+        c = 0
+        for s in range(n_sensors):
+            c += m[r, s]
+        prefix[r + 1] = prefix[r] + c
+    return sensor, start, stop, prefix
+
+
 # --- prepared simulations ------------------------------------------------------------
 
 def packed_words(matrix: np.ndarray) -> np.ndarray:
@@ -490,9 +529,10 @@ def sdist_many(event: np.ndarray, sims: Sequence[np.ndarray] | SimulationSet,
         raise ValueError(f"min_overlap must be at least 1 row, got {min_overlap}")
     if kernel == "torch":
         return _sdist_torch(event, sims, which, m, device)
-    ev = SimulationSet.from_matrices([event], event.shape[1])
     if kernel == "bits":
-        return _sdist_bits(ev.words, sims.words, sims.offsets, sims.lengths, which, m)
-    return _sdist_runs(ev.run_sensor, ev.run_start, ev.run_stop, ev.prefix, sims.run_sensor,
-                       sims.run_start, sims.run_stop, sims.run_offset, sims.prefix,
-                       sims.prefix_offset, which, sims.n_sensors, m)
+        return _sdist_bits(packed_words(event), sims.words, sims.offsets, sims.lengths, which,
+                           m)
+    e_sensor, e_start, e_stop, e_prefix = _runs_of_matrix(np.ascontiguousarray(event))
+    return _sdist_runs(e_sensor, e_start, e_stop, e_prefix, sims.run_sensor, sims.run_start,
+                       sims.run_stop, sims.run_offset, sims.prefix, sims.prefix_offset, which,
+                       sims.n_sensors, m)
