@@ -9,11 +9,11 @@ from __future__ import annotations
 import time
 
 from prefect import flow, get_run_logger, task
-from prefect.artifacts import create_markdown_artifact
 from prefect.cache_policies import NO_CACHE
 
 from cavebank import archive, evaluation, eventstore, inverse
 from cavebank.compute import dask_client, map_with_progress
+from flows.artifacts import summary_artifact
 
 
 @task(cache_policy=NO_CACHE)
@@ -62,9 +62,6 @@ def run_inverse(archive: str, events: str, scheduler: str | None = None,
     figures = evaluate(archive, events)
     figures["processed_days"] = done
     figures["wall_s"] = round(time.perf_counter() - t0, 1)
-    create_markdown_artifact(
-        key="inverse-evaluation", description="inverse modeling against the movement log",
-        markdown="\n".join(["# Inverse modeling", "", "| figure | value |", "|---|---|"]
-                           + [f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |"
-                              for k, v in figures.items()]))
+    summary_artifact("inverse-evaluation", "Inverse modeling",
+                     "inverse modeling against the movement log", figures)
     return figures

@@ -11,12 +11,12 @@ import time
 
 import numpy as np
 from prefect import flow, get_run_logger, task
-from prefect.artifacts import create_markdown_artifact
 from prefect.cache_policies import NO_CACHE
 
 from cavebank import matching
 from cavebank.compute import dask_client, map_with_progress
 from cavebank.ranking import TASKS
+from flows.artifacts import summary_artifact
 
 
 @task(cache_policy=NO_CACHE)
@@ -93,9 +93,5 @@ def run_matching(events: str, bank: str, out: str, archive: str | None = None,
     summary = summarise(out)
     summary["scored_units"] = done
     summary["wall_s"] = round(time.perf_counter() - t0, 1)
-    create_markdown_artifact(
-        key="matching", description="matching the events against the bank",
-        markdown="\n".join(["# Matching", "", "| figure | value |", "|---|---|"]
-                           + [f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |"
-                              for k, v in summary.items()]))
+    summary_artifact("matching", "Matching", "matching the events against the bank", summary)
     return summary
