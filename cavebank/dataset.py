@@ -55,16 +55,22 @@ class LabelledEvents:
 
     def split(self, train_share: float = 0.6, val_share: float = 0.15
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Temporal split by day: the earliest days train, the next validate, the last
-        test. Returns index arrays."""
-        days = np.array(sorted(set(self.labels["day"])))
-        if len(days) < 3:
-            raise ValueError(f"a temporal split needs at least 3 days of events, got {len(days)}")
-        i = min(max(int(len(days) * train_share), 1), len(days) - 2)
-        j = min(max(int(len(days) * (train_share + val_share)), i + 1), len(days) - 1)
-        a, b = days[i], days[j]
-        d = self.labels["day"].to_numpy()
-        return np.flatnonzero(d < a), np.flatnonzero((d >= a) & (d < b)), np.flatnonzero(d >= b)
+        """:func:`temporal_split` of the labels."""
+        return temporal_split(self.labels, train_share, val_share)
+
+
+def temporal_split(labels: pd.DataFrame, train_share: float = 0.6, val_share: float = 0.15
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Temporal split by day: the earliest days train, the next validate, the last test.
+    Returns index arrays into ``labels`` (which has a ``day`` column)."""
+    days = np.array(sorted(set(labels["day"])))
+    if len(days) < 3:
+        raise ValueError(f"a temporal split needs at least 3 days of events, got {len(days)}")
+    i = min(max(int(len(days) * train_share), 1), len(days) - 2)
+    j = min(max(int(len(days) * (train_share + val_share)), i + 1), len(days) - 1)
+    a, b = days[i], days[j]
+    d = labels["day"].to_numpy()
+    return np.flatnonzero(d < a), np.flatnonzero((d >= a) & (d < b)), np.flatnonzero(d >= b)
 
 
 def read_inputs(events_url: str) -> tuple[pd.DataFrame, EventInputs]:
@@ -96,6 +102,23 @@ def truth(events: pd.DataFrame, log: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def label_events(events: pd.DataFrame, log: pd.DataFrame, min_type_count: int = 20
+                 ) -> tuple[np.ndarray, pd.DataFrame]:
+    """The events :func:`truth` knows (their indices) and their labels: ``arc``,
+    ``cat17``, ``type`` (``Unknown`` for types with fewer than ``min_type_count`` such
+    events), ``day``, ``event_id``."""
+    known = truth(events, log)
+    idx = np.flatnonzero((known["type"] != "").to_numpy())
+    known = known.iloc[idx].reset_index(drop=True)
+    ev = events.iloc[idx].reset_index(drop=True)
+    types = known["type"]
+    counts = types.value_counts()
+    types = types.where(types.map(counts) >= min_type_count, UNKNOWN_CLASS)
+    return idx, pd.DataFrame({"arc": known["arc"], "cat17": known["cat17"], "type": types,
+                              "day": ev["day"].to_numpy(),
+                              "event_id": ev["event_id"].to_numpy()})
+
+
 def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20,
                   read: tuple[pd.DataFrame, EventInputs] | None = None) -> LabelledEvents:
     """Join events to the movement log and keep the unambiguous, labelled aircraft.
@@ -105,15 +128,7 @@ def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20,
     :func:`read_inputs` returned for the store, when already at hand.
     """
     events, everything = read or read_inputs(events_url)
-    known = truth(events, archive.read_movements(archive_url))
-    idx = np.flatnonzero((known["type"] != "").to_numpy())
-    known = known.iloc[idx].reset_index(drop=True)
-    ev = events.iloc[idx].reset_index(drop=True)
-    types = known["type"]
-    counts = types.value_counts()
-    types = types.where(types.map(counts) >= min_type_count, UNKNOWN_CLASS)
-    labels = pd.DataFrame({"arc": known["arc"], "cat17": known["cat17"], "type": types,
-                           "day": ev["day"].to_numpy(), "event_id": ev["event_id"].to_numpy()})
+    idx, labels = label_events(events, archive.read_movements(archive_url), min_type_count)
     fp = hashlib.sha256((eventstore.fingerprint_of(events_url) or "").encode()
                         + "\n".join(labels["event_id"]).encode()).hexdigest()
     return LabelledEvents(everything.subset(idx), labels, fp)

@@ -19,8 +19,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from cavebank import bank, eventstore, fusion, matching  # noqa: E402
-from cavebank.dataset import UNKNOWN_CLASS, load_labelled  # noqa: E402
+from cavebank import archive, bank, eventstore, fusion, matching  # noqa: E402
+from cavebank.dataset import UNKNOWN_CLASS, label_events, temporal_split  # noqa: E402
 from cavebank.metrics import weighted_prf  # noqa: E402
 from cavebank.ranking import TASKS  # noqa: E402
 from cavebank.training import load_config, table1, write_table  # noqa: E402
@@ -32,12 +32,13 @@ MAX_RANK = 20
 def split_labels(events_url: str, archive_url: str, cfg: dict | None = None
                  ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The labelled events of Table 1's validation and test splits: ``event_id`` and one
-    column per task."""
+    column per task (only the events table and the log are read, not the classifiers'
+    inputs)."""
     cfg = cfg or load_config()
-    data = load_labelled(events_url, archive_url, cfg["min_type_count"])
-    _, val, test = data.split(cfg["split"]["train_share"], cfg["split"]["val_share"])
-    return (data.labels.iloc[val].reset_index(drop=True),
-            data.labels.iloc[test].reset_index(drop=True))
+    _, labels = label_events(eventstore.read_events(events_url),
+                             archive.read_movements(archive_url), cfg["min_type_count"])
+    _, val, test = temporal_split(labels, cfg["split"]["train_share"], cfg["split"]["val_share"])
+    return labels.iloc[val].reset_index(drop=True), labels.iloc[test].reset_index(drop=True)
 
 
 def fused_rows(name: str, events_url: str, folder: str, val: pd.DataFrame,
