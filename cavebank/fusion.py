@@ -4,15 +4,17 @@ model's matching evidence, combined.
 For an event and a task (type, cat17, ARC), every class c of the classifier has a
 probability p(c) (calibrated, written back as ``proba_<task>``) and, when H_red holds
 hypotheses of c, a best distance d_c (the smallest sdist over them; a bank type outside
-the classifier's type classes counts for ``Unknown``). The fused score is
+the classifier's type classes counts for ``Unknown``). The matching's evidence
+P_m(c | event) is the calibrated conditional logit of :mod:`cavebank.evidence`, fit on the
+training split. The fused score is
 
-    s(c) = log p(c) - lam * (d_c - d_min) / max(d_min, 1)
+    s(c) = log p(c) + mu * log P_m(c | event)
 
-over the classes that H_red holds (H_red = H_sim ∩ H_real: the others are ruled out),
-d_min the event's smallest distance; the answer is the class of largest s. lam = 0 is the
-classifier restricted to H_red; large lam is the matching's best class. lam is chosen on
-the validation split (days apart from the test split) by weighted F1, never on the test.
-An event with an empty H_red keeps the classifier's answer.
+over the classes that H_red holds (H_red = H_sim ∩ H_real: the others are ruled out).
+mu = 0 is the classifier restricted to H_red; large mu is the calibrated matching's best
+class. mu is chosen on the validation split (days apart from training and test) by
+weighted F1, never on the test. An event with an empty H_red keeps the classifier's
+answer.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import pyarrow.parquet as pq
 from cavebank.dataset import UNKNOWN_CLASS
 from cavebank.metrics import weighted_prf
 
-LAMBDAS = (0.0, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+WEIGHTS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 5.0)
 
 
 def class_codes(bank_labels: np.ndarray, classes: list[str]) -> np.ndarray:
@@ -67,31 +69,50 @@ def class_distances(score_files: list[Path], event_ids: list[str],
     return out
 
 
-def fuse(proba: np.ndarray, distances: np.ndarray, lam: float) -> np.ndarray:
-    """Index of the fused class of every event (see the module docstring)."""
+def fuse(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:
+    """Index of the fused class of every event (see the module docstring).
+
+    Parameters
+    ----------
+    proba : (n_events, n_classes) classifier probabilities.
+    log_evidence : (n_events, n_classes) log P_m(c | event), -inf where H_red holds no
+        hypothesis of c (:meth:`cavebank.evidence.MatchingEvidence.log_proba`).
+    mu : weight of the matching evidence.
+    """
     logp = np.log(np.maximum(np.nan_to_num(proba, nan=0.0), 1e-12))
-    d_min = distances.min(axis=1, keepdims=True)
-    has = np.isfinite(d_min[:, 0])
-    finite = np.isfinite(distances)
-    base = np.where(has[:, None], d_min, 0.0)
-    excess = np.where(finite, distances - base, 0.0) / np.maximum(base, 1.0)
-    s = np.where(finite, logp - lam * excess, -np.inf)
-    fused = np.argmax(s, axis=1)
-    return np.where(has, fused, np.argmax(logp, axis=1))
+    held = np.isfinite(log_evidence)
+    s = np.where(held, logp + mu * np.where(held, log_evidence, 0.0), -np.inf)
+    return np.where(held.any(axis=1), np.argmax(s, axis=1), np.argmax(logp, axis=1))
 
 
-def choose_lambda(proba: np.ndarray, distances: np.ndarray, truth: np.ndarray,
-                  classes: list[str], lambdas: tuple[float, ...] = LAMBDAS
+def choose_weight(proba: np.ndarray, log_evidence: np.ndarray, truth: np.ndarray,
+                  classes: list[str], weights: tuple[float, ...] = WEIGHTS
                   ) -> tuple[float, list[dict]]:
-    """The lam of best weighted F1 (the smallest on ties) on labelled events."""
+    """The mu of best weighted F1 (the smallest on ties) on labelled events."""
     names = np.array(classes, dtype=object)
-    trials = [{"lam": lam, "f1": weighted_prf(truth, names[fuse(proba, distances, lam)])[2]}
-              for lam in lambdas]
-    best = max(trials, key=lambda t: (t["f1"], -t["lam"]))
-    return best["lam"], trials
+    trials = [{"mu": mu, "f1": weighted_prf(truth, names[fuse(proba, log_evidence, mu)])[2]}
+              for mu in weights]
+    best = max(trials, key=lambda t: (t["f1"], -t["mu"]))
+    return best["mu"], trials
 
 
-def predictions(proba: np.ndarray, distances: np.ndarray, classes: list[str],
-                lam: float) -> pd.Series:
+def predictions(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str],
+                mu: float) -> pd.Series:
     """The fused class names."""
-    return pd.Series(np.array(classes, dtype=object)[fuse(proba, distances, lam)])
+    return pd.Series(np.array(classes, dtype=object)[fuse(proba, log_evidence, mu)])
+
+
+def matching_alone(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str]
+                   ) -> pd.Series:
+    """The calibrated matching's best class (the classifier's where H_red is empty)."""
+    logp = np.log(np.maximum(np.nan_to_num(proba, nan=0.0), 1e-12))
+    held = np.isfinite(log_evidence).any(axis=1)
+    best = np.where(held, np.argmax(log_evidence, axis=1),
+                    np.argmax(logp, axis=1))
+    return pd.Series(np.array(classes, dtype=object)[best])
+
+
+def truth_index(truth: np.ndarray, classes: list[str]) -> np.ndarray:
+    """Index of each true class among ``classes`` (-1 for a class the classifier lacks)."""
+    index = {c: i for i, c in enumerate(classes)}
+    return np.array([index.get(str(t), -1) for t in truth], dtype=np.int64)

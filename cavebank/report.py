@@ -2,8 +2,10 @@
 Fig. 3), the share of true classes in the first three group ranks, one page linking all.
 
 CavePerception is scored on the same test split (days apart) and the same labels as the
-classifiers of Table 1: its predicted type, cat17 and ARC are those of the matching's tie
-rule (:mod:`cavebank.ranking`); a predicted type outside the classifiers' type classes
+classifiers of Table 1. Its answer is the fusion of :mod:`cavebank.fusion` (matching
+evidence fit on the training split, its weight chosen on the validation split); the
+"matching alone" rows are the matching's tie rule (:mod:`cavebank.ranking`) and the
+calibrated evidence's best class. A predicted type outside the classifiers' type classes
 counts as ``Unknown``, the class those rare types carry in Table 1.
 """
 
@@ -19,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from cavebank import archive, bank, eventstore, fusion, matching  # noqa: E402
+from cavebank import archive, bank, eventstore, evidence, fusion, matching  # noqa: E402
 from cavebank.dataset import UNKNOWN_CLASS, label_events, temporal_split  # noqa: E402
 from cavebank.metrics import weighted_prf  # noqa: E402
 from cavebank.ranking import TASKS  # noqa: E402
@@ -30,27 +32,29 @@ MAX_RANK = 20
 
 
 def split_labels(events_url: str, archive_url: str, cfg: dict | None = None
-                 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The labelled events of Table 1's validation and test splits: ``event_id`` and one
-    column per task (only the events table and the log are read, not the classifiers'
-    inputs)."""
+                 ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """The labelled events of Table 1's training, validation and test splits:
+    ``event_id`` and one column per task (only the events table and the log are read,
+    not the classifiers' inputs)."""
     cfg = cfg or load_config()
     _, labels = label_events(eventstore.read_events(events_url),
                              archive.read_movements(archive_url), cfg["min_type_count"])
-    _, val, test = temporal_split(labels, cfg["split"]["train_share"], cfg["split"]["val_share"])
-    return labels.iloc[val].reset_index(drop=True), labels.iloc[test].reset_index(drop=True)
+    splits = temporal_split(labels, cfg["split"]["train_share"], cfg["split"]["val_share"])
+    train, val, test = (labels.iloc[i].reset_index(drop=True) for i in splits)
+    return train, val, test
 
 
-def fused_rows(name: str, events_url: str, folder: str, val: pd.DataFrame,
-               test: pd.DataFrame) -> tuple[list[dict], dict]:
-    """Table 1 rows of the fused answer (weight chosen on ``val``, scored on ``test``)
-    and the chosen weights with their validation trials."""
+def fused_rows(name: str, events_url: str, folder: str, train: pd.DataFrame,
+               val: pd.DataFrame, test: pd.DataFrame) -> tuple[list[dict], list[dict], dict]:
+    """Table 1 rows of the fused answer and of the calibrated matching alone (evidence fit
+    on ``train``, weight chosen on ``val``, both scored on ``test``), and the fitted
+    evidence with the chosen weights and their validation trials."""
     coords = bank.read_coordinates(matching.read_meta(folder)["bank"])
     bank_labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
                    "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
     order = {e: i for i, e in enumerate(eventstore.read_events(events_url)["event_id"])}
     files = sorted((Path(folder) / "scores").glob("*/*.parquet"))
-    ids = list(val["event_id"]) + list(test["event_id"])
+    ids = list(train["event_id"]) + list(val["event_id"]) + list(test["event_id"])
     probabilities = {t: eventstore.read_probabilities(events_url, t) for t in TASKS}
     for t, (classes, _) in probabilities.items():
         if not classes:
@@ -60,18 +64,26 @@ def fused_rows(name: str, events_url: str, folder: str, val: pd.DataFrame,
         files, ids, {t: fusion.class_codes(bank_labels[t], c) for t, (c, _) in
                      probabilities.items()},
         {t: len(c) for t, (c, _) in probabilities.items()})
-    out, chosen = [], {}
+    fused, alone, chosen = [], [], {}
     rows_of = [order[e] for e in ids]
-    n = len(val)
+    n_tr, n_va = len(train), len(val)
+    va, te = slice(n_tr, n_tr + n_va), slice(n_tr + n_va, None)
     for t in TASKS:
         classes, proba = probabilities[t]
         dist, p = dists[t], proba[rows_of]
-        lam, trials = fusion.choose_lambda(p[:n], dist[:n], val[t].to_numpy(), classes)
-        pred = fusion.predictions(p[n:], dist[n:], classes, lam).to_numpy()
-        pr, rc, f1 = weighted_prf(test[t].to_numpy(), pred)
-        out.append({"model": name, "task": t, "precision": pr, "recall": rc, "f1": f1})
-        chosen[t] = {"lambda": lam, "validation": trials}
-    return out, chosen
+        model = evidence.fit(dist[:n_tr], fusion.truth_index(train[t].to_numpy(), classes),
+                             len(classes))
+        log_ev = model.log_proba(dist)
+        mu, trials = fusion.choose_weight(p[va], log_ev[va], val[t].to_numpy(), classes)
+        y = test[t].to_numpy()
+        for out, pred in ((fused, fusion.predictions(p[te], log_ev[te], classes, mu)),
+                          (alone, fusion.matching_alone(p[te], log_ev[te], classes))):
+            pr, rc, f1 = weighted_prf(y, pred.to_numpy())
+            out.append({"task": t, "precision": pr, "recall": rc, "f1": f1})
+        chosen[t] = {"mu": mu, "validation": trials, "evidence_weights":
+                     model.weights.tolist(), "evidence_fit_events": model.n_fit}
+    return ([dict(r, model=name) for r in fused],
+            [dict(r, model=f"{name}: matching alone, calibrated") for r in alone], chosen)
 
 
 def matched_test(matches: pd.DataFrame, labels: pd.DataFrame) -> pd.DataFrame:
@@ -133,17 +145,18 @@ def write_report(events_url: str, archive_url: str, models_dir: str | Path,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     classifier_rows = pd.read_json(Path(models_dir) / "rows.json")
-    val, labels = split_labels(events_url, archive_url)
+    train, val, labels = split_labels(events_url, archive_url)
     all_rows = classifier_rows[["model", "task", "precision", "recall", "f1"]] \
         .to_dict("records")
-    figures: dict = {"n_test": len(labels), "n_validation": len(val), "stores": {}}
+    figures: dict = {"n_test": len(labels), "n_validation": len(val), "n_train": len(train),
+                     "stores": {}}
     pngs = []
     for k, (name, folder) in enumerate(matches.items()):
         m = matched_test(matching.read_matches(folder), labels)
-        fused, chosen = fused_rows(name, events_url, folder, val, labels)
+        fused, alone, chosen = fused_rows(name, events_url, folder, train, val, labels)
         all_rows += fused
         if k == 0:
-            all_rows += rows(f"{name}: matching alone", m)
+            all_rows += rows(f"{name}: matching alone", m) + alone
         slug = name.lower().replace(" ", "-").replace("(", "").replace(")", "")
         f = {"mean_hred": float(m["n_hred"].mean()), "fusion": chosen,
              "hred_lacks_truth": {t: float((m[f"rank_{t}"] == 0).mean()) for t in TASKS}}
@@ -171,10 +184,11 @@ def write_report(events_url: str, archive_url: str, models_dir: str | Path,
         lines += [f"### {name}: {TASK_NAMES[t]}", "", f"![{name} {t}]({png})", ""]
     lines += ["## Sources", "", f"- events: `{events_url}`", f"- archive: `{archive_url}`",
               f"- models: `{models_dir}`"] + [f"- {n}: `{p}`" for n, p in matches.items()]
-    lines += ["## Fusion weights (chosen on the validation split)", "",
+    lines += ["## Fusion weights mu (evidence fit on the training split, mu chosen on the "
+              "validation split)", "",
               "| results | " + " | ".join(TASKS) + " |", "|---|" + "---|" * len(TASKS)]
     for name, f in figures["stores"].items():
-        lines.append(f"| {name} | " + " | ".join(f"{f['fusion'][t]['lambda']:g}"
+        lines.append(f"| {name} | " + " | ".join(f"{f['fusion'][t]['mu']:g}"
                                                for t in TASKS) + " |")
     lines.append("")
     (out / "report.md").write_text("\n".join(lines) + "\n")

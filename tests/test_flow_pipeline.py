@@ -45,7 +45,8 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space):
     table = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
     assert list(table.index) == ["Random", "RF", "XGBoost", "Transformer", "CavePerception",
                                  "CavePerception (probabilistic H_red)",
-                                 "CavePerception: matching alone"]
+                                 "CavePerception: matching alone",
+                                 "CavePerception: matching alone, calibrated"]
     assert ((table >= 0) & (table <= 1)).all().all()
     for png in page.parent.glob("group-rank-*.png"):
         assert png.stat().st_size > 5000
