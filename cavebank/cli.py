@@ -188,6 +188,23 @@ def _match_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fidelity(args: argparse.Namespace) -> int:
+    from cavebank.fidelity import summary, true_motion_ranks
+
+    _require(args.events, "events store", "zarr.json")
+    _require(args.archive, "archive")
+    for f in (args.space, args.geometry):
+        _require(f, "file")
+    ranks = true_motion_ranks(args.events, args.archive, args.space, args.n, args.seed,
+                              args.geometry)
+    if args.out:
+        ranks.to_csv(args.out, index=False)
+    for k, v in summary(ranks).items():
+        print(f"{k:>16}: {v:.3f}")
+    print(f"{len(ranks)} events" + (f", per event: {args.out}" if args.out else ""))
+    return 0
+
+
 def _classify(args: argparse.Namespace) -> int:
     from flows.train import classify_events
 
@@ -342,6 +359,19 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument("--overwrite", action="store_true",
                    help="replace stores made with other settings or code")
     i.set_defaults(fn=_pipeline_run)
+
+    fi = stages.add_parser("fidelity", help="the forward model against labelled events at "
+                           "their true motion (group ranks of the true classes)")
+    fi.add_argument("--events", required=True, help="events store (Zarr)")
+    fi.add_argument("--archive", required=True, help="archive (its movement log)")
+    fi.add_argument("--space", default="catalog/spaces/default.yaml",
+                    help="hypothesis space: sensor model and types (default: %(default)s)")
+    fi.add_argument("--geometry", default="catalog/geometry.yaml",
+                    help="forward-model geometry and magnetics (default: %(default)s)")
+    fi.add_argument("-n", type=int, default=60, help="events sampled (default: 60)")
+    fi.add_argument("--seed", type=int, default=0, help="seed of the sample")
+    fi.add_argument("--out", help="CSV of the per-event ranks")
+    fi.set_defaults(fn=_fidelity)
 
     ma = stages.add_parser("match", help="matching: every event against its H_red of the bank")
     ma_cmd = ma.add_subparsers(dest="command", required=True)

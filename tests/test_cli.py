@@ -10,7 +10,8 @@ from cavebank.cli import main, parser
 STAGES = [["catalog", "build"], ["catalog", "check"], ["bank", "build"], ["bank", "info"],
           ["bank", "plot"], ["world", "generate"], ["archive", "import"], ["archive", "info"],
           ["archive", "plot"], ["inverse", "run"], ["inverse", "evaluate"], ["train"],
-          ["classify"], ["report"], ["pipeline", "run"], ["match", "run"], ["match", "show"]]
+          ["classify"], ["report"], ["pipeline", "run"], ["match", "run"], ["match", "show"],
+          ["fidelity"]]
 
 
 @pytest.mark.parametrize("argv", STAGES, ids=" ".join)
@@ -30,6 +31,7 @@ def test_the_parser_knows_every_stage():
     (["match", "run", "--events", "/no/events.zarr", "--bank", "/no/bank.zarr", "--out", "x"],
      "events store /no/events.zarr does not exist"),
     (["classify", "--events", "/no/e.zarr", "--models", "m"], "events store /no/e.zarr"),
+    (["fidelity", "--events", "/no/e.zarr", "--archive", "a"], "events store /no/e.zarr"),
     (["pipeline", "run", "--config", "/no/pipeline.yaml"],
      "pipeline configuration /no/pipeline.yaml does not exist"),
 ])

@@ -1,0 +1,101 @@
+"""Forward-model fidelity: how well the forward model explains recorded events when the
+motion is known exactly.
+
+For labelled aircraft events (one movement each, a catalog type), every catalog type is
+simulated at the logged motion of the event's movement (direction, speed at the field,
+angle, offset) with the sensor model of a hypothesis space and the geometry of a
+``geometry.yaml``; the event is ranked against those simulations by sdist as the
+matching would rank it (dissimilarity groups, :func:`cavebank.ranking.rank_event`). The
+share of true classes in group ranks 1-3 then measures the forward model alone, free of
+motion estimation, the bank's grid and H_red: the figure to compare forward-model
+calibrations by (each costs seconds, a bank rebuild and rematch minutes).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from cavebank import archive, eventstore
+from cavebank.bank import sensor_model
+from cavebank.evaluation import assign
+from cavebank.field import load_layout
+from cavebank.hypotheses import load_space
+from cavebank.match import sdist_many
+from cavebank.objects import CATALOG, load_objects
+from cavebank.ranking import TASKS, rank_event
+from cavebank.simulate import Motion, simulate
+
+
+def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
+                      types: set[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """A random sample of ``n`` events that overlap exactly one movement, of an aircraft
+    of a known (catalog) type: the events' rows and their movements' log rows."""
+    events = eventstore.read_events(events_url)
+    log = archive.read_movements(archive_url)
+    a = assign(events, log)
+    ok = ((a["movement"] >= 0) & (a["n_overlapping"] == 1)).to_numpy()
+    ev = events[ok].reset_index(drop=True)
+    mv = log.iloc[a["movement"].to_numpy()[ok]].reset_index(drop=True)
+    keep = (mv["kind"] == "aircraft").to_numpy().copy()
+    if types is not None:
+        keep &= mv["object"].isin(types).to_numpy()
+    ev, mv = ev[keep].reset_index(drop=True), mv[keep].reset_index(drop=True)
+    pick = np.sort(np.random.default_rng(seed).choice(len(ev), min(n, len(ev)), replace=False))
+    return ev.iloc[pick].reset_index(drop=True), mv.iloc[pick].reset_index(drop=True)
+
+
+def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
+                      n: int = 60, seed: int = 0,
+                      geometry_yaml: str | Path = CATALOG / "geometry.yaml") -> pd.DataFrame:
+    """Group ranks of the true type, cat17 and ARC among all catalog types simulated at
+    each sampled event's true motion.
+
+    Parameters
+    ----------
+    space_path : hypothesis space YAML (its layout, sensor model, start position, seed)
+    n, seed : sample size and its seed (:func:`labelled_aircraft`)
+    geometry_yaml : forward-model geometry and magnetics
+
+    Returns
+    -------
+    DataFrame, one row per event: ``event_id``, ``type``, ``n_ones`` (activated cells of
+    the event), ``d_true`` (sdist to the true type's simulation), ``d_min``, ``nearest``
+    (the type of smallest sdist) and ``rank_<task>`` (1 = the nearest group).
+    """
+    objects = load_objects(geometry_yaml=Path(geometry_yaml))
+    space = load_space(space_path, objects)
+    layout, model = load_layout(space.layout), sensor_model(space, Path(geometry_yaml))
+    ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types))
+    types = np.array(space.types)
+    labels = {"type": types,
+              "cat17": np.array([str(objects[t].record.get("cat17", "")) for t in types]),
+              "arc": np.array([str(objects[t].record.get("arc", "")) for t in types])}
+    out = []
+    rows = tqdm(mv.itertuples(index=False), total=len(mv), desc="events", unit="event")
+    for k, m in enumerate(rows):
+        event = eventstore.activation(events_url, ev["event_id"][k])
+        motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
+                        space.start_position)
+        sims = [simulate(objects[t], layout, motion, model,
+                         np.random.default_rng([space.seed, i])) for i, t in enumerate(types)]
+        d = sdist_many(event, sims)
+        truth = {task: labels[task][types == m.object][0] for task in TASKS}
+        r = rank_event(np.arange(types.size), d, labels, truth, top_k=1)
+        out.append({"event_id": ev["event_id"][k], "type": m.object,
+                    "n_ones": int(event.sum()), "d_true": int(d[types == m.object][0]),
+                    "d_min": int(d.min()), "nearest": str(types[r.top_hypotheses[0]]),
+                    **{f"rank_{t}": r.group_rank[t] for t in TASKS}})
+    return pd.DataFrame(out)
+
+
+def summary(ranks: pd.DataFrame) -> dict[str, float]:
+    """Share of events whose true class lies in group ranks 1-3, per task, and their
+    median group rank of the true type."""
+    out = {f"top3_{t}": float(((ranks[f"rank_{t}"] >= 1) & (ranks[f"rank_{t}"] <= 3)).mean())
+           for t in TASKS}
+    out["median_rank_type"] = float(ranks["rank_type"].median())
+    return out
