@@ -125,6 +125,20 @@ def demo_world_archive(tmp: Path, name: str, days: int, movements: tuple[int, in
     return url, plan
 
 
+def demo_world_events(tmp: Path, name: str, days: int, movements: tuple[int, int]
+                      ) -> tuple[str, str]:
+    """A world of :func:`demo_world_archive` and the inverse run over all its days;
+    returns (archive url, events url)."""
+    from cavebank import inverse
+
+    archive_url, _ = demo_world_archive(tmp, name, days, movements)
+    events_url = str(tmp / f"{name}-events.zarr")
+    plan = inverse.plan_inverse(archive_url, events_url)
+    for d in plan.pending:
+        inverse.process_day(d, plan)
+    return archive_url, events_url
+
+
 @pytest.fixture(scope="session")
 def demo_bank(objects, tmp_path_factory):
     """The demo bank (catalog/spaces/demo.yaml), built in process; yields its URL."""

@@ -5,7 +5,7 @@ follow from the distances by their definition."""
 import numpy as np
 import pytest
 
-from cavebank import eventstore, inverse
+from cavebank import eventstore
 from cavebank.bank import sensor_model
 from cavebank.fidelity import labelled_aircraft, summary, true_motion_ranks
 from cavebank.field import load_layout
@@ -13,7 +13,7 @@ from cavebank.hypotheses import load_space
 from cavebank.match import sdist
 from cavebank.objects import CATALOG
 from cavebank.simulate import Motion, simulate_literal
-from tests.conftest import demo_world_archive
+from tests.conftest import demo_world_events
 
 SPACE = CATALOG / "spaces" / "demo.yaml"
 
@@ -21,12 +21,7 @@ SPACE = CATALOG / "spaces" / "demo.yaml"
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("fidelity")
-    archive_url, _ = demo_world_archive(tmp, "fidworld", 2, (24, 28))
-    events_url = str(tmp / "events.zarr")
-    plan = inverse.plan_inverse(archive_url, events_url)
-    for d in plan.pending:
-        inverse.process_day(d, plan)
-    return archive_url, events_url
+    return demo_world_events(tmp, "fidworld", 2, (24, 28))
 
 
 def test_ranks_follow_the_literal_forward_model(recorded, objects):

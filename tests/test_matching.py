@@ -12,11 +12,11 @@ import pandas as pd
 import pytest
 import yaml
 
-from cavebank import bank, eventstore, inverse, matching
+from cavebank import bank, eventstore, matching
 from cavebank.match import sdist
 from cavebank.ranking import TASKS, rank_event
 from cavebank.reduction import Tolerances
-from tests.conftest import demo_world_archive, run_and_kill
+from tests.conftest import demo_world_events, run_and_kill
 from tests.test_reduction import by_pandas
 
 pytestmark = pytest.mark.slow
@@ -27,11 +27,7 @@ def matched_inputs(tmp_path_factory, demo_bank):
     """Three demo-world days, their events, and a classification written back for half
     of them (the true ARC; the other half unclassified, i.e. wildcards)."""
     tmp = tmp_path_factory.mktemp("match")
-    archive_url, _ = demo_world_archive(tmp, "matchworld", 3, (10, 14))
-    events_url = str(tmp / "events.zarr")
-    plan = inverse.plan_inverse(archive_url, events_url)
-    for d in plan.pending:
-        inverse.process_day(d, plan)
+    archive_url, events_url = demo_world_events(tmp, "matchworld", 3, (10, 14))
     from cavebank import archive
     from cavebank.dataset import truth
     events = eventstore.read_events(events_url)

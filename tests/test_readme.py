@@ -5,16 +5,12 @@ import contextlib
 import io
 import re
 
-from cavebank import bank, inverse
-from tests.conftest import ROOT, demo_world_archive
+from cavebank import bank
+from tests.conftest import ROOT, demo_world_events
 
 
 def test_ad_hoc_query_block_runs(demo_bank, tmp_path):
-    archive_url, _ = demo_world_archive(tmp_path, "readme", 1, (6, 8))
-    events_url = str(tmp_path / "events.zarr")
-    plan = inverse.plan_inverse(archive_url, events_url)
-    for d in plan.pending:
-        inverse.process_day(d, plan)
+    archive_url, events_url = demo_world_events(tmp_path, "readme", 1, (6, 8))
     text = (ROOT / "README.md").read_text()
     code = re.search(r"```python\n(.*?)```", text[text.index("## Ad hoc queries"):],
                      re.S).group(1)

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import zarr
 
-from cavebank import eventstore, inverse, models, training
+from cavebank import eventstore, models, training
 from cavebank.dataset import load_labelled
-from tests.conftest import demo_world_archive
+from tests.conftest import demo_world_events
 
 pytestmark = pytest.mark.slow
 
@@ -24,12 +24,7 @@ CFG = {"split": {"train_share": 0.6, "val_share": 0.2}, "min_type_count": 3,
 @pytest.fixture(scope="module")
 def small_events(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("train")
-    arch, _ = demo_world_archive(tmp, "train", 5, (25, 30))
-    events = str(tmp / "events.zarr")
-    iplan = inverse.plan_inverse(arch, events)
-    for d in iplan.pending:
-        inverse.process_day(d, iplan)
-    return arch, events
+    return demo_world_events(tmp, "train", 5, (25, 30))
 
 
 def test_temporal_split_keeps_days_apart(small_events):
