@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import datetime as dt
 import logging
 import os
 import sys
@@ -196,7 +197,7 @@ def _fidelity(args: argparse.Namespace) -> int:
     for f in (args.space, args.geometry):
         _require(f, "file")
     ranks = true_motion_ranks(args.events, args.archive, args.space, args.n, args.seed,
-                              args.geometry)
+                              args.geometry, args.before)
     if args.out:
         ranks.to_csv(args.out, index=False)
     for k, v in summary(ranks).items():
@@ -370,6 +371,8 @@ def parser() -> argparse.ArgumentParser:
                     help="forward-model geometry and magnetics (default: %(default)s)")
     fi.add_argument("-n", type=int, default=60, help="events sampled (default: 60)")
     fi.add_argument("--seed", type=int, default=0, help="seed of the sample")
+    fi.add_argument("--before", type=dt.date.fromisoformat, metavar="YYYY-MM-DD",
+                    help="only events of earlier days (the training split's)")
     fi.add_argument("--out", help="CSV of the per-event ranks")
     fi.set_defaults(fn=_fidelity)
 

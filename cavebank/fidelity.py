@@ -13,6 +13,7 @@ calibrations by (each costs seconds, a bank rebuild and rematch minutes).
 
 from __future__ import annotations
 
+import datetime as dt
 from pathlib import Path
 
 import numpy as np
@@ -31,10 +32,14 @@ from cavebank.simulate import Motion, simulate
 
 
 def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
-                      types: set[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """A random sample of ``n`` events that overlap exactly one movement, of an aircraft
-    of a known (catalog) type: the events' rows and their movements' log rows."""
+                      types: set[str] | None = None, before: dt.date | None = None
+                      ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """A random sample of ``n`` events (of days before ``before``, if given) that overlap
+    exactly one movement, of an aircraft of a known (catalog) type: the events' rows and
+    their movements' log rows."""
     events = eventstore.read_events(events_url)
+    if before is not None:
+        events = events[events["day"] < before].reset_index(drop=True)
     log = archive.read_movements(archive_url)
     a = assign(events, log)
     ok = ((a["movement"] >= 0) & (a["n_overlapping"] == 1)).to_numpy()
@@ -50,7 +55,8 @@ def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
 
 def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
                       n: int = 60, seed: int = 0,
-                      geometry_yaml: str | Path = CATALOG / "geometry.yaml") -> pd.DataFrame:
+                      geometry_yaml: str | Path = CATALOG / "geometry.yaml",
+                      before: dt.date | None = None) -> pd.DataFrame:
     """Group ranks of the true type, cat17 and ARC among all catalog types simulated at
     each sampled event's true motion.
 
@@ -58,6 +64,7 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     ----------
     space_path : hypothesis space YAML (its layout, sensor model, start position, seed)
     n, seed : sample size and its seed (:func:`labelled_aircraft`)
+    before : only events of earlier days (calibrate on the training split's days)
     geometry_yaml : forward-model geometry and magnetics
 
     Returns
@@ -69,7 +76,7 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     objects = load_objects(geometry_yaml=Path(geometry_yaml))
     space = load_space(space_path, objects)
     layout, model = load_layout(space.layout), sensor_model(space, Path(geometry_yaml))
-    ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types))
+    ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types), before)
     types = np.array(space.types)
     labels = {"type": types,
               "cat17": np.array([str(objects[t].record.get("cat17", "")) for t in types]),

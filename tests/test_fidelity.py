@@ -53,3 +53,12 @@ def test_ranks_follow_the_literal_forward_model(recorded, objects):
         assert ranks["rank_arc"][k] <= ranks["rank_type"][k]
     s = summary(ranks)
     assert s["top3_type"] == np.mean((ranks["rank_type"] >= 1) & (ranks["rank_type"] <= 3))
+
+
+def test_the_sample_keeps_to_the_days_before(recorded):
+    archive_url, events_url = recorded
+    days = sorted(set(eventstore.read_events(events_url)["day"]))
+    ev, mv = labelled_aircraft(events_url, archive_url, 1000, 0, before=days[1])
+    assert len(ev) > 0 and (ev["day"] == days[0]).all() and len(mv) == len(ev)
+    everything, _ = labelled_aircraft(events_url, archive_url, 1000, 0)
+    assert set(ev["event_id"]) < set(everything["event_id"])
