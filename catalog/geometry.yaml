@@ -25,7 +25,14 @@ body_gear:
 magnetics:
   # Relative magnetic moments: one main-gear wheel with its axle and brake = 1.
   moment_per_wheel: 1.0
-  nose_moment_per_wheel: 0.8
+  # A nose wheel counts at least as much as a main wheel: with the detection range as a
+  # hard cutoff, a part of moment >= 1 is seen over the whole range, so this sets the
+  # nose gear's footprint on the along line. Calibrated with `cavebank fidelity` on 300
+  # labelled events of the default world's training days (--before 2025-03-14 --seed 1):
+  # true classes in group ranks 1-3 at the true motion, type / cat17 / ARC, 8.7 / 52.7 /
+  # 75.7 % at 0.8, 10.3 / 58.0 / 81.3 % at 1.6 (a 0.8 single nose wheel under-draws the
+  # nose of small aircraft, whose sparse simulations then win too often).
+  nose_moment_per_wheel: 1.6
   # An engine's moment grows with its steel, i.e. with the cube of its size: the value
   # here is for a nacelle (or engine block) 2 m in diameter, scaled by (D / 2 m)^3.
   # With the 1/r^3 falloff this leaves under-wing jet engines (1.6-2.4 m up) visible and
