@@ -197,7 +197,7 @@ def _fidelity(args: argparse.Namespace) -> int:
     for f in (args.space, args.geometry):
         _require(f, "file")
     ranks = true_motion_ranks(args.events, args.archive, args.space, args.n, args.seed,
-                              args.geometry, args.before)
+                              args.geometry, args.before, args.min_overlap)
     if args.out:
         ranks.to_csv(args.out, index=False)
     for k, v in summary(ranks).items():
@@ -373,6 +373,8 @@ def parser() -> argparse.ArgumentParser:
     fi.add_argument("--seed", type=int, default=0, help="seed of the sample")
     fi.add_argument("--before", type=dt.date.fromisoformat, metavar="YYYY-MM-DD",
                     help="only events of earlier days (the training split's)")
+    fi.add_argument("--min-overlap", type=int, metavar="ROWS",
+                    help="partial matching (default: the paper's full-length diagonals)")
     fi.add_argument("--out", help="CSV of the per-event ranks")
     fi.set_defaults(fn=_fidelity)
 

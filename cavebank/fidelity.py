@@ -56,7 +56,8 @@ def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
 def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
                       n: int = 60, seed: int = 0,
                       geometry_yaml: str | Path = CATALOG / "geometry.yaml",
-                      before: dt.date | None = None) -> pd.DataFrame:
+                      before: dt.date | None = None,
+                      min_overlap: int | None = None) -> pd.DataFrame:
     """Group ranks of the true type, cat17 and ARC among all catalog types simulated at
     each sampled event's true motion.
 
@@ -65,6 +66,7 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     space_path : hypothesis space YAML (its layout, sensor model, start position, seed)
     n, seed : sample size and its seed (:func:`labelled_aircraft`)
     before : only events of earlier days (calibrate on the training split's days)
+    min_overlap : partial matching's minimum overlap, rows (None: full-length diagonals)
     geometry_yaml : forward-model geometry and magnetics
 
     Returns
@@ -89,7 +91,7 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
                         space.start_position)
         sims = [simulate(objects[t], layout, motion, model,
                          np.random.default_rng([space.seed, i])) for i, t in enumerate(types)]
-        d = sdist_many(event, sims)
+        d = sdist_many(event, sims, min_overlap=min_overlap)
         truth = {task: labels[task][types == m.object][0] for task in TASKS}
         r = rank_event(np.arange(types.size), d, labels, truth, top_k=1)
         out.append({"event_id": ev["event_id"][k], "type": m.object,

@@ -62,3 +62,12 @@ def test_the_sample_keeps_to_the_days_before(recorded):
     assert len(ev) > 0 and (ev["day"] == days[0]).all() and len(mv) == len(ev)
     everything, _ = labelled_aircraft(events_url, archive_url, 1000, 0)
     assert set(ev["event_id"]) < set(everything["event_id"])
+
+
+def test_a_minimum_overlap_beyond_every_matrix_is_the_full_definition(recorded):
+    archive_url, events_url = recorded
+    full = true_motion_ranks(events_url, archive_url, SPACE, n=3, seed=5)
+    long = true_motion_ranks(events_url, archive_url, SPACE, n=3, seed=5, min_overlap=10**6)
+    short = true_motion_ranks(events_url, archive_url, SPACE, n=3, seed=5, min_overlap=5)
+    assert full.equals(long)
+    assert (short["d_min"] <= full["d_min"]).all()      # partial matching never scores worse
