@@ -24,8 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-N_FEATURES = 3
-
 
 @dataclass(frozen=True)
 class MatchingEvidence:

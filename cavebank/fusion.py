@@ -69,6 +69,11 @@ def class_distances(score_files: list[Path], event_ids: list[str],
     return out
 
 
+def _log_classifier(proba: np.ndarray) -> np.ndarray:
+    """log p(c), a missing probability (NaN) or zero floored at 1e-12."""
+    return np.log(np.maximum(np.nan_to_num(proba, nan=0.0), 1e-12))
+
+
 def fuse(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:
     """Index of the fused class of every event (see the module docstring).
 
@@ -79,7 +84,7 @@ def fuse(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:
         hypothesis of c (:meth:`cavebank.evidence.MatchingEvidence.log_proba`).
     mu : weight of the matching evidence.
     """
-    logp = np.log(np.maximum(np.nan_to_num(proba, nan=0.0), 1e-12))
+    logp = _log_classifier(proba)
     held = np.isfinite(log_evidence)
     s = np.where(held, logp + mu * np.where(held, log_evidence, 0.0), -np.inf)
     return np.where(held.any(axis=1), np.argmax(s, axis=1), np.argmax(logp, axis=1))
@@ -105,10 +110,9 @@ def predictions(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str],
 def matching_alone(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str]
                    ) -> pd.Series:
     """The calibrated matching's best class (the classifier's where H_red is empty)."""
-    logp = np.log(np.maximum(np.nan_to_num(proba, nan=0.0), 1e-12))
+    logp = _log_classifier(proba)
     held = np.isfinite(log_evidence).any(axis=1)
-    best = np.where(held, np.argmax(log_evidence, axis=1),
-                    np.argmax(logp, axis=1))
+    best = np.where(held, np.argmax(log_evidence, axis=1), np.argmax(logp, axis=1))
     return pd.Series(np.array(classes, dtype=object)[best])
 
 
