@@ -15,6 +15,17 @@ mu = 0 is the classifier restricted to H_red; large mu is the calibrated matchin
 class. mu is chosen on the validation split (days apart from training and test) by
 weighted F1, never on the test. An event with an empty H_red keeps the classifier's
 answer.
+
+The coarser tasks (cat17, ARC) also hear the type task: the fused type answer as a
+distribution q(type) (:func:`type_posterior`), summed over the types of each coarse class
+with the shares of the training split (:func:`class_map`), gives P_t(c), and
+
+    s(c) = log p(c) + mu * log P_m(c | event) + lambda * log P_t(c),
+
+lambda chosen on the validation split after mu (lambda = 0 is the score above). The type
+task carries what the matching knows of the whole geometry (gear, engines, wheelbase),
+which a coarse class's evidence, a best distance per class, loses; with a probabilistic
+H_red (several ARC letters) it is what lets the matching move the ARC answer.
 """
 
 from __future__ import annotations
@@ -74,7 +85,19 @@ def _log_classifier(proba: np.ndarray) -> np.ndarray:
     return np.log(np.maximum(np.nan_to_num(proba, nan=0.0), 1e-12))
 
 
-def fuse(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:
+def _score(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
+           log_types: np.ndarray | None, lam: float) -> tuple[np.ndarray, np.ndarray]:
+    """The fused score s(c) (-inf outside H_red) and the classifier's log p(c)."""
+    logp = _log_classifier(proba)
+    held = np.isfinite(log_evidence)
+    s = logp + mu * np.where(held, log_evidence, 0.0)
+    if log_types is not None and lam != 0.0:
+        s = s + lam * log_types
+    return np.where(held, s, -np.inf), logp
+
+
+def fuse(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
+         log_types: np.ndarray | None = None, lam: float = 0.0) -> np.ndarray:
     """Index of the fused class of every event (see the module docstring).
 
     Parameters
@@ -83,11 +106,18 @@ def fuse(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:
     log_evidence : (n_events, n_classes) log P_m(c | event), -inf where H_red holds no
         hypothesis of c (:meth:`cavebank.evidence.MatchingEvidence.log_proba`).
     mu : weight of the matching evidence.
+    log_types : (n_events, n_classes) log P_t(c), the fused type answer summed to these
+        classes (:func:`log_from_types`); None for the type task itself.
+    lam : its weight lambda.
     """
-    logp = _log_classifier(proba)
+    s, logp = _score(proba, log_evidence, mu, log_types, lam)
     held = np.isfinite(log_evidence)
-    s = np.where(held, logp + mu * np.where(held, log_evidence, 0.0), -np.inf)
     return np.where(held.any(axis=1), np.argmax(s, axis=1), np.argmax(logp, axis=1))
+
+
+def _best(trials: list[dict], key: str) -> float:
+    """The weight of best F1, the smallest on ties."""
+    return max(trials, key=lambda t: (t["f1"], -t[key]))[key]
 
 
 def choose_weight(proba: np.ndarray, log_evidence: np.ndarray, truth: np.ndarray,
@@ -97,14 +127,59 @@ def choose_weight(proba: np.ndarray, log_evidence: np.ndarray, truth: np.ndarray
     names = np.array(classes, dtype=object)
     trials = [{"mu": mu, "f1": weighted_prf(truth, names[fuse(proba, log_evidence, mu)])[2]}
               for mu in weights]
-    best = max(trials, key=lambda t: (t["f1"], -t["mu"]))
-    return best["mu"], trials
+    return _best(trials, "mu"), trials
+
+
+def choose_type_weight(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
+                       log_types: np.ndarray, truth: np.ndarray, classes: list[str],
+                       weights: tuple[float, ...] = WEIGHTS) -> tuple[float, list[dict]]:
+    """The lambda of best weighted F1 (the smallest on ties) on labelled events, mu
+    fixed (chosen first by :func:`choose_weight`)."""
+    names = np.array(classes, dtype=object)
+    trials = [{"lambda": lam, "f1": weighted_prf(
+        truth, names[fuse(proba, log_evidence, mu, log_types, lam)])[2]} for lam in weights]
+    return _best(trials, "lambda"), trials
 
 
 def predictions(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str],
-                mu: float) -> pd.Series:
+                mu: float, log_types: np.ndarray | None = None, lam: float = 0.0
+                ) -> pd.Series:
     """The fused class names."""
-    return pd.Series(np.array(classes, dtype=object)[fuse(proba, log_evidence, mu)])
+    return pd.Series(np.array(classes, dtype=object)[fuse(proba, log_evidence, mu,
+                                                          log_types, lam)])
+
+
+def type_posterior(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:
+    """The fused type answer as a distribution q (n_events, n_types): the softmax of the
+    fused score over the types H_red holds; the classifier's probabilities (normalised)
+    for an event with an empty H_red."""
+    s, logp = _score(proba, log_evidence, mu, None, 0.0)
+    s = np.where(np.isfinite(log_evidence).any(axis=1, keepdims=True), s, logp)
+    s = s - s.max(axis=1, keepdims=True)
+    q = np.exp(s)
+    return q / q.sum(axis=1, keepdims=True)
+
+
+def class_map(types: np.ndarray, coarse: np.ndarray, type_classes: list[str],
+              classes: list[str]) -> np.ndarray:
+    """(n_types, n_classes): the share of each coarse class among the labelled events of
+    each type class (one 1 per row for a catalog type; a mix for ``Unknown``, which lumps
+    rare types; a zero row for a type class without events).
+
+    Parameters
+    ----------
+    types, coarse : the type and the coarse class (cat17 or ARC) of labelled events
+    """
+    t_idx, c_idx = truth_index(types, type_classes), truth_index(coarse, classes)
+    ok = (t_idx >= 0) & (c_idx >= 0)
+    m = np.zeros((len(type_classes), len(classes)))
+    np.add.at(m, (t_idx[ok], c_idx[ok]), 1.0)
+    return m / np.maximum(m.sum(axis=1, keepdims=True), 1.0)
+
+
+def log_from_types(q: np.ndarray, shares: np.ndarray) -> np.ndarray:
+    """log P_t(c) = log sum_type q(type) shares(type, c), floored at log 1e-12."""
+    return np.log(np.maximum(q @ shares, 1e-12))
 
 
 def matching_alone(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str]

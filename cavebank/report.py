@@ -47,8 +47,10 @@ def split_labels(events_url: str, archive_url: str, cfg: dict | None = None
 def fused_rows(name: str, events_url: str, folder: str, train: pd.DataFrame,
                val: pd.DataFrame, test: pd.DataFrame) -> tuple[list[dict], list[dict], dict]:
     """Table 1 rows of the fused answer and of the calibrated matching alone (evidence fit
-    on ``train``, weight chosen on ``val``, both scored on ``test``), and the fitted
-    evidence with the chosen weights and their validation trials."""
+    on ``train``, weights mu and then lambda chosen on ``val``, both scored on ``test``),
+    and the fitted evidence with the chosen weights and their validation trials. The
+    coarser tasks hear the fused type answer (:func:`cavebank.fusion.log_from_types`,
+    type shares of ``train``)."""
     coords = bank.read_coordinates(matching.read_meta(folder)["bank"])
     bank_labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
                    "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
@@ -68,20 +70,34 @@ def fused_rows(name: str, events_url: str, folder: str, train: pd.DataFrame,
     rows_of = [order[e] for e in ids]
     n_tr, n_va = len(train), len(val)
     va, te = slice(n_tr, n_tr + n_va), slice(n_tr + n_va, None)
-    for t in TASKS:
+    q = None                         # the fused type answer, for the coarser tasks
+    for t in ("type", *(t for t in TASKS if t != "type")):
         classes, proba = probabilities[t]
         dist, p = dists[t], proba[rows_of]
         model = evidence.fit(dist[:n_tr], fusion.truth_index(train[t].to_numpy(), classes),
                              len(classes))
         log_ev = model.log_proba(dist)
         mu, trials = fusion.choose_weight(p[va], log_ev[va], val[t].to_numpy(), classes)
+        chosen[t] = {"mu": mu, "validation": trials, "evidence_weights":
+                     model.weights.tolist(), "evidence_fit_events": model.n_fit,
+                     "lambda": 0.0}
+        log_types = None
+        if t == "type":
+            q = fusion.type_posterior(p, log_ev, mu)
+        else:
+            log_types = fusion.log_from_types(q, fusion.class_map(
+                train["type"].to_numpy(), train[t].to_numpy(), probabilities["type"][0],
+                classes))
+            lam, lam_trials = fusion.choose_type_weight(p[va], log_ev[va], mu, log_types[va],
+                                                        val[t].to_numpy(), classes)
+            chosen[t].update({"lambda": lam, "validation_lambda": lam_trials})
         y = test[t].to_numpy()
-        for out, pred in ((fused, fusion.predictions(p[te], log_ev[te], classes, mu)),
+        lt = None if log_types is None else log_types[te]
+        for out, pred in ((fused, fusion.predictions(p[te], log_ev[te], classes, mu, lt,
+                                                     chosen[t]["lambda"])),
                           (alone, fusion.matching_alone(p[te], log_ev[te], classes))):
             pr, rc, f1 = weighted_prf(y, pred.to_numpy())
             out.append({"task": t, "precision": pr, "recall": rc, "f1": f1})
-        chosen[t] = {"mu": mu, "validation": trials, "evidence_weights":
-                     model.weights.tolist(), "evidence_fit_events": model.n_fit}
     return ([dict(r, model=name) for r in fused],
             [dict(r, model=f"{name}: matching alone, calibrated") for r in alone], chosen)
 
@@ -184,12 +200,15 @@ def write_report(events_url: str, archive_url: str, models_dir: str | Path,
         lines += [f"### {name}: {TASK_NAMES[t]}", "", f"![{name} {t}]({png})", ""]
     lines += ["## Sources", "", f"- events: `{events_url}`", f"- archive: `{archive_url}`",
               f"- models: `{models_dir}`"] + [f"- {n}: `{p}`" for n, p in matches.items()]
-    lines += ["## Fusion weights mu (evidence fit on the training split, mu chosen on the "
-              "validation split)", "",
+    lines += ["## Fusion weights (evidence fit on the training split; mu, then lambda "
+              "chosen on the validation split)", "",
+              "mu weighs the matching evidence of the task, lambda the fused type answer "
+              "summed to the task's classes.", "",
               "| results | " + " | ".join(TASKS) + " |", "|---|" + "---|" * len(TASKS)]
     for name, f in figures["stores"].items():
-        lines.append(f"| {name} | " + " | ".join(f"{f['fusion'][t]['mu']:g}"
-                                               for t in TASKS) + " |")
+        lines.append(f"| {name} | " + " | ".join(
+            f"mu {f['fusion'][t]['mu']:g}" + (f", lambda {f['fusion'][t]['lambda']:g}"
+                                              if t != "type" else "") for t in TASKS) + " |")
     lines.append("")
     (out / "report.md").write_text("\n".join(lines) + "\n")
     (out / "figures.json").write_text(json.dumps(figures, indent=1, default=float))

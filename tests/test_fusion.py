@@ -64,3 +64,55 @@ def test_the_weight_is_the_best_on_the_labelled_events():
                                                           if t["mu"] == mu)
     got = fusion.predictions(proba[200:], log_ev, CLASSES, mu)
     assert (got == pd.Series(names[truth[200:]])).mean() > 0.9
+
+
+def test_class_map_is_the_share_of_labelled_events():
+    types = np.array(["A320", "A320", "B738", "Unknown", "Unknown", "Unknown"])
+    arc = np.array(["C", "C", "C", "C", "B", "ZZ"])       # ZZ is no class: left out
+    got = fusion.class_map(types, arc, ["A320", "B738", "E190", "Unknown"], ["B", "C"])
+    np.testing.assert_array_equal(got, [[0, 1], [0, 1], [0, 0], [0.5, 0.5]])
+
+
+def test_type_posterior_is_the_fused_type_answer_normalised():
+    proba = np.array([[0.5, 0.25, 0.25],
+                      [0.2, 0.2, 0.4]])
+    with np.errstate(divide="ignore"):
+        log_ev = np.log(np.array([[0.5, 0.5, 0.0],         # type 2 not in H_red
+                                  [0.0, 0.0, 0.0]]))       # H_red empty
+    q = fusion.type_posterior(proba, log_ev, 1.0)
+    # event 0: scores log 0.25 and log 0.125 -> 2/3, 1/3; event 1: the classifier / 0.8
+    np.testing.assert_allclose(q, [[2 / 3, 1 / 3, 0], [0.25, 0.25, 0.5]])
+
+
+def test_the_type_answer_moves_a_coarse_class_within_hred():
+    arc = ["B", "C", "D"]
+    proba = np.array([[0.4, 0.5, 0.1]])                    # classifier: C
+    with np.errstate(divide="ignore"):
+        log_ev = np.log(np.array([[0.5, 0.5, 0.0]]))       # D not in H_red, B = C
+    q = np.array([[0.3, 0.1, 0.6]])                        # types CRJ2 (B), A320 (C), B763 (D)
+    log_t = fusion.log_from_types(q, np.eye(3))
+    assert fusion.fuse(proba, log_ev, 1.0).tolist() == [1]
+    # B: log 0.4 + lam log 0.3 against C: log 0.5 + lam log 0.1: B once
+    # lam > log 1.25 / log 3 = 0.203; D never (ruled out by H_red)
+    assert fusion.fuse(proba, log_ev, 1.0, log_t, 0.2).tolist() == [1]
+    assert fusion.fuse(proba, log_ev, 1.0, log_t, 0.21).tolist() == [0]
+    assert fusion.fuse(proba, log_ev, 1.0, log_t, 50.0).tolist() == [0]
+    assert fusion.predictions(proba, log_ev, arc, 1.0, log_t, 1.0).tolist() == ["B"]
+
+
+def test_lambda_is_the_best_on_the_labelled_events():
+    rng = np.random.default_rng(1)
+    n = 400
+    truth = rng.integers(0, 2, n)
+    proba = rng.dirichlet(np.ones(2), n)                   # uninformative classifier
+    log_ev = np.full((n, 2), np.log(0.5))                  # uninformative evidence
+    q = np.where(rng.random(n) < 0.85, truth, 1 - truth)   # a type answer right 85 %
+    log_t = fusion.log_from_types(np.eye(2)[q] * 0.8 + 0.1, np.eye(2))
+    names = np.array(["B", "C"])
+    lam, trials = fusion.choose_type_weight(proba, log_ev, 0.5, log_t, names[truth], ["B", "C"])
+    assert lam > 0 and max(t["f1"] for t in trials) == next(t["f1"] for t in trials
+                                                          if t["lambda"] == lam)
+    got = fusion.predictions(proba, log_ev, ["B", "C"], 0.5, log_t, lam)
+    assert (got == pd.Series(names[truth])).mean() > 0.8
+    zero = next(t["f1"] for t in trials if t["lambda"] == 0.0)
+    assert zero < 0.65                                     # lambda 0: the coin of the classifier
