@@ -195,11 +195,11 @@ def _fidelity(args: argparse.Namespace) -> int:
 
     _require(args.events, "events store", "zarr.json")
     _require(args.archive, "archive")
-    for f in (args.space, args.geometry, args.settings):
+    for f in (args.space, args.geometry, args.settings, *([args.world] if args.world else [])):
         _require(f, "file")
     lines = load_settings(args.settings).get("lines")
     ranks = true_motion_ranks(args.events, args.archive, args.space, args.n, args.seed,
-                              args.geometry, args.before, args.min_overlap, lines)
+                              args.geometry, args.before, args.min_overlap, lines, args.world)
     if args.out:
         ranks.to_csv(args.out, index=False)
     for k, v in summary(ranks).items():
@@ -380,6 +380,8 @@ def parser() -> argparse.ArgumentParser:
     fi.add_argument("--settings", default="catalog/match.yaml",
                     help="matching settings whose bus lines the distance counts "
                          "(default: catalog/match.yaml)")
+    fi.add_argument("--world", help="simulate with this world's own physics at its mean "
+                    "moments instead of the forward model (the ceiling of a calibration)")
     fi.add_argument("--out", help="CSV of the per-event ranks")
     fi.set_defaults(fn=_fidelity)
 

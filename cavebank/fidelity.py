@@ -9,10 +9,17 @@ matching would rank it (dissimilarity groups, :func:`cavebank.ranking.rank_event
 share of true classes in group ranks 1-3 then measures the forward model alone, free of
 motion estimation, the bank's grid and H_red: the figure to compare forward-model
 calibrations by (each costs seconds, a bank rebuild and rematch minutes).
+
+With a world configuration (``world=``), the types are instead simulated by the world's
+own physics (:func:`world_simulation`: its point dipoles at their mean moments, without
+the airframe-to-airframe spread or permanent moments, ideal sensors, no noise, constant
+speed) through the same detection emulation: what a forward model that knew the world's
+physics could reach, the ceiling that calibrating :mod:`cavebank.simulate` can approach.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 from pathlib import Path
 
@@ -20,16 +27,17 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from cavebank import archive, eventstore
+from cavebank import archive, eventstore, reporting, world
 from cavebank.bank import sensor_model
 from cavebank.evaluation import assign
-from cavebank.field import load_layout
+from cavebank.field import Layout, load_layout
 from cavebank.hypotheses import load_space
 from cavebank.match import sdist_many
 from cavebank.matching import line_columns, masked
-from cavebank.objects import CATALOG, load_objects
+from cavebank.objects import CATALOG, ObjectType, load_objects
 from cavebank.ranking import TASKS, rank_event
-from cavebank.simulate import Motion, simulate
+from cavebank.simulate import Motion, SensorModel, simulate
+from cavebank.traffic import Movement
 
 
 def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
@@ -54,12 +62,43 @@ def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
     return ev.iloc[pick].reset_index(drop=True), mv.iloc[pick].reset_index(drop=True)
 
 
+def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Motion,
+                     model: SensorModel) -> np.ndarray:
+    """The activation matrix of ``obj`` at ``motion`` made by the world's physics at its
+    mean moments (no airframe spread, no permanent moment), ideal sensors and constant
+    speed: |B| of the dipoles (nT) per sensor through the detection emulation of
+    ``model.reporting`` (no noise).
+
+    Raises
+    ------
+    ValueError
+        If the world samples at another rate than the sensor model's time step, or the
+        sensor model has no reporting model.
+    """
+    if model.reporting is None:
+        raise ValueError("world_simulation needs a sensor model with a reporting section")
+    if abs(w.sensors["sample_hz"] * model.dt - 1.0) > 1e-9:
+        raise ValueError(f"{w.path}: sample_hz {w.sensors['sample_hz']} does not match the "
+                         f"sensor model's time step {model.dt} s")
+    mag = {**w.magnetics, "airframe_variation_sd": 0.0, "permanent_share": 0.0}
+    mean_world = dataclasses.replace(w, magnetics=mag)
+    pos, induced, permanent = world.dipoles(obj, mag, np.random.default_rng(0))
+    m = Movement("reference", 1000.0, obj.type, None, motion.direction, motion.speed, 0.0,
+                 None, 0.0, motion.angle, motion.offset, True)
+    _, field, _, _ = world.movement_field(m, pos, induced, permanent, layout, mean_world,
+                                          world.SensorErrors.ideal(layout.n_sensors))
+    rm = dataclasses.replace(model.reporting, nT_per_unit=1.0, noise_nT=0.0)
+    sig = np.linalg.norm(field, axis=2)
+    return reporting.activations(sig, reporting.noise(np.random.default_rng(0), *sig.shape, rm), rm)
+
+
 def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
                       n: int = 60, seed: int = 0,
                       geometry_yaml: str | Path = CATALOG / "geometry.yaml",
                       before: dt.date | None = None,
                       min_overlap: int | None = None,
-                      lines: list[str] | None = None) -> pd.DataFrame:
+                      lines: list[str] | None = None,
+                      world_path: str | Path | None = None) -> pd.DataFrame:
     """Group ranks of the true type, cat17 and ARC among all catalog types simulated at
     each sampled event's true motion.
 
@@ -71,6 +110,8 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     min_overlap : partial matching's minimum overlap, rows (None: full-length diagonals)
     lines : bus lines the distance counts (the matching's ``lines``; None: every sensor)
     geometry_yaml : forward-model geometry and magnetics
+    world_path : a world YAML: simulate with its physics (:func:`world_simulation`)
+        instead of the forward model
 
     Returns
     -------
@@ -83,6 +124,7 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     layout, model = load_layout(space.layout), sensor_model(space, Path(geometry_yaml))
     columns = line_columns(layout, lines)
     ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types), before)
+    w = None if world_path is None else world.load_world(world_path)
     types = np.array(space.types)
     labels = {"type": types,
               "cat17": np.array([str(objects[t].record.get("cat17", "")) for t in types]),
@@ -94,7 +136,9 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
         motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
                         space.start_position)
         sims = [simulate(objects[t], layout, motion, model,
-                         np.random.default_rng([space.seed, i])) for i, t in enumerate(types)]
+                         np.random.default_rng([space.seed, i])) if w is None
+                else world_simulation(w, objects[t], layout, motion, model)
+                for i, t in enumerate(types)]
         d = sdist_many(masked(event, columns), [masked(s, columns) for s in sims],
                        min_overlap=min_overlap)
         truth = {task: labels[task][types == m.object][0] for task in TASKS}

@@ -2,12 +2,15 @@
 the literal sdist of the literal forward model at the logged motion, and the group ranks
 follow from the distances by their definition."""
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
-from cavebank import eventstore
+from cavebank import eventstore, reporting, world
 from cavebank.bank import sensor_model
-from cavebank.fidelity import labelled_aircraft, summary, true_motion_ranks
+from cavebank.fidelity import labelled_aircraft, summary, true_motion_ranks, world_simulation
 from cavebank.field import load_layout
 from cavebank.hypotheses import load_space
 from cavebank.match import sdist
@@ -71,3 +74,77 @@ def test_a_minimum_overlap_beyond_every_matrix_is_the_full_definition(recorded):
     short = true_motion_ranks(events_url, archive_url, SPACE, n=3, seed=5, min_overlap=5)
     assert full.equals(long)
     assert (short["d_min"] <= full["d_min"]).all()      # partial matching never scores worse
+
+
+@pytest.mark.parametrize("type_, motion", [("A320", (1, 5.0, 1.0, 0.3)),
+                                           ("TUG", (-1, 3.5, -2.0, -0.8))])
+def test_world_simulation_is_the_world_physics_literally(objects, type_, motion):
+    """Every tick, sensor and dipole written out: the world's mean dipoles (moments along
+    the Earth's field) at constant speed, each counted where the world counts it (within
+    its reach of the sensor along and across the track), |B| per sensor through the
+    literal detection emulation."""
+    w = world.load_world(CATALOG / "worlds" / "default.yaml")
+    space = load_space(SPACE, objects)
+    layout, model = load_layout(space.layout), sensor_model(space)
+    direction, speed, angle, offset = motion
+    got = world_simulation(w, objects[type_], layout,
+                           Motion(direction, speed, angle, offset, space.start_position), model)
+    mag = {**w.magnetics, "airframe_variation_sd": 0.0, "permanent_share": 0.0}
+    pos, induced, _ = world.dipoles(objects[type_], mag, np.random.default_rng(5))
+    b = np.asarray(mag["earth_field_nT"], float)
+    moments = induced[:, None] * (b / np.linalg.norm(b))[None, :]
+    reach = np.cbrt(2 * world.MU0_4PI_NT * induced / 5.0)       # the world's 5 nT cutoff
+    th = math.radians(angle) + (0.0 if direction > 0 else math.pi)
+    e, n = np.array([math.cos(th), math.sin(th)]), np.array([-math.sin(th), math.cos(th)])
+    rel = layout.xy - np.array([0.0, offset])
+    u, v = rel @ e, rel @ n
+    t_cross, hz, depth = 1000.0, w.sensors["sample_hz"], w.sensors["burial_depth_m"]
+    span = (np.abs(u).max() + np.abs(pos[:, 0]).max() + reach.max() + 1.0) / speed
+    ticks = np.arange(math.floor((t_cross - span) * hz), math.ceil((t_cross + span) * hz))
+    sig = np.zeros((ticks.size, layout.n_sensors))
+    for row, k in enumerate(ticks):
+        along = speed * (k / hz - t_cross)
+        for s in range(layout.n_sensors):
+            near = (np.abs(v[s] - pos[:, 1]) <= reach) & (np.abs(u[s] - along - pos[:, 0])
+                                                          <= reach)
+            if near.any():
+                xy = np.array([0.0, offset]) + (along + pos[near, 0])[:, None] * e \
+                    + pos[near, 1][:, None] * n
+                r = np.column_stack([layout.xy[s] - xy, -depth - pos[near, 2]])
+                sig[row, s] = np.linalg.norm(world.dipole_field(r, moments[near]).sum(axis=0))
+    rm = dataclasses.replace(model.reporting, nT_per_unit=1.0, noise_nT=0.0)
+    want = reporting.activations_literal(sig, np.zeros((rm.lag + ticks.size,
+                                                        layout.n_sensors, 3)), rm)
+    assert got.any() and np.array_equal(got, want)
+
+
+def test_world_simulation_needs_the_emulation_and_the_world_rate(objects):
+    w = world.load_world(CATALOG / "worlds" / "default.yaml")
+    space = load_space(SPACE, objects)
+    layout, model = load_layout(space.layout), sensor_model(space)
+    motion = Motion(1, 5.0, 0.0, 0.0, space.start_position)
+    with pytest.raises(ValueError, match="reporting"):
+        world_simulation(w, objects["A320"], layout, motion,
+                         dataclasses.replace(model, reporting=None))
+    with pytest.raises(ValueError, match="sample_hz 10 does not match"):
+        world_simulation(w, objects["A320"], layout, motion,
+                         dataclasses.replace(model, dt=0.2))
+
+
+def test_ranks_with_the_world_physics_use_world_simulation(recorded, objects):
+    archive_url, events_url = recorded
+    world_yaml = CATALOG / "worlds" / "demo.yaml"
+    ranks = true_motion_ranks(events_url, archive_url, SPACE, n=2, seed=3,
+                              world_path=world_yaml)
+    ev, mv = labelled_aircraft(events_url, archive_url, 2, 3, set(load_space(SPACE,
+                                                                           objects).types))
+    space = load_space(SPACE, objects)
+    layout, model = load_layout(space.layout), sensor_model(space)
+    w = world.load_world(world_yaml)
+    for k in range(len(ranks)):
+        m = mv.iloc[k]
+        motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
+                        space.start_position)
+        sim = world_simulation(w, objects[m.object], layout, motion, model)
+        assert ranks["d_true"][k] == sdist(eventstore.activation(events_url, ev["event_id"][k]),
+                                           sim)
