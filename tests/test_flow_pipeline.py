@@ -29,7 +29,7 @@ def tiny_pipeline(tmp_path, write_space, days=4):
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(yaml.safe_dump({
         "name": "tiny", "space": str(space), "world": str(world), "data": str(tmp_path / "d"),
-        "match": str(ROOT / "catalog" / "match.yaml"),
+        "match": str(ROOT / "catalog" / "match-arc.yaml"),
         "probabilistic_match": str(ROOT / "catalog" / "match-probabilistic.yaml")}))
     return str(cfg)
 

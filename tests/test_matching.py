@@ -62,7 +62,11 @@ def test_probabilistic_reduction_takes_classes_up_to_the_mass(matched_inputs):
 
 
 def small_settings(tmp_path, **over):
-    s = {**matching.load_settings(), "days_per_batch": 1, "bank_block_chunks": 2, **over}
+    """The default settings in small work units, H_red cut by the ARC letter (the class
+    the fixture's events carry)."""
+    base = matching.load_settings()
+    s = {**base, "reduction": {**base["reduction"], "category": "arc"},
+         "days_per_batch": 1, "bank_block_chunks": 2, **over}
     path = tmp_path / "match.yaml"
     path.write_text(yaml.safe_dump(s))
     return s, str(path)

@@ -5,7 +5,7 @@ name: demo
 space: catalog/spaces/demo.yaml
 world: catalog/worlds/demo.yaml
 data: data/demo
-match: catalog/match.yaml
+match: catalog/match-arc.yaml
 probabilistic_match: catalog/match-probabilistic.yaml
 # Nightly: readings files dropped here are imported; without an inbox the world's next
 # day is generated (a synthetic world).
