@@ -3,7 +3,8 @@ Fig. 3), the share of true classes in the first three group ranks, one page link
 
 CavePerception is scored on the same test split (days apart) and the same labels as the
 classifiers of Table 1. Its answer is the fusion of :mod:`cavebank.fusion` (matching
-evidence fit on the training split, its weight chosen on the validation split); the
+evidence fit on the training split, its weight mu and, for cat17 and ARC, the weight
+lambda of the fused type answer chosen on the validation split); the
 "matching alone" rows are the matching's tie rule (:mod:`cavebank.ranking`) and the
 calibrated evidence's best class. A predicted type outside the classifiers' type classes
 counts as ``Unknown``, the class those rare types carry in Table 1.
