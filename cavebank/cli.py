@@ -193,13 +193,16 @@ def _fidelity(args: argparse.Namespace) -> int:
     from cavebank.fidelity import summary, true_motion_ranks
     from cavebank.matching import load_settings
 
+    if args.true_kinematics and not args.world:
+        raise SystemExit("error: --true-kinematics needs --world")
     _require(args.events, "events store", "zarr.json")
     _require(args.archive, "archive")
     for f in (args.space, args.geometry, args.settings, *([args.world] if args.world else [])):
         _require(f, "file")
     lines = load_settings(args.settings).get("lines")
     ranks = true_motion_ranks(args.events, args.archive, args.space, args.n, args.seed,
-                              args.geometry, args.before, args.min_overlap, lines, args.world)
+                              args.geometry, args.before, args.min_overlap, lines, args.world,
+                              args.true_kinematics)
     if args.out:
         ranks.to_csv(args.out, index=False)
     for k, v in summary(ranks).items():
@@ -382,6 +385,8 @@ def parser() -> argparse.ArgumentParser:
                          "(default: catalog/match.yaml)")
     fi.add_argument("--world", help="simulate with this world's own physics at its mean "
                     "moments instead of the forward model (the ceiling of a calibration)")
+    fi.add_argument("--true-kinematics", action="store_true",
+                    help="with --world: each movement's own speed change or stop")
     fi.add_argument("--out", help="CSV of the per-event ranks")
     fi.set_defaults(fn=_fidelity)
 

@@ -37,7 +37,7 @@ from cavebank.matching import line_columns, masked
 from cavebank.objects import CATALOG, ObjectType, load_objects
 from cavebank.ranking import TASKS, rank_event
 from cavebank.simulate import Motion, SensorModel, simulate
-from cavebank.traffic import Movement
+from cavebank.traffic import Movement, schedule_day
 
 
 def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
@@ -63,11 +63,16 @@ def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
 
 
 def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Motion,
-                     model: SensorModel) -> np.ndarray:
+                     model: SensorModel, movement: Movement | None = None) -> np.ndarray:
     """The activation matrix of ``obj`` at ``motion`` made by the world's physics at its
     mean moments (no airframe spread, no permanent moment), ideal sensors and constant
     speed: |B| of the dipoles (nT) per sensor through the detection emulation of
     ``model.reporting`` (no noise).
+
+    Parameters
+    ----------
+    movement : a movement of the world's traffic whose kinematics (speed change, stop)
+        replace the constant speed; ``motion`` is then not used, nor its tug.
 
     Raises
     ------
@@ -84,12 +89,37 @@ def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Mo
     mean_world = dataclasses.replace(w, magnetics=mag)
     pos, induced, permanent = world.dipoles(obj, mag, np.random.default_rng(0))
     m = Movement("reference", 1000.0, obj.type, None, motion.direction, motion.speed, 0.0,
-                 None, 0.0, motion.angle, motion.offset, True)
+                 None, 0.0, motion.angle, motion.offset, True) if movement is None \
+        else dataclasses.replace(movement, object_type=obj.type, towed_by=None)
     _, field, _, _ = world.movement_field(m, pos, induced, permanent, layout, mean_world,
                                           world.SensorErrors.ideal(layout.n_sensors))
     rm = dataclasses.replace(model.reporting, nT_per_unit=1.0, noise_nT=0.0)
     sig = np.linalg.norm(field, axis=2)
     return reporting.activations(sig, reporting.noise(np.random.default_rng(0), *sig.shape, rm), rm)
+
+
+def world_movement(w: world.World, movement_id: str,
+                   days: dict[int, dict[str, Movement]] | None = None) -> Movement:
+    """The movement ``movement_id`` (``DDDDD-JJJ``, as the movement log names it) of the
+    world's traffic model, redrawn from the world's seed.
+
+    Parameters
+    ----------
+    days : a cache of the days' traffic already drawn (day index -> id -> movement)
+
+    Raises
+    ------
+    KeyError
+        If the world's traffic of that day has no such movement (another world).
+    """
+    days = {} if days is None else days
+    day = int(movement_id.split("-")[0])
+    if day not in days:
+        moves = schedule_day(w.traffic, load_objects(), day, w.day(day).weekday(), w.seed)
+        days[day] = {m.movement_id: m for m in moves}
+    if movement_id not in days[day]:
+        raise KeyError(f"{w.path}: no movement {movement_id} in its traffic")
+    return days[day][movement_id]
 
 
 def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
@@ -98,7 +128,8 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
                       before: dt.date | None = None,
                       min_overlap: int | None = None,
                       lines: list[str] | None = None,
-                      world_path: str | Path | None = None) -> pd.DataFrame:
+                      world_path: str | Path | None = None,
+                      true_kinematics: bool = False) -> pd.DataFrame:
     """Group ranks of the true type, cat17 and ARC among all catalog types simulated at
     each sampled event's true motion.
 
@@ -112,6 +143,8 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     geometry_yaml : forward-model geometry and magnetics
     world_path : a world YAML: simulate with its physics (:func:`world_simulation`)
         instead of the forward model
+    true_kinematics : with ``world_path``, each movement's own kinematics (its speed
+        change or stop, redrawn from the world's traffic model) instead of constant speed
 
     Returns
     -------
@@ -124,7 +157,10 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     layout, model = load_layout(space.layout), sensor_model(space, Path(geometry_yaml))
     columns = line_columns(layout, lines)
     ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types), before)
+    if true_kinematics and world_path is None:
+        raise ValueError("true_kinematics needs a world (world_path)")
     w = None if world_path is None else world.load_world(world_path)
+    days: dict[int, dict[str, Movement]] = {}
     types = np.array(space.types)
     labels = {"type": types,
               "cat17": np.array([str(objects[t].record.get("cat17", "")) for t in types]),
@@ -135,9 +171,11 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
         event = eventstore.activation(events_url, ev["event_id"][k])
         motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
                         space.start_position)
+        movement = world_movement(w, str(m.movement_id), days) if true_kinematics \
+            else None
         sims = [simulate(objects[t], layout, motion, model,
                          np.random.default_rng([space.seed, i])) if w is None
-                else world_simulation(w, objects[t], layout, motion, model)
+                else world_simulation(w, objects[t], layout, motion, model, movement)
                 for i, t in enumerate(types)]
         d = sdist_many(masked(event, columns), [masked(s, columns) for s in sims],
                        min_overlap=min_overlap)

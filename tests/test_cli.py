@@ -32,6 +32,10 @@ def test_the_parser_knows_every_stage():
      "events store /no/events.zarr does not exist"),
     (["classify", "--events", "/no/e.zarr", "--models", "m"], "events store /no/e.zarr"),
     (["fidelity", "--events", "/no/e.zarr", "--archive", "a"], "events store /no/e.zarr"),
+    (["fidelity", "--events", "e", "--archive", "a", "--true-kinematics"],
+     "--true-kinematics needs --world"),
+    (["fidelity", "--events", "/no/e.zarr", "--archive", "a", "--world", "w.yaml"],
+     "events store /no/e.zarr"),
     (["pipeline", "run", "--config", "/no/pipeline.yaml"],
      "pipeline configuration /no/pipeline.yaml does not exist"),
 ])

@@ -4,18 +4,26 @@ follow from the distances by their definition."""
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cavebank import eventstore, reporting, world
 from cavebank.bank import sensor_model
-from cavebank.fidelity import labelled_aircraft, summary, true_motion_ranks, world_simulation
+from cavebank.fidelity import (
+    labelled_aircraft,
+    summary,
+    true_motion_ranks,
+    world_movement,
+    world_simulation,
+)
 from cavebank.field import load_layout
 from cavebank.hypotheses import load_space
 from cavebank.match import sdist
 from cavebank.objects import CATALOG
 from cavebank.simulate import Motion, simulate_literal
+from cavebank.traffic import Movement
 from tests.conftest import demo_world_events
 
 SPACE = CATALOG / "spaces" / "demo.yaml"
@@ -148,3 +156,36 @@ def test_ranks_with_the_world_physics_use_world_simulation(recorded, objects):
         sim = world_simulation(w, objects[m.object], layout, motion, model)
         assert ranks["d_true"][k] == sdist(eventstore.activation(events_url, ev["event_id"][k]),
                                            sim)
+
+
+def test_a_stop_on_the_field_lengthens_the_world_simulation(objects):
+    """The world's kinematics: a movement that stops 20 s on the field is seen for at
+    least 20 s (200 rows of 0.1 s) longer than the same crossing at constant speed; one
+    without speed change or stop is the constant-speed simulation."""
+    w = world.load_world(CATALOG / "worlds" / "default.yaml")
+    space = load_space(SPACE, objects)
+    layout, model = load_layout(space.layout), sensor_model(space)
+    motion = Motion(1, 5.0, 0.0, 0.2, space.start_position)
+    steady = world_simulation(w, objects["A320"], layout, motion, model)
+    same = Movement("00000-000", 5000.0, "B738", "TUG", 1, 5.0, 0.0, None, 0.0, 0.0, 0.2,
+                    True)
+    assert np.array_equal(world_simulation(w, objects["A320"], layout, motion, model, same),
+                          steady)
+    stop = dataclasses.replace(same, stop_at=0.0, stop_s=20.0)
+    stopped = world_simulation(w, objects["A320"], layout, motion, model, stop)
+    assert stopped.shape[0] >= steady.shape[0] + 200
+
+
+def test_world_movement_is_the_logged_movement(recorded):
+    archive_url, _ = recorded
+    from cavebank import archive as archive_mod
+
+    log = archive_mod.read_movements(archive_url)
+    w = world.load_world(Path(archive_url).parent / "fidworld.yaml")   # the fixture's world
+    days = {}
+    for row in log.sample(5, random_state=0).itertuples(index=False):
+        m = world_movement(w, row.movement_id, days)
+        assert (m.direction, m.angle, m.offset) == (row.direction, row.angle, row.offset)
+        assert (m.stop_at is not None) == row.stopped
+    with pytest.raises(KeyError, match="no movement 00000-999"):
+        world_movement(w, "00000-999", days)
