@@ -62,6 +62,13 @@ def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
     return ev.iloc[pick].reset_index(drop=True), mv.iloc[pick].reset_index(drop=True)
 
 
+def _ideal_sensors(n_sensors: int) -> world.SensorErrors:
+    """Sensors without errors: unit gain, no offset, rotation or drift, phase 0."""
+    return world.SensorErrors(np.ones((n_sensors, 3)), np.zeros((n_sensors, 3)),
+                              np.broadcast_to(np.eye(3), (n_sensors, 3, 3)).copy(),
+                              np.zeros((n_sensors, 3)), np.zeros(n_sensors))
+
+
 def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Motion,
                      model: SensorModel, movement: Movement | None = None) -> np.ndarray:
     """The activation matrix of ``obj`` at ``motion`` made by the world's physics at its
@@ -91,20 +98,23 @@ def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Mo
     m = Movement("reference", 1000.0, obj.type, None, motion.direction, motion.speed, 0.0,
                  None, 0.0, motion.angle, motion.offset, True) if movement is None \
         else dataclasses.replace(movement, object_type=obj.type, towed_by=None)
-    _, field, _, _ = world.movement_field(m, pos, induced, permanent, layout, mean_world,
-                                          world.SensorErrors.ideal(layout.n_sensors))
+    # world.py is left as it is on purpose: its source is part of every archive's world
+    # fingerprint, so a rename there would make existing archives refuse new days
+    _, field, _, _ = world._movement_field(m, pos, induced, permanent, layout, mean_world,
+                                           _ideal_sensors(layout.n_sensors))
     rm = dataclasses.replace(model.reporting, nT_per_unit=1.0, noise_nT=0.0)
     sig = np.linalg.norm(field, axis=2)
     return reporting.activations(sig, reporting.noise(np.random.default_rng(0), *sig.shape, rm), rm)
 
 
-def world_movement(w: world.World, movement_id: str,
+def world_movement(w: world.World, movement_id: str, objects: dict[str, ObjectType],
                    days: dict[int, dict[str, Movement]] | None = None) -> Movement:
     """The movement ``movement_id`` (``DDDDD-JJJ``, as the movement log names it) of the
     world's traffic model, redrawn from the world's seed.
 
     Parameters
     ----------
+    objects : the catalog the traffic draws its types from (their records and kinds)
     days : a cache of the days' traffic already drawn (day index -> id -> movement)
 
     Raises
@@ -115,7 +125,7 @@ def world_movement(w: world.World, movement_id: str,
     days = {} if days is None else days
     day = int(movement_id.split("-")[0])
     if day not in days:
-        moves = schedule_day(w.traffic, load_objects(), day, w.day(day).weekday(), w.seed)
+        moves = schedule_day(w.traffic, objects, day, w.day(day).weekday(), w.seed)
         days[day] = {m.movement_id: m for m in moves}
     if movement_id not in days[day]:
         raise KeyError(f"{w.path}: no movement {movement_id} in its traffic")
@@ -152,13 +162,13 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     the event), ``d_true`` (sdist to the true type's simulation), ``d_min``, ``nearest``
     (the type of smallest sdist) and ``rank_<task>`` (1 = the nearest group).
     """
+    if true_kinematics and world_path is None:
+        raise ValueError("true_kinematics needs a world (world_path)")
     objects = load_objects(geometry_yaml=Path(geometry_yaml))
     space = load_space(space_path, objects)
     layout, model = load_layout(space.layout), sensor_model(space, Path(geometry_yaml))
     columns = line_columns(layout, lines)
     ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types), before)
-    if true_kinematics and world_path is None:
-        raise ValueError("true_kinematics needs a world (world_path)")
     w = None if world_path is None else world.load_world(world_path)
     days: dict[int, dict[str, Movement]] = {}
     types = np.array(space.types)
@@ -171,8 +181,8 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
         event = eventstore.activation(events_url, ev["event_id"][k])
         motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
                         space.start_position)
-        movement = world_movement(w, str(m.movement_id), days) if true_kinematics \
-            else None
+        movement = world_movement(w, str(m.movement_id), objects, days) \
+            if true_kinematics else None
         sims = [simulate(objects[t], layout, motion, model,
                          np.random.default_rng([space.seed, i])) if w is None
                 else world_simulation(w, objects[t], layout, motion, model, movement)

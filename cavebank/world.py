@@ -145,13 +145,6 @@ class SensorErrors:
     drift: np.ndarray
     phase: np.ndarray
 
-    @classmethod
-    def ideal(cls, n_sensors: int) -> SensorErrors:
-        """Sensors without errors: unit gain, no offset, rotation or drift, phase 0."""
-        return cls(np.ones((n_sensors, 3)), np.zeros((n_sensors, 3)),
-                   np.broadcast_to(np.eye(3), (n_sensors, 3, 3)).copy(),
-                   np.zeros((n_sensors, 3)), np.zeros(n_sensors))
-
 
 def _rotation(angles: np.ndarray) -> np.ndarray:
     """Rotation matrices from small (roll, pitch, yaw) angles in radians, (S, 3, 3)."""
@@ -370,7 +363,7 @@ def _object_dipoles(m: Movement, objects: dict[str, ObjectType], world: World,
     return pos, ind, perm
 
 
-def movement_field(m: Movement, pos: np.ndarray, induced: np.ndarray, permanent: np.ndarray,
+def _movement_field(m: Movement, pos: np.ndarray, induced: np.ndarray, permanent: np.ndarray,
                     layout: Layout, world: World, errors: SensorErrors, cutoff_nT: float = 5.0
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The window (16 Hz steps) of one movement and the dipole field it adds there.
@@ -483,7 +476,7 @@ def generate_day(world: World, objects: dict[str, ObjectType], layout: Layout,
     for j, m in enumerate(moves):
         rng = np.random.default_rng([world.seed, day_index, 2, j])
         pos, ind, perm = _object_dipoles(m, objects, world, rng)
-        steps, field, t_tab, s_tab = movement_field(m, pos, ind, perm, layout, world, errors)
+        steps, field, t_tab, s_tab = _movement_field(m, pos, ind, perm, layout, world, errors)
         windows.append((steps, field))
         log.append(_log_row(m, objects[m.object_type], layout, pos, t_tab, s_tab, day))
     hz = c["sample_hz"]

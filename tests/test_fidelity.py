@@ -176,7 +176,7 @@ def test_a_stop_on_the_field_lengthens_the_world_simulation(objects):
     assert stopped.shape[0] >= steady.shape[0] + 200
 
 
-def test_world_movement_is_the_logged_movement(recorded):
+def test_world_movement_is_the_logged_movement(recorded, objects):
     archive_url, _ = recorded
     from cavebank import archive as archive_mod
 
@@ -184,8 +184,8 @@ def test_world_movement_is_the_logged_movement(recorded):
     w = world.load_world(Path(archive_url).parent / "fidworld.yaml")   # the fixture's world
     days = {}
     for row in log.sample(5, random_state=0).itertuples(index=False):
-        m = world_movement(w, row.movement_id, days)
+        m = world_movement(w, row.movement_id, objects, days)
         assert (m.direction, m.angle, m.offset) == (row.direction, row.angle, row.offset)
         assert (m.stop_at is not None) == row.stopped
     with pytest.raises(KeyError, match="no movement 00000-999"):
-        world_movement(w, "00000-999", days)
+        world_movement(w, "00000-999", objects, days)
