@@ -3,7 +3,7 @@
 base: match.yaml
 reduction:
   # With the probability mass the ARC letters do better on the validation split than the
-  # cat17 categories (F1 type / cat17 / ARC 0.349 / 0.826 / 0.851 against 0.349 /
-  # 0.825 / 0.847; true type outside H_red 2.5 % against 4.7 %).
+  # cat17 categories (F1 type / cat17 / ARC, the best validation trials in `cavebank
+  # report`'s figures.json: 0.349 / 0.826 / 0.851 against 0.349 / 0.825 / 0.847).
   category: arc
   probability_mass: 0.9

@@ -4,10 +4,11 @@ reduction:
   # predicted ARC letter stands for all its types, a cat17 category for its types.
   # Events the classifier left unclassified match every type (a wildcard). Chosen on the
   # validation split of the two-year default world (4,152 events; CavePerception's
-  # weighted F1 type / cat17 / ARC, true type outside H_red): cat17 0.348 / 0.814 /
-  # 0.853, 9.6 %; arc 0.333 / 0.821 / 0.845, 14.4 %. A cat17 category spans up to three
-  # ARC letters, so the matching can move the ARC answer, and the classifier's cat17
-  # errors stay nearer the truth than its ARC errors.
+  # weighted F1 type / cat17 / ARC, the best validation trials in `cavebank report`'s
+  # figures.json): cat17 0.348 / 0.814 / 0.853; arc 0.333 / 0.821 / 0.845. A cat17
+  # category spans up to three ARC letters, so the matching can move the ARC answer, and
+  # the true type is outside H_red less often (test split, figures.json
+  # hred_lacks_truth: 10.4 % against 14.4 %).
   category: cat17
   # Probabilistic reduction (beyond the paper, its future work): null uses the class the
   # classifier names; a mass p in (0, 1] takes its most probable classes until their
