@@ -25,6 +25,9 @@ motion:
   min_kendall_tau: 0.8     # weaker monotone order of onsets: direction unknown
   max_angle_ci_deg: 4.0    # wider 95 % interval of the angle fit: angle unknown
   dipole_height_m: 0.8     # nose wheel above the sensor: 0.5 m axle + 0.3 m burial
-  max_lateral_m: 1.1       # the B_y / B_z ratio holds within sqrt(2) h of the sensor
+  nose_half_spacing_m: 0.3 # twin nose wheels at +- 0.75 x dual spacing / 2 (A320 0.30)
+  pass_search_m: 2.5       # the nose pass: strongest reading this far after the onset
+  pass_window_m: 3.0       # ... its field integrated over this much travel either side
+  weight_ref_nT_m: 300.0   # passes with a weaker integral weigh less in the angle fit
 sequence:
   max_tokens: 192      # activated samples kept (evenly in time) as the event's sequence

@@ -70,7 +70,9 @@ def evaluate(events: pd.DataFrame, log: pd.DataFrame) -> dict:
     -------
     dict
         ``aircraft_recall``, ``recall`` (all movements), ``precision``,
-        ``direction_accuracy``, ``speed_mae_mps``, ``angle_mae_deg``, the shares of known
+        ``direction_accuracy``, ``speed_mae_mps``, ``angle_mae_deg``, the zero baseline
+        ``angle_zero_mae_deg`` (the MAE of predicting angle 0 on the same events) and
+        ``angle_zero_mae_all_deg`` (on every matched event), the shares of known
         motion, ``split_movements``, ``merged_events`` and the counts.
     """
     log = log.reset_index(drop=True)
@@ -84,6 +86,7 @@ def evaluate(events: pd.DataFrame, log: pd.DataFrame) -> dict:
     dir_known = ev["direction"].to_numpy() != 0
     speed_known = np.isfinite(ev["speed"].to_numpy())
     angle_known = np.isfinite(ev["angle"].to_numpy())
+    true_angle = truth["angle"].to_numpy(dtype=float)
     out = {
         "movements": int(len(log)), "aircraft_movements": int(aircraft.sum()),
         "events": int(len(events)),
@@ -102,6 +105,12 @@ def evaluate(events: pd.DataFrame, log: pd.DataFrame) -> dict:
         "angle_mae_deg": float(np.abs(ev["angle"].to_numpy()[angle_known]
                                       - truth["angle"].to_numpy()[angle_known]).mean())
         if angle_known.any() else float("nan"),
+        # the zero baseline: predicting angle 0, on the same events as angle_mae_deg and
+        # on every matched event with a true angle
+        "angle_zero_mae_deg": float(np.abs(true_angle[angle_known]).mean())
+        if angle_known.any() else float("nan"),
+        "angle_zero_mae_all_deg": float(np.abs(true_angle[np.isfinite(true_angle)]).mean())
+        if np.isfinite(true_angle).any() else float("nan"),
         "split_movements": int((n_events_per_movement > 1).sum()),
         "merged_events": int((a["n_overlapping"] > 1).sum()),
     }

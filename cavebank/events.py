@@ -20,6 +20,7 @@ Rules (parameters in ``catalog/inverse.yaml``):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +30,13 @@ import yaml
 from cavebank.cluster import st_dbscan
 from cavebank.detect import DetectionSettings, activations, event_matrix, segment_events
 from cavebank.field import Layout
-from cavebank.motion import estimate_motion, lateral_from_ratio
+from cavebank.motion import (
+    MOMENT_Z_SIGN,
+    estimate_motion,
+    lateral_from_phase,
+    pass_integral,
+    velocity,
+)
 from cavebank.objects import CATALOG
 
 FEATURES_PER_PERP = ("perp_occupancy", "perp_peak_log_nT")
@@ -201,12 +208,19 @@ def feature_names(layout: Layout) -> list[str]:
 
 def motion_of(event: Event, time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray,
               baseline: np.ndarray, layout: Layout, cfg: dict):
-    """The motion vector of an event from its activated samples.
+    """The motion vector of an event from its activated samples (cavebank.motion).
+
+    Onsets: each along-line sensor's first activated sample. Nose-gear passes: from all
+    of that sensor's reports around the event (activated or not), the strongest deviation
+    within ``pass_search_m`` of travel after the onset, integrated (held between reports)
+    over +- ``pass_window_m`` of travel; its phase atan2(-Y, -Z) gives the lateral
+    position, its size sqrt(Y^2 + Z^2) (nT m) the weight.
 
     Parameters
     ----------
     baseline : (n_sensors, 3) each sensor's baseline reading (nT)
     """
+    mc = cfg["motion"]
     p = event.points
     t = (time_ns[p] - event.t_start) / 1e9
     s = sensor[p]
@@ -214,14 +228,27 @@ def motion_of(event: Event, time_ns: np.ndarray, sensor: np.ndarray, xyz: np.nda
     o = along[np.lexsort((t[along], s[along]))]          # by sensor, then time
     ids, first = np.unique(s[o], return_index=True)
     onset = t[o][first] if ids.size else np.zeros(0)
+    x = layout.xy[ids, 0]
     lateral = np.full(ids.size, np.nan)
-    if ids.size:
-        d = xyz[p[o]] - baseline[s[o]]                  # deviation vectors
-        mag = np.linalg.norm(d, axis=1)
-        peak = np.array([o_i + np.argmax(mag[o_i:o_j]) for o_i, o_j in
-                         zip(first, [*first[1:], o.size], strict=True)])
-        k = d[peak, 1] / d[peak, 2]
-        rho = lateral_from_ratio(k, cfg["motion"]["dipole_height_m"])
-        rho[np.abs(rho) > cfg["motion"]["max_lateral_m"]] = np.nan
-        lateral = layout.xy[ids, 1] + rho
-    return estimate_motion(layout.xy[ids, 0], onset, lateral, cfg["motion"])
+    weight = np.zeros(ids.size)
+    v = abs(velocity(x, onset, mc)) if ids.size else math.nan
+    if math.isfinite(v) and v > 0:
+        pad = int((mc["pass_search_m"] + 2 * mc["pass_window_m"]) / v * 1e9) + 10**9
+        lo = np.searchsorted(time_ns, event.t_start - pad)
+        hi = np.searchsorted(time_ns, event.t_end + pad, side="right")
+        near_t = (time_ns[lo:hi] - event.t_start) / 1e9
+        near_s = sensor[lo:hi]
+        phase = np.full(ids.size, np.nan)
+        for i, (sid, on) in enumerate(zip(ids, onset, strict=True)):
+            mine = np.flatnonzero(near_s == sid)
+            ts = near_t[mine]
+            dev = xyz[lo + mine, 1:] - baseline[sid, 1:]              # (B_y, B_z)
+            look = np.flatnonzero((ts >= on) & (ts <= on + mc["pass_search_m"] / v))
+            if look.size == 0:
+                continue
+            peak = look[np.argmax(np.linalg.norm(dev[look], axis=1))]
+            yz = pass_integral(ts, dev, ts[peak], mc["pass_window_m"] / v) * v   # nT m
+            phase[i] = math.atan2(MOMENT_Z_SIGN * yz[0], MOMENT_Z_SIGN * yz[1])
+            weight[i] = min(1.0, math.hypot(*yz) / mc["weight_ref_nT_m"])
+        lateral = layout.xy[ids, 1] + lateral_from_phase(phase, mc)
+    return estimate_motion(x, onset, lateral, mc, weight)

@@ -36,6 +36,7 @@ def test_events_detect_the_movements(small_archive, tmp_path):
     f = evaluation.evaluate(events, log)
     assert f["aircraft_recall"] >= 0.9 and f["precision"] >= 0.9
     assert f["direction_accuracy"] >= 0.95 and f["speed_mae_mps"] < 1.0
+    assert f["angle_mae_deg"] < f["angle_zero_mae_deg"]
     X, names = eventstore.read_features(out)
     assert X.shape == (len(events), len(names)) and np.isfinite(X).all()
 
@@ -130,3 +131,25 @@ def test_token_sequences(small_archive, tmp_path):
         assert np.allclose(np.linalg.norm(seq[:, 6:9], axis=1), 1.0, atol=1e-4)
     # irregular: the time steps between tokens differ
     assert len({round(float(v), 3) for seq in toks for v in seq[1:, 0]}) > 20
+
+
+def test_evaluation_carries_the_zero_baseline():
+    import pandas as pd
+
+    from cavebank import evaluation
+
+    t0 = pd.Timestamp("2024-01-01", tz="UTC")
+    log = pd.DataFrame({
+        "t_enter": [t0 + pd.Timedelta(seconds=s) for s in (0, 100, 200)],
+        "t_exit": [t0 + pd.Timedelta(seconds=s) for s in (10, 110, 210)],
+        "kind": "aircraft", "direction": [1, -1, 1], "speed": 5.0,
+        "angle": [2.0, -1.0, 4.0]})
+    ns = [(t0 + pd.Timedelta(seconds=s)).value for s in (1, 101, 201)]
+    events = pd.DataFrame({"t_start": ns, "t_end": [n + 5 * 10**9 for n in ns],
+                           "direction": [1, -1, 1], "speed": 5.0,
+                           "angle": [1.5, -1.5, float("nan")]})
+    f = evaluation.evaluate(events, log)
+    assert f["angle_mae_deg"] == pytest.approx(0.5)
+    assert f["angle_zero_mae_deg"] == pytest.approx(1.5)          # |2| and |-1|
+    assert f["angle_zero_mae_all_deg"] == pytest.approx(7.0 / 3)  # and |4|
+    assert "angle_zero_mae_deg" in evaluation.text(f)
