@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 export DO_NOT_TRACK := 1
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
 
-.PHONY: run serve test bank bench bench-world two-year catalog lint clean
+.PHONY: run serve test bank bench bench-world two-year check-worlds catalog lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -55,6 +55,12 @@ two-year: $(STAMP)
 	mkdir -p data
 	/usr/bin/time -v -o data/two-year.time $(BIN)/cavebank pipeline run \
 	    --config catalog/pipelines/default.yaml
+
+## check-worlds: the whole pipeline on three 120-day worlds nothing was tuned on (another
+## seed, noisier sensors, another traffic mix), sharing the default bank of make two-year
+check-worlds: $(STAMP)
+	for w in seed noisy mix; do $(BIN)/cavebank pipeline run \
+	    --config catalog/pipelines/check-$$w.yaml || exit 1; done
 
 ## catalog: rebuild catalog/aircraft.csv from the FAA Aircraft Characteristics Database
 catalog: $(STAMP)

@@ -13,6 +13,9 @@ Transformer the token sequences.
 - :class:`TransformerClassifier`: a torch Transformer encoder over the event's activated
   samples, with their irregular time steps as an input; its pooled output and the
   event's engineered features feed the class head; class-weighted cross entropy.
+- :class:`MixtureClassifier`: phi(E) as CavePerception uses it, a weighted mean of the
+  calibrated probabilities of fitted models (one weight 1: a single model), the weights
+  chosen on the validation split by :func:`choose_mixture`.
 """
 
 from __future__ import annotations
@@ -267,6 +270,70 @@ class TransformerClassifier(_Base):
                                      self._feats(inputs, idx))
                 out[idx] = torch.log_softmax(logits, dim=1).cpu().numpy()
         return out.astype(np.float64)
+
+
+class MixtureClassifier(_Base):
+    """A weighted mean of fitted models' calibrated probabilities (same ``classes_``).
+
+    Parameters
+    ----------
+    members : name -> fitted model
+    weights : name -> weight (non-negative, summing to 1)
+    """
+
+    def __init__(self, members: dict, weights: dict[str, float]):
+        names = [n for n, w in weights.items() if w > 0]
+        classes = [members[n].classes_ for n in names]
+        if not names or any(not np.array_equal(c, classes[0]) for c in classes):
+            raise ValueError("a mixture needs members with weight and equal classes")
+        self.members = {n: members[n] for n in names}
+        self.weights = {n: float(weights[n]) for n in names}
+        self.params = {"weights": self.weights}
+        self.classes_ = classes[0]
+
+    def _raw_log_proba(self, inputs: EventInputs) -> np.ndarray:
+        p = sum(w * self.members[n].predict_proba(inputs) for n, w in self.weights.items())
+        return np.log(np.maximum(p, 1e-12))
+
+
+def simplex_grid(names: list[str], step: float) -> list[dict[str, float]]:
+    """Every weighting of ``names`` on a grid of ``step`` (weights summing to 1)."""
+    n = round(1 / step)
+
+    def parts(k: int, left: int) -> list[list[int]]:
+        if k == 1:
+            return [[left]]
+        return [[i, *rest] for i in range(left + 1) for rest in parts(k - 1, left - i)]
+
+    return [{m: c / n for m, c in zip(names, combo, strict=True)}
+            for combo in parts(len(names), n)]
+
+
+def choose_mixture(probabilities: dict[str, np.ndarray], classes: np.ndarray,
+                   y: np.ndarray, step: float = 0.1) -> tuple[dict[str, float], list[dict]]:
+    """The weights of best weighted F1 on labelled (validation) events, ties to the
+    smaller negative log-likelihood.
+
+    Parameters
+    ----------
+    probabilities : name -> (n, n_classes) calibrated probabilities on the events
+    classes : their common class order
+    y : the events' true classes
+    """
+    from cavebank.metrics import weighted_prf
+
+    y = np.asarray(y).astype(str)
+    codes = np.searchsorted(classes, y)
+    known = (codes < len(classes)) & (classes[np.minimum(codes, len(classes) - 1)] == y)
+    trials = []
+    for w in simplex_grid(sorted(probabilities), step):
+        p = sum(w[n] * probabilities[n] for n in w)
+        f1 = weighted_prf(y, classes[np.argmax(p, axis=1)])[2]
+        nll = float(-np.log(np.maximum(p[known, codes[known]], 1e-12)).mean()) \
+            if known.any() else 0.0
+        trials.append({"weights": w, "f1": f1, "nll": nll})
+    best = max(trials, key=lambda t: (t["f1"], -t["nll"]))
+    return best["weights"], trials
 
 
 MODELS = {"random": MajorityClassifier, "rf": ForestClassifier, "xgboost": BoostClassifier,

@@ -221,23 +221,53 @@ def _classify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pairs(items: list[str], option: str, what: str, marker: str) -> dict[str, str]:
+    """NAME=STORE arguments, each store checked."""
+    out = {}
+    for item in items:
+        name, sep, store = item.partition("=")
+        if not sep:
+            raise SystemExit(f"error: {option} wants NAME=STORE, got {item!r}")
+        if "://" not in store:
+            _require(store, f"{what} of {name}", marker)
+        out[name] = store
+    return out
+
+
 def _report(args: argparse.Namespace) -> int:
     from flows.report import write_report
 
-    _require(args.events, "events store", "zarr.json")
-    _require(args.archive, "archive")
-    _require(args.models, "models folder", "rows.json")
-    matches = {}
-    for item in args.matches:
-        name, sep, folder = item.partition("=")
-        if not sep:
-            raise SystemExit(f"error: --matches wants NAME=FOLDER, got {item!r}")
-        _require(folder, f"results store of {name}", "matches.json")
-        matches[name] = folder
-    figures = write_report(events=args.events, archive=args.archive, models=args.models,
-                           matches=matches, out=args.out)
+    _require(args.models, "models folder", "labels.parquet")
+    ident = _pairs(args.identification, "--identification", "identification store",
+                   "identification.json")
+    figures = write_report(models=args.models, identification=ident, out=args.out)
     print(Path(figures["report"]).read_text())
     print(f"report: {figures['report']}")
+    return 0
+
+
+def _fusion_fit(args: argparse.Namespace) -> int:
+    from flows.train import fit_fusion
+
+    _require(args.events, "events store", "zarr.json")
+    _require(args.models, "models folder", "phi.json")
+    _require(args.matches, "results store", "matches.json")
+    path = fit_fusion(events=args.events, models=args.models, matches=args.matches)
+    print(f"fusion fitted: {path}")
+    return 0
+
+
+def _identify(args: argparse.Namespace) -> int:
+    from cavebank.identify import read_identification, text
+    from flows.identify import identify_events
+
+    _require(args.events, "events store", "zarr.json")
+    _require(args.models, "models folder", "phi.json")
+    _require(args.matches, "results store", "matches.json")
+    summary = identify_events(events=args.events, models=args.models, matches=args.matches,
+                              out=args.out)
+    print(text(read_identification(args.out), args.show))
+    print(f"identified {summary['events']:,} events into {args.out}")
     return 0
 
 
@@ -247,6 +277,8 @@ def _pipeline_run(args: argparse.Namespace) -> int:
     _require(args.config, "pipeline configuration")
     figures = pipeline(config=args.config, scheduler=args.scheduler, overwrite=args.overwrite)
     print(Path(figures["report"]).read_text())
+    print("A few identifications (CavePerception):")
+    print(figures["identification_sample"])
     print(f"pipeline done in {figures['wall_s']:.0f} s; the report: {figures['report']}")
     return 0
 
@@ -347,18 +379,38 @@ def parser() -> argparse.ArgumentParser:
     cl.add_argument("--models", required=True, help="folder written by cavebank train")
     cl.set_defaults(fn=_classify)
 
-    rp = stages.add_parser("report", help="Table 1 with CavePerception, group-rank PNGs")
-    rp.add_argument("--events", required=True)
-    rp.add_argument("--archive", required=True, help="for the movement log (labels)")
+    fu = stages.add_parser("fusion", help="CavePerception's fusion of phi(E) and the matching")
+    fu_cmd = fu.add_subparsers(dest="command", required=True)
+    i = fu_cmd.add_parser("fit", help="fit it on the saved split (evidence on training, "
+                          "weights on validation), saved beside the classifiers")
+    i.add_argument("--events", required=True, help="events store (Zarr)")
+    i.add_argument("--models", required=True, help="folder written by cavebank train")
+    i.add_argument("--matches", required=True, help="results store of cavebank match run")
+    i.set_defaults(fn=_fusion_fit)
+
+    idn = stages.add_parser("identify", help="CavePerception's answer for every event into "
+                            "an identification store (the fitted fusion applied)")
+    idn.add_argument("--events", required=True, help="events store (Zarr)")
+    idn.add_argument("--models", required=True, help="folder written by cavebank train "
+                     "(with the fusion of cavebank fusion fit)")
+    idn.add_argument("--matches", required=True, help="results store of cavebank match run")
+    idn.add_argument("--out", required=True, help="identification store (folder or fsspec URL)")
+    idn.add_argument("--show", type=int, default=5, help="identifications printed (default 5)")
+    idn.set_defaults(fn=_identify)
+
+    rp = stages.add_parser("report", help="Table 1 with CavePerception, group-rank PNGs "
+                           "(reads the stores, fits nothing)")
     rp.add_argument("--models", required=True, help="folder written by cavebank train")
-    rp.add_argument("--matches", nargs="+", required=True, metavar="NAME=FOLDER",
-                    help="Table 1 row name and results store, e.g. CavePerception=data/m")
+    rp.add_argument("--identification", nargs="+", required=True, metavar="NAME=STORE",
+                    help="Table 1 row name and identification store, e.g. "
+                         "CavePerception=data/identification")
     rp.add_argument("--out", required=True, help="report folder")
     rp.set_defaults(fn=_report)
 
     pl = stages.add_parser("pipeline", help="every stage, end to end (Algorithm 1)")
     pl_cmd = pl.add_subparsers(dest="command", required=True)
-    i = pl_cmd.add_parser("run", help="bank, history, inverse, train, match, report")
+    i = pl_cmd.add_parser("run", help="bank, history, inverse, train, match, fusion, "
+                          "identify, report")
     i.add_argument("--config", default="catalog/pipelines/demo.yaml",
                    help="pipeline YAML (default: catalog/pipelines/demo.yaml)")
     _scheduler_option(i)

@@ -26,18 +26,26 @@ lambda chosen on the validation split after mu (lambda = 0 is the score above). 
 task carries what the matching knows of the whole geometry (gear, engines, wheelbase),
 which a coarse class's evidence, a best distance per class, loses; with a probabilistic
 H_red (several ARC letters) it is what lets the matching move the ARC answer.
+
+:func:`fit_fusion` fits all of it once, in training (evidence on the training split, mu
+and lambda on the validation split), into a :class:`Fusion` saved beside the classifiers;
+:meth:`Fusion.posteriors` only applies it (the identification stage).
 """
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
+from cavebank import evidence
 from cavebank.dataset import UNKNOWN_CLASS
 from cavebank.metrics import weighted_prf
+from cavebank.ranking import TASKS
 
 WEIGHTS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 5.0)
 
@@ -149,15 +157,21 @@ def predictions(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str],
                                                           log_types, lam)])
 
 
-def type_posterior(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:
-    """The fused type answer as a distribution q (n_events, n_types): the softmax of the
-    fused score over the types H_red holds; the classifier's probabilities (normalised)
-    for an event with an empty H_red."""
-    s, logp = _score(proba, log_evidence, mu, None, 0.0)
+def posterior(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
+              log_types: np.ndarray | None = None, lam: float = 0.0) -> np.ndarray:
+    """The fused answer as a distribution (n_events, n_classes): the softmax of the fused
+    score over the classes H_red holds; the classifier's probabilities (normalised) for
+    an event with an empty H_red. Its argmax is :func:`fuse`."""
+    s, logp = _score(proba, log_evidence, mu, log_types, lam)
     s = np.where(np.isfinite(log_evidence).any(axis=1, keepdims=True), s, logp)
     s = s - s.max(axis=1, keepdims=True)
     q = np.exp(s)
     return q / q.sum(axis=1, keepdims=True)
+
+
+def type_posterior(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:
+    """The fused type answer q (n_events, n_types), which the coarser tasks hear."""
+    return posterior(proba, log_evidence, mu)
 
 
 def class_map(types: np.ndarray, coarse: np.ndarray, type_classes: list[str],
@@ -195,3 +209,130 @@ def truth_index(truth: np.ndarray, classes: list[str]) -> np.ndarray:
     """Index of each true class among ``classes`` (-1 for a class the classifier lacks)."""
     index = {c: i for i, c in enumerate(classes)}
     return np.array([index.get(str(t), -1) for t in truth], dtype=np.int64)
+
+
+@dataclass
+class TaskFusion:
+    """The fitted fusion of one task.
+
+    Attributes
+    ----------
+    classes : the classifier's classes (the columns of every array)
+    evidence : the matching evidence, fit on the training split
+    mu, lam : the weights, chosen on the validation split (lam 0 for the type task)
+    shares : (n_type_classes, n_classes) :func:`class_map` of the training split (None
+        for the type task)
+    validation : the weights tried and their validation F1
+    """
+
+    classes: list[str]
+    evidence: evidence.MatchingEvidence
+    mu: float
+    lam: float = 0.0
+    shares: np.ndarray | None = None
+    validation: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        e = self.evidence
+        return {"classes": self.classes, "mu": self.mu, "lambda": self.lam,
+                "evidence": {"bias": e.bias.tolist(), "weights": e.weights.tolist(),
+                             "n_fit": e.n_fit},
+                "shares": None if self.shares is None else self.shares.tolist(),
+                "validation": self.validation}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TaskFusion:
+        e = d["evidence"]
+        return cls(d["classes"], evidence.MatchingEvidence(
+            np.array(e["bias"]), np.array(e["weights"]), e["n_fit"]), d["mu"], d["lambda"],
+            None if d["shares"] is None else np.array(d["shares"]), d["validation"])
+
+
+@dataclass
+class Fusion:
+    """CavePerception's fitted answer for every task, and what it was fitted on.
+
+    Attributes
+    ----------
+    tasks : task -> :class:`TaskFusion`
+    fingerprints : ``models`` (the training events'), ``matches`` (the results store's)
+    """
+
+    tasks: dict[str, TaskFusion]
+    fingerprints: dict[str, str]
+
+    def posteriors(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
+                   ) -> dict[str, np.ndarray]:
+        """The fused distribution of every task (type first: the others hear it).
+
+        Parameters
+        ----------
+        proba : task -> (n_events, n_classes) phi(E)'s probabilities
+        distances : task -> (n_events, n_classes) best sdist per class (inf: not in H_red)
+        """
+        out: dict[str, np.ndarray] = {}
+        for t in ("type", *(t for t in TASKS if t != "type")):
+            f = self.tasks[t]
+            log_ev = f.evidence.log_proba(distances[t])
+            log_types = None if f.shares is None else log_from_types(out["type"], f.shares)
+            out[t] = posterior(proba[t], log_ev, f.mu, log_types, f.lam)
+        return out
+
+    def matching_alone(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
+                       ) -> dict[str, pd.Series]:
+        """The calibrated matching's best class of every task."""
+        return {t: matching_alone(proba[t], f.evidence.log_proba(distances[t]), f.classes)
+                for t, f in self.tasks.items()}
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"fingerprints": self.fingerprints, "tasks": {
+            t: f.to_dict() for t, f in self.tasks.items()}}, indent=1))
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Fusion:
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no fitted fusion; run cavebank fusion fit")
+        d = json.loads(path.read_text())
+        return cls({t: TaskFusion.from_dict(f) for t, f in d["tasks"].items()},
+                   d["fingerprints"])
+
+
+def fit_fusion(proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
+               classes: dict[str, list[str]], labels: pd.DataFrame,
+               fingerprints: dict[str, str]) -> Fusion:
+    """Fit the fusion on labelled events: the evidence of each task on the training
+    split, mu and then lambda on the validation split (never the test split).
+
+    Parameters
+    ----------
+    proba, distances : task -> (n, n_classes) for the labelled events, in ``labels`` order
+    classes : task -> the classifier's classes
+    labels : ``split`` and one column per task (:func:`cavebank.dataset.read_labels`)
+    """
+    tr = (labels["split"] == "train").to_numpy()
+    va = (labels["split"] == "validation").to_numpy()
+    train, val = labels[tr], labels[va]
+    tasks: dict[str, TaskFusion] = {}
+    q = None
+    for t in ("type", *(t for t in TASKS if t != "type")):
+        c, p, d = classes[t], proba[t], distances[t]
+        model = evidence.fit(d[tr], truth_index(train[t].to_numpy(), c), len(c))
+        log_ev = model.log_proba(d)
+        truth = val[t].to_numpy()
+        mu, trials = choose_weight(p[va], log_ev[va], truth, c)
+        if t == "type":
+            tasks[t] = TaskFusion(c, model, mu, validation={"mu": trials})
+            q = type_posterior(p, log_ev, mu)
+            continue
+        shares = class_map(train["type"].to_numpy(), train[t].to_numpy(), classes["type"], c)
+        log_types = log_from_types(q, shares)
+        lam, lam_trials = choose_type_weight(p[va], log_ev[va], mu, log_types[va], truth, c)
+        tasks[t] = TaskFusion(c, model, mu, lam, shares,
+                              {"mu": trials, "lambda": lam_trials})
+    return Fusion(tasks, fingerprints)

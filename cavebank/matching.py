@@ -81,8 +81,8 @@ def load_settings(path: str | Path = SETTINGS) -> dict:
     s = yaml.safe_load(path.read_text())
     if "base" in s:
         s = _merge(load_settings(path.parent / s.pop("base")), s)
-    if s["reduction"]["category"] not in TASKS:
-        raise ValueError(f"{path}: reduction.category must be one of {TASKS}")
+    if s["reduction"]["category"] not in (*TASKS, None):
+        raise ValueError(f"{path}: reduction.category must be one of {TASKS} or null")
     mass = s["reduction"].get("probability_mass")
     if mass is not None and not 0 < mass <= 1:
         raise ValueError(f"{path}: reduction.probability_mass must lie in (0, 1]")
@@ -194,8 +194,11 @@ def hred_classes(events_url: str, category: str, mass: float | None) -> np.ndarr
     Without ``mass`` the classifier's answer (unclassified: every type). With it, the
     probabilistic reduction: the most probable classes until their probability reaches
     ``mass`` (at least one; ``Unknown`` dropped, only ``Unknown`` = every type); events
-    without stored probabilities keep the classifier's answer.
+    without stored probabilities keep the classifier's answer. ``category`` None: H_red
+    from the motion only (every type for every event).
     """
+    if category is None:
+        return np.full(len(eventstore.read_events(events_url)), "", dtype=object)
     prefix = "" if category == "type" else f"{category}:"
     c = eventstore.read_classification(events_url, (category,))[f"class_{category}"]
     c = c.astype(str).to_numpy()

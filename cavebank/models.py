@@ -5,7 +5,8 @@ the fingerprint of the training events, library versions) and the weights in eac
 library's own format: a torch ``state_dict`` (``weights.pt``, loaded with
 ``weights_only=True``), an XGBoost model (``weights.ubj``), a scikit-learn forest
 (``weights.joblib``, scikit-learn's documented persistence); the majority baseline needs
-none. Loading refuses a model trained on other events, or by other library versions.
+none, and a mixture (phi(E)) names its members, saved in the sibling folders. Loading
+refuses a model trained on other events, or by other library versions.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from cavebank.classify import (
     BoostClassifier,
     ForestClassifier,
     MajorityClassifier,
+    MixtureClassifier,
     TransformerClassifier,
 )
 
@@ -48,7 +50,9 @@ def save(model, folder: str | Path, task: str, fingerprint: str) -> Path:
             "classes": model.classes_.tolist(), "temperature": model.temperature,
             "params": getattr(model, "params", {}), "seed": getattr(model, "seed", None),
             "versions": _versions()}
-    if isinstance(model, MajorityClassifier):
+    if isinstance(model, MixtureClassifier):
+        meta["members"] = model.weights
+    elif isinstance(model, MajorityClassifier):
         meta["prior"] = model.prior_.tolist()
     elif isinstance(model, TransformerClassifier):
         meta["n_in"] = model.n_in_
@@ -82,7 +86,10 @@ def load(folder: str | Path, fingerprint: str | None):
     if meta["versions"] != _versions():
         raise ModelMismatch(f"{folder}: saved with {meta['versions']}, running {_versions()}")
     kind = meta["kind"]
-    if kind == "MajorityClassifier":
+    if kind == "MixtureClassifier":
+        members = {n: load(folder.parent / n, fingerprint) for n in meta["members"]}
+        model = MixtureClassifier(members, meta["members"])
+    elif kind == "MajorityClassifier":
         model = MajorityClassifier()
         model.prior_ = np.array(meta["prior"])
     elif kind == "TransformerClassifier":

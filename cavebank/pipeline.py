@@ -25,10 +25,17 @@ class PipelineConfig:
         Hypothesis space, world and matching settings YAML files.
     data : str
         Folder of the stores: ``bank.zarr``, ``archive``, ``events.zarr``, ``models``,
-        ``matches``, ``matches-probabilistic``, ``report``.
+        ``matches``, ``matches-probabilistic``, ``matches-motion``, ``identification``,
+        ``identification-probabilistic``, ``identification-motion``, ``report``.
     inbox : str or None
         Folder whose readings files the nightly schedule imports (None: generate the
         world's next day).
+    motion_match : str or None
+        Matching settings of H_red from the motion only (a CavePerception row of its own
+        and the report's second view of the group ranks); None: not run.
+    shared_bank : str or None
+        A bank store of another pipeline of the same space to use instead of
+        ``DATA/bank.zarr`` (several worlds, one bank).
     """
 
     name: str
@@ -38,6 +45,8 @@ class PipelineConfig:
     match: str
     probabilistic_match: str
     inbox: str | None = None
+    motion_match: str | None = None
+    shared_bank: str | None = None
 
     def store(self, name: str) -> str:
         """Path of one store of the run."""
@@ -45,7 +54,7 @@ class PipelineConfig:
 
     @property
     def bank(self) -> str:
-        return self.store("bank.zarr")
+        return self.shared_bank or self.store("bank.zarr")
 
     @property
     def archive(self) -> str:
@@ -68,6 +77,22 @@ class PipelineConfig:
         return self.store("matches-probabilistic")
 
     @property
+    def motion_matches(self) -> str:
+        return self.store("matches-motion")
+
+    @property
+    def identification(self) -> str:
+        return self.store("identification")
+
+    @property
+    def probabilistic_identification(self) -> str:
+        return self.store("identification-probabilistic")
+
+    @property
+    def motion_identification(self) -> str:
+        return self.store("identification-motion")
+
+    @property
     def report(self) -> str:
         return self.store("report")
 
@@ -84,4 +109,6 @@ def load_pipeline(path: str | Path) -> PipelineConfig:
         return None if p is None else str(p if Path(p).is_absolute() else ROOT / p)
 
     return PipelineConfig(raw["name"], *(absolute(raw[k]) for k in _KEYS[1:]),
-                          inbox=absolute(raw.get("inbox")))
+                          inbox=absolute(raw.get("inbox")),
+                          motion_match=absolute(raw.get("motion_match")),
+                          shared_bank=absolute(raw.get("bank")))

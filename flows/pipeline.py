@@ -1,6 +1,7 @@
 """CavePerception end to end (the paper's Algorithm 1) as one flow of subflows: bank,
-history, inverse, train, match (the classifier's answer and the probabilistic
-reduction), report. Every stage is resumable; the flow only wires them."""
+history, inverse, train, match (the classifier's answer, the probabilistic reduction and
+the motion only), fit the fusion, identify, report. Every stage is resumable; the flow
+only wires them."""
 
 from __future__ import annotations
 
@@ -8,27 +9,52 @@ import time
 
 from prefect import flow, get_run_logger
 
-from cavebank.pipeline import load_pipeline
+from cavebank.pipeline import PipelineConfig, load_pipeline
 from flows.bank import build_bank
 from flows.history import generate_history
+from flows.identify import identify_events
 from flows.inverse import run_inverse
 from flows.match import run_matching
 from flows.report import write_report
-from flows.train import train_models
+from flows.train import fit_fusion, train_models
 
-ROWS = {"CavePerception": "matches", "CavePerception (probabilistic H_red)":
-        "probabilistic_matches"}
+#: Table 1 row -> (matching settings, results store, identification store) attributes;
+#: the motion-only row where the pipeline names ``motion_match``
+ROWS = {"CavePerception": ("match", "matches", "identification"),
+        "CavePerception (probabilistic H_red)": ("probabilistic_match",
+                                                 "probabilistic_matches",
+                                                 "probabilistic_identification"),
+        "CavePerception (motion-only H_red)": ("motion_match", "motion_matches",
+                                               "motion_identification")}
 
 
-def match_and_report(config: str, scheduler: str | None, overwrite: bool) -> dict:
-    """The matching subflows (both reductions) and the report of one pipeline."""
+def rows(c: PipelineConfig) -> dict[str, tuple[str, str, str]]:
+    """The CavePerception rows a pipeline configuration runs."""
+    return {row: attrs for row, attrs in ROWS.items() if getattr(c, attrs[0])}
+
+
+def match_identify_report(config: str, scheduler: str | None, overwrite: bool,
+                          refit: bool) -> dict:
+    """The matching subflows (both reductions and, when configured, the motion only),
+    the fusion of each (fitted when ``refit``, else the saved one applied), the
+    identification stores and the report of one pipeline."""
     c = load_pipeline(config)
-    for settings, out in ((c.match, c.matches), (c.probabilistic_match, c.probabilistic_matches)):
-        run_matching(events=c.events, bank=c.bank, out=out, archive=c.archive,
-                     scheduler=scheduler, overwrite=overwrite, settings=settings)
-    return write_report(events=c.events, archive=c.archive, models=c.models,
-                        matches={row: getattr(c, attr) for row, attr in ROWS.items()},
-                        out=c.report)
+    for s, m, _ in rows(c).values():
+        run_matching(events=c.events, bank=c.bank, out=getattr(c, m), archive=c.archive,
+                     scheduler=scheduler, overwrite=overwrite, settings=getattr(c, s))
+    samples = []
+    for _, m, ident in rows(c).values():
+        if refit:
+            fit_fusion(events=c.events, models=c.models, matches=getattr(c, m))
+        samples.append(identify_events(events=c.events, models=c.models,
+                                       matches=getattr(c, m), out=getattr(c, ident)))
+    figures = write_report(models=c.models, identification=_identification(c), out=c.report)
+    figures["identification_sample"] = samples[0]["sample"]
+    return figures
+
+
+def _identification(c: PipelineConfig) -> dict[str, str]:
+    return {row: getattr(c, ident) for row, (_, _, ident) in rows(c).items()}
 
 
 @flow(name="cave-perception")
@@ -51,7 +77,7 @@ def pipeline(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None 
                      overwrite=overwrite)
     run_inverse(archive=c.archive, events=c.events, scheduler=scheduler, overwrite=overwrite)
     train_models(events=c.events, archive=c.archive, out=c.models)
-    figures = match_and_report(config, scheduler, overwrite)
+    figures = match_identify_report(config, scheduler, overwrite, refit=True)
     figures["wall_s"] = round(time.perf_counter() - t0, 1)
     logger.info("pipeline %s done in %.0f s; report: %s", c.name, figures["wall_s"],
                 figures["report"])

@@ -1,8 +1,10 @@
 """Reports: Table 1 with the CavePerception rows, group-rank PNGs, one report page, and
-the same as Prefect Markdown and table artifacts."""
+the same as Prefect Markdown and table artifacts. The report reads stores and fits
+nothing."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from prefect import flow, get_run_logger
@@ -12,20 +14,20 @@ from cavebank import report
 
 
 @flow(name="report")
-def write_report(events: str, archive: str, models: str, matches: dict[str, str],
-                 out: str) -> dict:
+def write_report(models: str, identification: dict[str, str], out: str) -> dict:
     """Write ``out/report.md`` (Table 1 as Markdown and CSV, group-rank histograms).
 
     Parameters
     ----------
-    matches : dict
-        Table 1 row name -> results store of the matching (e.g. ``CavePerception``).
+    identification : dict
+        Table 1 row name -> identification store (e.g. ``CavePerception``).
     """
-    figures = report.write_report(events, archive, models, matches, out)
+    figures = report.write_report(models, identification, out)
     page = Path(figures["report"])
     create_markdown_artifact(key="cave-perception-report", markdown=page.read_text(),
                              description=f"report page: {page}")
     create_table_artifact(key="table1-f1", table=[
-        {"row": k, "weighted_f1": round(v, 4)} for k, v in figures["table1"].items()])
+        {"row": k, "weighted_f1": None if math.isnan(v) else round(v, 4)}
+        for k, v in figures["table1"].items()])
     get_run_logger().info("report: %s", page)
     return figures

@@ -1,5 +1,6 @@
 """The scheduled flows and their deployments: nightly (the previous day through detect,
-classify, match and the reports), weekly (retrain, rematch, report), and a bank refresh
+classify, match, identify and the reports), weekly (retrain, rematch, refit the fusion,
+identify, report), and a bank refresh
 that rebuilds the bank when the catalog or space changed.
 
     python -m flows.schedules [--config catalog/pipelines/demo.yaml] [--start-server]
@@ -27,7 +28,7 @@ from cavebank.prefect_server import prefect_server
 from flows.bank import build_bank
 from flows.history import generate_history
 from flows.inverse import run_inverse
-from flows.pipeline import match_and_report
+from flows.pipeline import match_identify_report
 from flows.train import classify_events, train_models
 
 #: cron strings (UTC): nightly after midnight, weekly on Sunday night, refresh hourly
@@ -39,8 +40,10 @@ REFRESH_CRON = "15 * * * *"
 @flow(name="nightly")
 def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = None) -> dict:
     """The previous day: import the inbox's readings files (or, for a synthetic world,
-    generate its next day), detect, classify with the saved models, match (only the
-    reopened window is redone) and update the reports."""
+    generate its next day), detect, classify with the saved phi(E), match (only the
+    reopened window is redone), identify with the saved fusion and update the reports
+    (Table 1 stays on the models' test split; the new days are a section of their
+    own)."""
     c = load_pipeline(config)
     logger = get_run_logger()
     if c.inbox:
@@ -55,16 +58,17 @@ def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None =
                          through=through)
     run_inverse(archive=c.archive, events=c.events, scheduler=scheduler)
     classify_events(events=c.events, models=c.models)
-    return match_and_report(config, scheduler, overwrite=False)
+    return match_identify_report(config, scheduler, overwrite=False, refit=False)
 
 
 @flow(name="weekly")
 def weekly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = None) -> dict:
-    """Retrain the classifiers on every labelled event, then rematch (windows whose
-    classes changed are redone) and update the reports."""
+    """Retrain phi(E) on every labelled event (a new split, saved), then rematch (windows
+    whose classes changed are redone), refit the fusion, identify and update the
+    reports."""
     c = load_pipeline(config)
     train_models(events=c.events, archive=c.archive, out=c.models)
-    return match_and_report(config, scheduler, overwrite=False)
+    return match_identify_report(config, scheduler, overwrite=False, refit=True)
 
 
 @flow(name="bank-refresh")
@@ -85,7 +89,7 @@ def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
         return {"rebuilt": False}
     build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=True)
     if Path(c.models).exists() and Path(c.events).exists():
-        match_and_report(config, scheduler, overwrite=True)
+        match_identify_report(config, scheduler, overwrite=True, refit=True)
     return {"rebuilt": True}
 
 

@@ -1,4 +1,6 @@
-"""Train phi(E): the baselines of the paper's Table 1 and the Transformer, per task."""
+"""Training: phi(E) (the baselines of the paper's Table 1, the Transformer and their
+mixture chosen on validation), and the fusion of each results store (evidence on the
+training split, weights on the validation split)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from prefect import flow, get_run_logger, task
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 from prefect.cache_policies import NO_CACHE
 
-from cavebank import training
+from cavebank import identify, training
 
 
 @task(cache_policy=NO_CACHE)
@@ -19,8 +21,9 @@ def train(events: str, archive: str, out: str, device: str) -> list[dict]:
 @flow(name="train")
 def train_models(events: str, archive: str, out: str, device: str = "cpu") -> list[dict]:
     """Train Random, RF, XGBoost and the Transformer for ARC, cat17 and type on the
-    labelled events (temporal split), save them under ``out`` with Table 1, and write the
-    Transformer's classification back to the events store."""
+    labelled events (temporal split), choose phi(E) on validation, save them under ``out``
+    with Table 1 and the split, and write phi(E)'s classification into the events
+    store."""
     logger = get_run_logger()
     rows = train(events, archive, out, device)
     md = (Path(out) / "table1.md").read_text()
@@ -36,8 +39,17 @@ def train_models(events: str, archive: str, out: str, device: str = "cpu") -> li
 
 @flow(name="classify")
 def classify_events(events: str, models: str) -> int:
-    """Classify every event of ``events`` with the saved Transformer models (new days of
-    the nightly schedule) and write classes and probabilities back."""
+    """Classify every event of ``events`` with the saved phi(E) (new days of the nightly
+    schedule) and write classes and probabilities back."""
     n = training.classify(events, models)
     get_run_logger().info("classified %d events with %s", n, models)
     return n
+
+
+@flow(name="fit-fusion")
+def fit_fusion(events: str, models: str, matches: str) -> str:
+    """Fit CavePerception's fusion on the matches of ``matches`` (training and validation
+    events of the saved split) and save it beside the classifiers."""
+    path = identify.fit(events, models, matches)
+    get_run_logger().info("fusion of %s fitted: %s", matches, path)
+    return str(path)

@@ -114,3 +114,50 @@ def test_calibration_lowers_the_validation_loss():
     before = nll()
     m.calibrate(X.subset(val), y[val])
     assert nll() <= before + 1e-12
+
+
+def test_the_simplex_grid_holds_every_weighting_once():
+    from math import comb
+
+    from cavebank.classify import simplex_grid
+
+    grid = simplex_grid(["rf", "transformer", "xgboost"], 0.1)
+    assert len(grid) == comb(10 + 2, 2) == 66             # stars and bars
+    assert all(abs(sum(w.values()) - 1) < 1e-12 for w in grid)
+    assert {"rf": 1.0, "transformer": 0.0, "xgboost": 0.0} in grid
+    assert len({tuple(sorted(w.items())) for w in grid}) == 66
+
+
+def test_the_mixture_chosen_on_validation_beats_each_member():
+    from cavebank.classify import choose_mixture
+
+    classes = np.array(["A", "B"])
+    y = np.array(["A", "A", "B", "B"])
+    # each model is sure and wrong once; their mean is right everywhere
+    p1 = np.array([[0.9, 0.1], [0.4, 0.6], [0.2, 0.8], [0.3, 0.7]])
+    p2 = np.array([[0.3, 0.7], [0.8, 0.2], [0.2, 0.8], [0.3, 0.7]])
+    w, trials = choose_mixture({"rf": p1, "xgboost": p2}, classes, y, step=0.5)
+    # by hand: rf alone 3/4 right, xgboost 3/4, 0.5/0.5: event 0 0.6 A, 1 0.6 A -> 4/4
+    assert w == {"rf": 0.5, "xgboost": 0.5}
+    f1 = {tuple(t["weights"].values()): t["f1"] for t in trials}
+    assert f1[(0.5, 0.5)] == 1.0 and f1[(1.0, 0.0)] < 1.0 and f1[(0.0, 1.0)] < 1.0
+
+
+def test_a_saved_mixture_is_the_weighted_mean_of_its_members(tmp_path):
+    from cavebank.classify import MixtureClassifier
+
+    X, y = separable(seed=2)
+    rf = MODELS["rf"](**SMALL["rf"]).fit(X, y)
+    xgb = MODELS["xgboost"](**SMALL["xgboost"]).fit(X, y)
+    mix = MixtureClassifier({"rf": rf, "xgboost": xgb}, {"rf": 0.3, "xgboost": 0.7})
+    want = 0.3 * rf.predict_proba(X) + 0.7 * xgb.predict_proba(X)
+    np.testing.assert_allclose(mix.predict_proba(X), want / want.sum(1, keepdims=True),
+                               rtol=1e-9)
+    for name, m in (("rf", rf), ("xgboost", xgb), ("phi", mix)):
+        models.save(m, tmp_path / name, "type", "fp")
+    back = models.load(tmp_path / "phi", "fp")
+    np.testing.assert_allclose(back.predict_proba(X), mix.predict_proba(X), rtol=1e-6)
+    with pytest.raises(models.ModelMismatch):
+        models.load(tmp_path / "phi", "other events")
+    with pytest.raises(ValueError):
+        MixtureClassifier({"rf": rf}, {"rf": 0.0})

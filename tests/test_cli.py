@@ -10,8 +10,8 @@ from cavebank.cli import main, parser
 STAGES = [["catalog", "build"], ["catalog", "check"], ["bank", "build"], ["bank", "info"],
           ["bank", "plot"], ["world", "generate"], ["archive", "import"], ["archive", "info"],
           ["archive", "plot"], ["inverse", "run"], ["inverse", "evaluate"], ["train"],
-          ["classify"], ["report"], ["pipeline", "run"], ["match", "run"], ["match", "show"],
-          ["fidelity"]]
+          ["classify"], ["fusion", "fit"], ["identify"], ["report"], ["pipeline", "run"],
+          ["match", "run"], ["match", "show"], ["fidelity"]]
 
 
 @pytest.mark.parametrize("argv", STAGES, ids=" ".join)
@@ -36,6 +36,10 @@ def test_the_parser_knows_every_stage():
      "--true-kinematics needs --world"),
     (["fidelity", "--events", "/no/e.zarr", "--archive", "a", "--world", "w.yaml"],
      "events store /no/e.zarr"),
+    (["identify", "--events", "/no/e.zarr", "--models", "m", "--matches", "x", "--out", "o"],
+     "events store /no/e.zarr"),
+    (["report", "--models", "/no/models", "--identification", "CP=x", "--out", "r"],
+     "models folder /no/models does not exist (no labels.parquet)"),
     (["pipeline", "run", "--config", "/no/pipeline.yaml"],
      "pipeline configuration /no/pipeline.yaml does not exist"),
 ])

@@ -1,6 +1,7 @@
 """The whole pipeline on a tiny world through Prefect, and the scheduled deployments on
 a real ``prefect server`` on 127.0.0.1."""
 
+import json
 import os
 import subprocess
 import sys
@@ -11,7 +12,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from cavebank import bank, matching
+from cavebank import bank, identify, matching
 from cavebank.pipeline import load_pipeline
 from cavebank.prefect_server import prefect_server
 from tests.conftest import ROOT, _free_port
@@ -24,13 +25,15 @@ def tiny_pipeline(tmp_path, write_space, days=4):
     world.write_text(yaml.safe_dump({
         "base": str(ROOT / "catalog" / "worlds" / "demo.yaml"), "name": "tiny", "days": days,
         "traffic": {"movements_per_day": {"min": 14, "max": 18}}}))
-    space = write_space(objects={"types": ["A320", "B738", "CRJ9", "E75L", "A388"],
-                                 "vehicles": ["TUG"]})
+    # every ARC letter of the traffic (B, C, D, E) has a type: phi(E)'s letter cuts H_red
+    space = write_space(objects={"types": ["A320", "B738", "CRJ9", "E75L", "CRJ2", "E145",
+                                           "B763", "B77W", "A388"], "vehicles": ["TUG"]})
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(yaml.safe_dump({
         "name": "tiny", "space": str(space), "world": str(world), "data": str(tmp_path / "d"),
         "match": str(ROOT / "catalog" / "match-arc.yaml"),
-        "probabilistic_match": str(ROOT / "catalog" / "match-probabilistic.yaml")}))
+        "probabilistic_match": str(ROOT / "catalog" / "match-probabilistic.yaml"),
+        "motion_match": str(ROOT / "catalog" / "match-motion.yaml")}))
     return str(cfg)
 
 
@@ -43,15 +46,23 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space):
     page = Path(figures["report"])
     assert page.exists() and "CavePerception (probabilistic H_red)" in page.read_text()
     table = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
-    assert list(table.index) == ["Random", "RF", "XGBoost", "Transformer", "CavePerception",
-                                 "CavePerception (probabilistic H_red)",
+    assert list(table.index) == ["Random", "RF", "XGBoost", "Transformer", "phi(E)",
+                                 "CavePerception", "CavePerception (probabilistic H_red)",
+                                 "CavePerception (motion-only H_red)",
                                  "CavePerception: matching alone",
                                  "CavePerception: matching alone, calibrated"]
-    assert ((table >= 0) & (table <= 1)).all().all()
+    assert ((table.isna()) | ((table >= 0) & (table <= 1))).all().all()
     for png in page.parent.glob("group-rank-*.png"):
         assert png.stat().st_size > 5000
-    assert len(list(page.parent.glob("group-rank-*.png"))) == 6
+    assert len(list(page.parent.glob("group-rank-*.png"))) == 9      # 3 stores, 3 tasks
+    # one identification per matched event, answers among phi(E)'s classes
+    ident = identify.read_identification(c.identification)
     m = matching.read_matches(c.matches)
+    assert list(ident["event_id"]) == list(m["event_id"])
+    phi_classes = json.loads((Path(c.models) / "arc" / "phi" / "model.json").read_text())
+    assert set(ident["arc"]) <= set(phi_classes["classes"])
+    assert ((ident["arc_p"] >= ident["arc_2_p"].fillna(0)) & (ident["arc_p"] <= 1)).all()
+    assert "identification_sample" in figures and figures["identification_sample"]
     events = pd.read_parquet(next(Path(c.matches).glob("ranked/*.parquet")))
     assert len(m) >= len(events) > 0 and (m["n_hred"] > 0).mean() > 0.9
     for name, f in figures["stores"].items():
@@ -60,6 +71,21 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space):
     before = matching.read_matches(c.matches)
     pipeline(config=cfg)
     pd.testing.assert_frame_equal(matching.read_matches(c.matches), before)
+    pd.testing.assert_frame_equal(identify.read_identification(c.identification), ident)
+    # the nightly adds a day: identified with the saved fusion, shown apart from Table 1,
+    # which stays on the models' own test split
+    from flows.schedules import nightly
+
+    fusion_file = Path(c.models) / "fusion" / "matches.json"
+    fitted = fusion_file.read_bytes()
+    night = nightly(config=cfg)
+    after = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
+    pd.testing.assert_frame_equal(after, table)
+    assert fusion_file.read_bytes() == fitted
+    new = night["stores"]["CavePerception"]["since_training"]
+    assert new["events"] > 0 and new["days"] == 1
+    assert len(identify.read_identification(c.identification)) == len(ident) + new["events"]
+    assert "## Days since training" in Path(night["report"]).read_text()
 
 
 def test_deployments_on_a_real_prefect_server(tmp_path, write_space):

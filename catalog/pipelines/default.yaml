@@ -5,4 +5,6 @@ world: catalog/worlds/default.yaml
 data: data/default
 match: catalog/match.yaml
 probabilistic_match: catalog/match-probabilistic.yaml
+# H_red from the motion only (every type): the group ranks of the matching itself
+motion_match: catalog/match-motion.yaml
 inbox: null

@@ -7,6 +7,8 @@ world: catalog/worlds/demo.yaml
 data: data/demo
 match: catalog/match-arc.yaml
 probabilistic_match: catalog/match-probabilistic.yaml
+# H_red from the motion only (every type): the group ranks of the matching itself
+motion_match: catalog/match-motion.yaml
 # Nightly: readings files dropped here are imported; without an inbox the world's next
 # day is generated (a synthetic world).
 inbox: null

@@ -1,0 +1,11 @@
+# The whole pipeline on a check world (catalog/worlds/check-noisy.yaml) and the default bank.
+name: check-noisy
+space: catalog/spaces/default.yaml
+world: catalog/worlds/check-noisy.yaml
+data: data/check-noisy
+match: catalog/match.yaml
+probabilistic_match: catalog/match-probabilistic.yaml
+motion_match: catalog/match-motion.yaml
+inbox: null
+# one bank for every world of the default space (built by make two-year)
+bank: data/default/bank.zarr

@@ -1,0 +1,26 @@
+"""Identification: CavePerception's answer for every event into an identification store
+(the fitted fusion applied, nothing fitted)."""
+
+from __future__ import annotations
+
+from prefect import flow, get_run_logger
+
+from cavebank import identify
+from flows.artifacts import summary_artifact
+
+
+@flow(name="identify")
+def identify_events(events: str, models: str, matches: str, out: str) -> dict:
+    """Write the identification of every event of ``events`` (phi(E) from ``models``, the
+    matching of ``matches`` and its fitted fusion) to the store ``out``; logs a few."""
+    summary = identify.identify(events, models, matches, out)
+    logger = get_run_logger()
+    logger.info("identified %d events into %s (%d months)", summary["events"], out,
+                summary["months"])
+    sample = identify.text(identify.read_identification(out))
+    if sample:
+        logger.info("a few identifications:\n%s", sample)
+    summary_artifact("identification", "Identification", f"identification store {out}",
+                     summary)
+    summary["sample"] = sample
+    return summary
