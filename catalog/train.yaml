@@ -12,9 +12,10 @@ search:
   xgboost:
     - {max_depth: 4, learning_rate: 0.15, n_estimators: 150}
     - {max_depth: 6, learning_rate: 0.1, n_estimators: 200}
-  # 64 tokens of d_model 32 cost 0.9 ms per event and epoch here (128 of 48: 3.7 ms)
+  # 48 tokens of d_model 32 cost 0.7 ms per event and epoch here (64 tokens: 1.0 ms), so
+  # one candidate of 15 epochs (search on 4000 + fit on ~16.5k events) is ~3.7 min a task;
+  # epochs pay most (type F1 on 5k events: 6 epochs 0.36, 10: 0.44, 16 at 64 tokens: 0.51)
   transformer:
-    - {d_model: 32, n_layers: 2, max_len: 64, epochs: 6, lr: 0.003}
-    - {d_model: 32, n_layers: 2, max_len: 64, epochs: 6, lr: 0.001}
+    - {d_model: 32, n_layers: 2, max_len: 48, epochs: 15, lr: 0.003}
 # the search fits on at most this many training events per candidate (budget)
 search_max_train: 4000

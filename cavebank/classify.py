@@ -11,8 +11,10 @@ Transformer the token sequences.
 - :class:`ForestClassifier`: scikit-learn's random forest, balanced class weights.
 - :class:`BoostClassifier`: XGBoost (xgboost-cpu) with balanced sample weights.
 - :class:`TransformerClassifier`: a torch Transformer encoder over the event's activated
-  samples, with their irregular time steps as an input; its pooled output and the
-  event's engineered features feed the class head; class-weighted cross entropy.
+  samples (irregular time steps, relative time, the along-track position in the
+  aircraft's frame from the estimated velocity, Fourier features of the sensor's
+  position); its mean-pooled output and the event's engineered features feed the class
+  head; class-weighted cross entropy.
 - :class:`MixtureClassifier`: phi(E) as CavePerception uses it, a weighted mean of the
   calibrated probabilities of fitted models (one weight 1: a single model), the weights
   chosen on the validation split by :func:`choose_mixture`.
@@ -151,18 +153,55 @@ class BoostClassifier(_Base):
 
 # --- the Transformer -------------------------------------------------------------------
 
+# scales of the 9 token columns (cavebank.events.TOKEN_FEATURES); the time step is log1p'd
 _SCALE = np.array([1.0, 1 / 60, 1 / 34, 1 / 26, 1.0, 1 / 4, 1.0, 1.0, 1.0], np.float32)
+_FREQS = np.pi * np.array([1, 2, 4, 8], np.float32)    # Fourier features of the position
+_FRAME_M = 30.0     # the along-track position in the aircraft's frame, in this unit
 
 
-def _prepare(seq: np.ndarray) -> np.ndarray:
+def _n_token_inputs(n_in: int) -> int:
+    """The width of :func:`_prepare`'s tokens for ``n_in`` stored token columns."""
+    return n_in + 3 + 4 * len(_FREQS)
+
+
+def _prepare(seq: np.ndarray, velocity: float = 0.0) -> np.ndarray:
+    """An event's stored tokens as the encoder's inputs: the 9 columns scaled
+    (:data:`_SCALE`, log1p of the time step), the time as a share of the event's span
+    (-1 to 1), the along-track position in the aircraft's frame and whether it is known,
+    and sin/cos of the sensor's x and y at 4 frequencies (:data:`_FREQS`).
+
+    The aircraft-frame position is direction * (x - v t) of the token's sensor, with the
+    event's estimated velocity v along the line (m/s, signed; 0: unknown), less its
+    maximum (the front at 0), over :data:`_FRAME_M` and clipped to [-5, 1]: the same
+    for every sensor that one gear (or wing) passes, so the gear geometry of the type
+    reads directly from the tokens.
+    """
+    n = len(seq)
     x = seq * _SCALE
     x[:, 0] = np.log1p(np.clip(seq[:, 0], 0, None) * 10)      # irregular time steps
-    return x
+    t = seq[:, 1]
+    rel = 2 * t / max(float(t[-1]), 1e-3) - 1 if n else t
+    known = velocity != 0 and n > 0
+    u = np.zeros(n, np.float32)
+    if known:
+        u = np.sign(velocity) * (seq[:, 2] - velocity * t)
+        u = np.clip((u - u.max()) / _FRAME_M, -5, 1)
+    xy = np.stack([seq[:, 2] * _SCALE[2], seq[:, 3] * _SCALE[3]], 1)[:, :, None] * _FREQS
+    return np.concatenate([x, rel[:, None], u[:, None], np.full((n, 1), float(known)),
+                           np.sin(xy).reshape(n, -1), np.cos(xy).reshape(n, -1)],
+                          axis=1).astype(np.float32)
+
+
+def _velocity(features: np.ndarray) -> np.ndarray:
+    """Signed velocity along the line from the features' last two columns (speed, -1
+    where unknown, and direction; cavebank.dataset.read_inputs), 0 where unknown."""
+    speed = np.where(features[:, -2] > 0, features[:, -2], 0.0)
+    return speed * np.sign(features[:, -1])
 
 
 class _Encoder(nn.Module):
     """Token embedding, Transformer encoder, masked mean pool; the pooled sequence and the
-    event's standardised engineered features feed the class head."""
+    event's standardised engineered features (one layer, GELU) feed the class head."""
 
     def __init__(self, n_in: int, n_features: int, n_classes: int, d_model: int,
                  n_layers: int, heads: int, dropout: float):
@@ -181,20 +220,32 @@ class _Encoder(nn.Module):
         return self.head(torch.cat([pooled, self.features(feats)], dim=1))
 
 
-def _batch(seqs: list[np.ndarray], max_len: int) -> tuple[torch.Tensor, torch.Tensor]:
+def _batch(seqs: list[np.ndarray], max_len: int, velocity: np.ndarray | None = None
+           ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Prepared tokens (evenly thinned to ``max_len``), zero-padded at the end, and the
+    padding mask; ``velocity`` per sequence (:func:`_velocity`, None: unknown)."""
     n = min(max(len(s) for s in seqs), max_len)
-    x = np.zeros((len(seqs), n, seqs[0].shape[1]), np.float32)
+    x = np.zeros((len(seqs), n, _n_token_inputs(seqs[0].shape[1])), np.float32)
     pad = np.ones((len(seqs), n), bool)
     for i, s in enumerate(seqs):
         if len(s) > n:
             s = s[np.round(np.linspace(0, len(s) - 1, n)).astype(int)]
-        x[i, :len(s)] = _prepare(s)
+        x[i, :len(s)] = _prepare(s, 0.0 if velocity is None else float(velocity[i]))
         pad[i, :len(s)] = False
     return torch.from_numpy(x), torch.from_numpy(pad)
 
 
 class TransformerClassifier(_Base):
     """A Transformer encoder over an event's activated samples.
+
+    Each token is one activated sample (:func:`_prepare`): its scaled stored columns,
+    relative time, its along-track position in the aircraft's frame (from the event's
+    estimated velocity, the features' last two columns) and Fourier features of the
+    sensor's position. The masked mean of the encoded tokens and the standardised
+    engineered features feed a linear head; class-weighted (1/sqrt(count)) cross entropy,
+    AdamW with a one-cycle schedule, batches of similar length. The tokens are prepared
+    once per fit; the cost is about linear in ``epochs`` and in ``max_len`` x
+    ``d_model`` (more of both pays on a GPU, ``device="cuda"``).
 
     Parameters
     ----------
@@ -206,8 +257,8 @@ class TransformerClassifier(_Base):
     """
 
     def __init__(self, d_model: int = 32, n_layers: int = 2, heads: int = 4,
-                 dropout: float = 0.1, epochs: int = 6, batch_size: int = 64,
-                 lr: float = 3e-3, max_len: int = 64, seed: int = 0, device: str = "cpu"):
+                 dropout: float = 0.1, epochs: int = 15, batch_size: int = 64,
+                 lr: float = 3e-3, max_len: int = 48, seed: int = 0, device: str = "cpu"):
         self.params = {"d_model": d_model, "n_layers": n_layers, "heads": heads,
                        "dropout": dropout, "epochs": epochs, "batch_size": batch_size,
                        "lr": lr, "max_len": max_len}
@@ -216,8 +267,8 @@ class TransformerClassifier(_Base):
 
     def _model(self, n_in: int, n_features: int) -> _Encoder:
         p = self.params
-        return _Encoder(n_in, n_features, len(self.classes_), p["d_model"], p["n_layers"],
-                        p["heads"], p["dropout"])
+        return _Encoder(_n_token_inputs(n_in), n_features, len(self.classes_), p["d_model"],
+                        p["n_layers"], p["heads"], p["dropout"])
 
     def _feats(self, inputs: EventInputs, idx: np.ndarray) -> torch.Tensor:
         f = (inputs.features[idx] - self.feature_mean_) / self.feature_std_
@@ -240,19 +291,23 @@ class TransformerClassifier(_Base):
         p = self.params
         steps = p["epochs"] * math.ceil(len(codes) / p["batch_size"])
         sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=p["lr"], total_steps=steps)
-        # batches of similar length pad less
-        by_len = np.argsort([len(s) for s in inputs.tokens], kind="stable")
+        # every event's tokens prepared once (zero-padded at the end to the longest);
+        # batches of similar length pad less and are cut to their own longest
+        lengths = np.minimum([len(s) for s in inputs.tokens], p["max_len"])
+        x_all, pad_all = _batch(inputs.tokens, p["max_len"], _velocity(inputs.features))
+        feats_all = self._feats(inputs, np.arange(len(codes)))
+        target_all = torch.from_numpy(codes).to(self.device)
+        by_len = np.argsort(lengths, kind="stable")
         chunks = [by_len[i:i + p["batch_size"]] for i in range(0, len(by_len), p["batch_size"])]
         self.model_.train()
         for _ in range(p["epochs"]):
             for j in rng.permutation(len(chunks)):
-                idx = chunks[j]
-                x, pad = _batch([inputs.tokens[i] for i in idx], p["max_len"])
-                target = torch.from_numpy(codes[idx]).to(self.device)
+                idx = torch.from_numpy(chunks[j])
+                n = int(lengths[chunks[j]].max())
                 opt.zero_grad()
-                logits = self.model_(x.to(self.device), pad.to(self.device),
-                                     self._feats(inputs, idx))
-                loss = loss_fn(logits, target)
+                logits = self.model_(x_all[idx, :n].to(self.device),
+                                     pad_all[idx, :n].to(self.device), feats_all[idx])
+                loss = loss_fn(logits, target_all[idx])
                 loss.backward()
                 opt.step()
                 sched.step()
@@ -262,10 +317,12 @@ class TransformerClassifier(_Base):
     def _raw_log_proba(self, inputs: EventInputs) -> np.ndarray:
         out = np.zeros((len(inputs), len(self.classes_)), np.float32)
         order = np.argsort([len(s) for s in inputs.tokens], kind="stable")
+        velocity = _velocity(inputs.features)
         with torch.no_grad():
             for i in range(0, len(order), 256):
                 idx = order[i:i + 256]
-                x, pad = _batch([inputs.tokens[k] for k in idx], self.params["max_len"])
+                x, pad = _batch([inputs.tokens[k] for k in idx], self.params["max_len"],
+                                velocity[idx])
                 logits = self.model_(x.to(self.device), pad.to(self.device),
                                      self._feats(inputs, idx))
                 out[idx] = torch.log_softmax(logits, dim=1).cpu().numpy()

@@ -161,3 +161,26 @@ def test_a_saved_mixture_is_the_weighted_mean_of_its_members(tmp_path):
         models.load(tmp_path / "phi", "other events")
     with pytest.raises(ValueError):
         MixtureClassifier({"rf": rf}, {"rf": 0.0})
+
+
+def test_transformer_tokens_carry_the_aircraft_frame():
+    """Two gears 12 m apart passing along-line sensors at 5 m/s: in the aircraft's frame
+    (cavebank.classify._prepare) each gear keeps one position, the front at 0, whatever
+    the direction; an unknown velocity gives zeros and the flag off."""
+    from cavebank.classify import _FRAME_M, _n_token_inputs, _prepare, _velocity
+
+    xs = np.arange(-20.0, 21.0, 4.0)
+    for direction in (1, -1):
+        rows = []
+        for gear in (0.0, 12.0):                      # metres behind the front
+            t = (direction * xs + 20 + gear) / 5.0        # when the gear reaches x
+            rows += [[0, ti, x, 0, 0, 2, 1, 0, 0] for ti, x in zip(t, xs, strict=True)]
+        seq = np.array(sorted(rows, key=lambda r: r[1]), np.float32)
+        seq[1:, 0] = np.diff(seq[:, 1])
+        v = _velocity(np.array([[5.0, direction]], np.float32))[0]
+        out = _prepare(seq, v)
+        assert out.shape == (len(seq), _n_token_inputs(9))
+        assert sorted(np.unique(np.round(out[:, 10] * _FRAME_M, 4))) == [-12.0, 0.0]
+        assert np.all(out[:, 11] == 1) and out[0, 9] == -1 and out[-1, 9] == 1
+    unknown = _prepare(seq, float(_velocity(np.array([[-1.0, 0.0]], np.float32))[0]))
+    assert np.all(unknown[:, 10:12] == 0)
