@@ -5,6 +5,9 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 export DO_NOT_TRACK := 1
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
+# Prefect's temporary API gets 20 s to start by default; on a loaded 2-core machine (a
+# second pipeline beside it) that is too short
+export PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS ?= 120
 
 .PHONY: run serve test bank bench bench-world two-year check-worlds catalog lint clean
 
