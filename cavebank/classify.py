@@ -279,9 +279,10 @@ class TransformerClassifier(_Base):
         torch.manual_seed(self.seed)
         rng = np.random.default_rng(self.seed)
         self.n_in_ = inputs.tokens[0].shape[1]
-        self.feature_mean_ = inputs.features.mean(axis=0)
-        self.feature_std_ = np.where(inputs.features.std(axis=0) > 0,
-                                     inputs.features.std(axis=0), 1.0)
+        # float64, as models.save writes them (JSON): a loaded model scores exactly alike
+        f = inputs.features.astype(np.float64)
+        self.feature_mean_ = f.mean(axis=0)
+        self.feature_std_ = np.where(f.std(axis=0) > 0, f.std(axis=0), 1.0)
         self.model_ = self._model(self.n_in_, inputs.features.shape[1]).to(self.device)
         counts = np.bincount(codes, minlength=len(self.classes_)).astype(np.float32)
         weight = torch.tensor(np.where(counts > 0, 1 / np.sqrt(np.maximum(counts, 1)), 0),

@@ -184,3 +184,11 @@ def test_transformer_tokens_carry_the_aircraft_frame():
         assert np.all(out[:, 11] == 1) and out[0, 9] == -1 and out[-1, 9] == 1
     unknown = _prepare(seq, float(_velocity(np.array([[-1.0, 0.0]], np.float32))[0]))
     assert np.all(unknown[:, 10:12] == 0)
+
+
+def test_a_loaded_transformer_scores_exactly_alike(tmp_path):
+    X, y = separable(120)
+    m = MODELS["transformer"](**{**SMALL["transformer"], "epochs": 2}).fit(X, y)
+    models.save(m, tmp_path / "t", "type", "fp")
+    back = models.load(tmp_path / "t", "fp")
+    assert np.array_equal(back.predict_proba(X), m.predict_proba(X))
