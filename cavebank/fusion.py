@@ -35,6 +35,7 @@ and lambda on the validation split), into a :class:`Fusion` saved beside the cla
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,7 +59,7 @@ def class_codes(bank_labels: np.ndarray, classes: list[str]) -> np.ndarray:
     return np.array([index.get(str(x), unknown) for x in bank_labels], dtype=np.int64)
 
 
-def class_distances(score_files: list[Path], event_ids: list[str],
+def class_distances(score_files: Iterable[Path], event_ids: list[str],
                     codes: dict[str, np.ndarray], n_classes: dict[str, int]
                     ) -> dict[str, np.ndarray]:
     """Per task, the (event, class) best sdist over each event's H_red (inf where H_red

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+from tqdm import tqdm
 
 import cavebank
 from cavebank import bank, eventstore, matching
@@ -86,7 +87,8 @@ def _inputs(events_url: str, matches_dir: str, event_ids: list[str]
     labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
               "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
     files = sorted((Path(matches_dir) / "scores").glob("*/*.parquet"))
-    dists = class_distances(files, event_ids,
+    dists = class_distances(tqdm(files, desc="best distance per class", unit="file"),
+                            event_ids,
                             {t: class_codes(labels[t], classes[t]) for t in TASKS},
                             {t: len(classes[t]) for t in TASKS})
     return classes, proba, dists
