@@ -24,3 +24,31 @@ def test_ad_hoc_query_block_runs(demo_bank, tmp_path):
     assert expected > 0
     assert f"ARC-E hypotheses at 5-8 m/s: {expected}\n" in out.getvalue()
     assert "best:" in out.getvalue()
+
+
+def test_identification_example_runs(tmp_path):
+    import datetime as dt
+
+    import pandas as pd
+
+    from cavebank import identify
+
+    table = pd.DataFrame({
+        "event_id": ["20250131-0000", "20250201-0000", "20250201-0001"],
+        "day": [dt.date(2025, 1, 31), dt.date(2025, 2, 1), dt.date(2025, 2, 1)],
+        "t_start": pd.to_datetime(["2025-01-31T08:00:00", "2025-02-01T09:00:00",
+                                   "2025-02-01T09:05:00"], utc=True),
+        "type": ["A320", "B738", "CRJ9"], "type_p": [0.9, 0.5, 0.4],
+        "cat17": ["13", "13", "9"], "arc": ["C", "C", "C"], "arc_p": [0.9, 0.7, 0.8],
+        "n_hred": [120, 80, 40]})
+    url = str(tmp_path / "identification")
+    identify.write_store(table, {"format": identify.FORMAT}, url)
+    text = (ROOT / "README.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text[text.index("### The identification store"):],
+                     re.S).group(1).replace("data/demo/identification", url)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "README.md", "exec"), {})
+    # three C events, mean answer probability (0.9 + 0.7 + 0.8) / 3 = 0.8
+    assert re.search(r"C\s+3\s+0\.8\b", out.getvalue()), out.getvalue()
+    assert "20250201-0001" in out.getvalue()
