@@ -1,7 +1,7 @@
 # How catalog/aircraft.csv is made from the FAA Aircraft Characteristics Database
-# (../shared/data/faa-acd, AC 150/5300-13B, 2023 release). Read by cavebank.acd;
+# (catalog/faa-acd, AC 150/5300-13B, 2023 release). Read by cavebank.acd;
 # rebuild with `make catalog` (or `cavebank catalog build`).
-source: ../shared/data/faa-acd/aircraft_characteristics_2023.csv
+source: catalog/faa-acd/aircraft_characteristics_2023.csv
 
 # Engine classes and aircraft class an airport apron sees.
 engine_classes: [Jet, Turboprop]

@@ -4,7 +4,6 @@ import csv
 import math
 
 import pytest
-import yaml
 
 from cavebank.acd import (
     FT,
@@ -51,9 +50,6 @@ def test_unknown_gear_config_is_refused():
 
 
 def test_committed_catalog_is_what_the_script_makes(tmp_path, committed):
-    cfg = yaml.safe_load((ROOT / "catalog" / "acd.yaml").read_text())
-    if not (ROOT / cfg["source"]).exists():
-        pytest.skip(f"requires the FAA table at {cfg['source']} (shared/ beside the checkout)")
     out = tmp_path / "aircraft.csv"
     write_catalog(build_aircraft_catalog(ROOT / "catalog" / "acd.yaml"), out)
     with open(out, newline="") as fh:
