@@ -65,11 +65,16 @@ def fusion_path(models_dir: str | Path, matches_dir: str) -> Path:
     return Path(models_dir) / "fusion" / f"{Path(matches_dir.rstrip('/')).name}.json"
 
 
-def _inputs(events_url: str, matches_dir: str, event_ids: list[str]
-            ) -> tuple[dict, dict, dict]:
+def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.DataFrame,
+            event_ids: list[str]) -> tuple[dict, dict, dict]:
     """phi(E)'s classes and probabilities and the best distance per class, per task, of
-    ``event_ids``."""
-    events = eventstore.read_events(events_url)
+    ``event_ids``.
+
+    Parameters
+    ----------
+    events : :func:`cavebank.eventstore.read_events` of ``events_url``
+    coords : :func:`cavebank.bank.read_coordinates` of the matches' bank
+    """
     row = {e: i for i, e in enumerate(events["event_id"])}
     missing = [e for e in event_ids if e not in row]
     if missing:
@@ -83,7 +88,6 @@ def _inputs(events_url: str, matches_dir: str, event_ids: list[str]
             raise ValueError(f"{events_url}: no class probabilities for {t}; run "
                              f"cavebank train or cavebank classify first")
         classes[t], proba[t] = names, p[rows].astype(np.float64)
-    coords = bank.read_coordinates(matching.read_meta(matches_dir)["bank"])
     labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
               "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
     files = sorted((Path(matches_dir) / "scores").glob("*/*.parquet"))
@@ -99,7 +103,10 @@ def fit(events_url: str, models_dir: str | Path, matches_dir: str) -> Path:
     events only) and save it beside the classifiers; returns its path."""
     labels = read_labels(models_dir)
     labels = labels[labels["split"].isin(("train", "validation"))].reset_index(drop=True)
-    classes, proba, dists = _inputs(events_url, matches_dir, list(labels["event_id"]))
+    classes, proba, dists = _inputs(
+        events_url, eventstore.read_events(events_url), matches_dir,
+        bank.read_coordinates(matching.read_meta(matches_dir)["bank"]),
+        list(labels["event_id"]))
     fusion = fit_fusion(proba, dists, classes, labels, {
         "models": read_phi(models_dir)["fingerprint"],
         "matches": matching.read_meta(matches_dir)["fingerprint"]})
@@ -137,15 +144,17 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
         raise ValueError(f"{fusion_path(models_dir, matches_dir)}: fitted for other models "
                          f"or matches; run cavebank fusion fit again")
     ranked = matching.read_matches(matches_dir)
-    classes, proba, dists = _inputs(events_url, matches_dir, list(ranked["event_id"]))
+    everything = eventstore.read_events(events_url)
+    coords = bank.read_coordinates(meta["bank"])
+    classes, proba, dists = _inputs(events_url, everything, matches_dir, coords,
+                                    list(ranked["event_id"]))
     for t in TASKS:
         if classes[t] != fusion.tasks[t].classes:
             raise ValueError(f"{events_url}: {t} classified with other classes than the "
                              f"fusion's; run cavebank classify with {models_dir}")
     q = fusion.posteriors(proba, dists)
     alone = fusion.matching_alone(proba, dists)
-    events = eventstore.read_events(events_url).set_index("event_id").loc[ranked["event_id"]]
-    coords = bank.read_coordinates(meta["bank"])
+    events = everything.set_index("event_id").loc[ranked["event_id"]]
     types = coords["type"].to_numpy().astype(str)
     table = pd.DataFrame({
         "event_id": ranked["event_id"].to_numpy(), "day": ranked["day"].to_numpy(),

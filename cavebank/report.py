@@ -35,7 +35,7 @@ import pandas as pd  # noqa: E402
 from cavebank import identify, matching  # noqa: E402
 from cavebank.dataset import TASKS, UNKNOWN_CLASS, read_labels  # noqa: E402
 from cavebank.metrics import weighted_prf  # noqa: E402
-from cavebank.training import PHI, ROW_NAMES, read_phi  # noqa: E402
+from cavebank.training import PHI, read_phi, table1  # noqa: E402
 
 TASK_NAMES = {"type": "aircraft type", "cat17": "17 geometric categories", "arc": "ARC"}
 MAX_RANK = 20
@@ -74,14 +74,6 @@ def score(name: str, truth: pd.DataFrame, answers: pd.DataFrame,
         out.append({"model": name, "task": t, "precision": p, "recall": r, "f1": f,
                     "scored": True})
     return out
-
-
-def table1(rows: list[dict]) -> pd.DataFrame:
-    """Rows model (in the order given), columns task x (precision, recall, f1)."""
-    df = pd.DataFrame(rows)
-    order = list(dict.fromkeys(df["model"]))
-    wide = df.pivot(index="model", columns="task", values=list(METRICS)).swaplevel(axis=1)
-    return wide[[(t, m) for t in TASKS for m in METRICS]].reindex(order)
 
 
 def table1_markdown(table: pd.DataFrame) -> str:
@@ -198,8 +190,6 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
              **{m: (r[m] if len(set(test[r["task"]])) > 1 and len(classes[r["task"]]) > 1
                     else math.nan) for m in METRICS}}
             for r in saved.to_dict("records")]
-    order = [n for n in ROW_NAMES.values()]
-    rows.sort(key=lambda r: order.index(r["model"]) if r["model"] in order else len(order))
     figures: dict = {"n_test": len(test), "n_validation": int((labels["split"] == "validation")
                                                             .sum()),
                      "n_train": int((labels["split"] == "train").sum()),

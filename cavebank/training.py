@@ -128,14 +128,15 @@ def phi_name(weights: dict[str, float]) -> str:
 
 
 def table1(rows: list[dict]) -> pd.DataFrame:
-    """Rows model, columns task x (precision, recall, f1)."""
+    """Rows model (the classifiers of :data:`ROW_NAMES` first, then the others in the
+    order given), columns task x (precision, recall, f1)."""
     df = pd.DataFrame(rows)
     wide = df.pivot(index="model", columns="task", values=["precision", "recall", "f1"])
     wide = wide.swaplevel(axis=1)
     wide = wide[[(t, m) for t in TASKS for m in ("precision", "recall", "f1")
                  if (t, m) in wide.columns]]
     order = [n for n in ROW_NAMES.values() if n in wide.index] + \
-        [n for n in wide.index if n not in ROW_NAMES.values()]
+        [n for n in dict.fromkeys(df["model"]) if n not in ROW_NAMES.values()]
     return wide.reindex(order)
 
 
