@@ -189,6 +189,16 @@ def _match_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _levels(text: str) -> tuple[float, ...]:
+    """``--levels 100,300,1000``: increasing thresholds, nT."""
+    from cavebank.levels import check_levels
+
+    try:
+        return check_levels(tuple(float(v) for v in text.split(",")))
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: {e} in nT, like 100,300") from None
+
+
 def _fidelity(args: argparse.Namespace) -> int:
     from cavebank.fidelity import summary, true_motion_ranks
     from cavebank.matching import load_settings
@@ -202,7 +212,7 @@ def _fidelity(args: argparse.Namespace) -> int:
     lines = load_settings(args.settings).get("lines")
     ranks = true_motion_ranks(args.events, args.archive, args.space, args.n, args.seed,
                               args.geometry, args.before, args.min_overlap, lines, args.world,
-                              args.true_kinematics)
+                              args.true_kinematics, tuple(args.levels))
     if args.out:
         ranks.to_csv(args.out, index=False)
     for k, v in summary(ranks).items():
@@ -439,6 +449,9 @@ def parser() -> argparse.ArgumentParser:
                     "moments instead of the forward model (the ceiling of a calibration)")
     fi.add_argument("--true-kinematics", action="store_true",
                     help="with --world: each movement's own speed change or stop")
+    fi.add_argument("--levels", type=_levels, default=(), metavar="NT,NT,...",
+                    help="thermometer-code both sides by these increasing deviation "
+                         "thresholds, nT (cavebank.levels; default: binary, as the bank)")
     fi.add_argument("--out", help="CSV of the per-event ranks")
     fi.set_defaults(fn=_fidelity)
 

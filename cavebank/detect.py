@@ -153,6 +153,29 @@ def deviation(xyz: np.ndarray, baseline: np.ndarray) -> np.ndarray:
     return np.linalg.norm(xyz - baseline, axis=1)
 
 
+def day_deviation(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sensors: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """|s^t| of every reading of a day against its sensor's baseline reading.
+
+    Returns
+    -------
+    deviation : np.ndarray
+        |s^t| per reading, nT.
+    baseline : np.ndarray
+        (n_sensors, 3) each sensor's baseline: its per-axis median of the day, nT.
+    """
+    dev = np.zeros(time_ns.size)
+    baseline = np.zeros((n_sensors, 3))
+    order = np.argsort(sensor, kind="stable")
+    bounds = np.searchsorted(sensor[order], np.arange(n_sensors + 1))
+    for j in range(n_sensors):
+        idx = order[bounds[j]:bounds[j + 1]]
+        if idx.size:
+            baseline[j] = np.median(xyz[idx], axis=0)
+            dev[idx] = deviation(xyz[idx], baseline[j])
+    return dev, baseline
+
+
 def activations(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sensors: int,
                 s: DetectionSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Which readings are activated: per sensor, on its own irregular samples, where the
@@ -167,21 +190,16 @@ def activations(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sens
     -------
     active : np.ndarray
         bool per reading.
-    deviation : np.ndarray
-        |s^t| per reading, nT.
-    baseline : np.ndarray
-        (n_sensors, 3) each sensor's baseline: its per-axis median of the day, nT.
+    deviation, baseline : np.ndarray
+        :func:`day_deviation`.
     """
+    dev, baseline = day_deviation(time_ns, sensor, xyz, n_sensors)
     active = np.zeros(time_ns.size, dtype=bool)
-    dev = np.zeros(time_ns.size)
-    baseline = np.zeros((n_sensors, 3))
     order = np.argsort(sensor, kind="stable")           # time order kept within a sensor
     bounds = np.searchsorted(sensor[order], np.arange(n_sensors + 1))
     for j in range(n_sensors):
         idx = order[bounds[j]:bounds[j + 1]]
         if idx.size:
-            baseline[j] = np.median(xyz[idx], axis=0)
-            dev[idx] = deviation(xyz[idx], baseline[j])
             # |s^t| >= tau(s^t): only deviations above the band activate
             active[idx] = smoothed_zscore(dev[idx], s.lag, s.threshold, s.influence) > 0
     return active, dev, baseline
@@ -207,6 +225,23 @@ def segment_events(t_active_ns: np.ndarray, gap_s: float) -> list[tuple[int, int
     return list(zip(starts.tolist(), stops.tolist(), strict=True))
 
 
+def _held(t0_ns: int, tk_ns: int, time_ns: np.ndarray, sensor: np.ndarray,
+          values: np.ndarray, n_sensors: int, dt_s: float) -> np.ndarray:
+    """Each sensor's latest value at or before every row t0 + r dt up to tk (zero before
+    its first sample)."""
+    dt_ns = int(round(dt_s * 1e9))
+    n_rows = (tk_ns - t0_ns) // dt_ns + 1
+    grid = t0_ns + np.arange(n_rows) * dt_ns
+    out = np.zeros((n_rows, n_sensors), dtype=values.dtype)
+    for j in np.unique(sensor):
+        m = sensor == j
+        tj, vj = time_ns[m], values[m]
+        k = np.searchsorted(tj, grid, side="right") - 1    # last sample at or before row
+        ok = k >= 0
+        out[ok, j] = vj[k[ok]]
+    return out
+
+
 def event_matrix(t0_ns: int, tk_ns: int, time_ns: np.ndarray, sensor: np.ndarray,
                  active: np.ndarray, n_sensors: int, dt_s: float) -> np.ndarray:
     """B(E): the activation matrix of an event on the bank's time grid.
@@ -226,14 +261,13 @@ def event_matrix(t0_ns: int, tk_ns: int, time_ns: np.ndarray, sensor: np.ndarray
     np.ndarray
         bool (n_rows, n_sensors), n_rows = floor((tk - t0) / dt) + 1.
     """
-    dt_ns = int(round(dt_s * 1e9))
-    n_rows = (tk_ns - t0_ns) // dt_ns + 1
-    grid = t0_ns + np.arange(n_rows) * dt_ns
-    out = np.zeros((n_rows, n_sensors), dtype=bool)
-    for j in np.unique(sensor):
-        m = sensor == j
-        tj, aj = time_ns[m], active[m]
-        k = np.searchsorted(tj, grid, side="right") - 1    # last sample at or before row
-        ok = k >= 0
-        out[ok, j] = aj[k[ok]]
-    return out
+    return _held(t0_ns, tk_ns, time_ns, sensor, active.astype(bool), n_sensors, dt_s)
+
+
+def event_deviation(t0_ns: int, tk_ns: int, time_ns: np.ndarray, sensor: np.ndarray,
+                    deviation_nT: np.ndarray, n_sensors: int, dt_s: float) -> np.ndarray:
+    """The held deviation |s^t| of every cell of B(E) (rows as :func:`event_matrix`), nT:
+    what the levels of a thermometer-coded matrix (:mod:`cavebank.levels`) are read from.
+    """
+    return _held(t0_ns, tk_ns, time_ns, sensor, deviation_nT.astype(np.float64), n_sensors,
+                 dt_s)

@@ -27,11 +27,12 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from cavebank import archive, eventstore, reporting, world
+from cavebank import archive, detect, eventstore, reporting, world
 from cavebank.bank import sensor_model
 from cavebank.evaluation import assign
 from cavebank.field import Layout, load_layout
 from cavebank.hypotheses import load_space
+from cavebank.levels import thermometer
 from cavebank.match import sdist_many
 from cavebank.matching import line_columns, masked
 from cavebank.objects import CATALOG, ObjectType, load_objects
@@ -70,7 +71,8 @@ def _ideal_sensors(n_sensors: int) -> world.SensorErrors:
 
 
 def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Motion,
-                     model: SensorModel, movement: Movement | None = None) -> np.ndarray:
+                     model: SensorModel, movement: Movement | None = None,
+                     levels_nT: tuple[float, ...] = ()) -> np.ndarray:
     """The activation matrix of ``obj`` at ``motion`` made by the world's physics at its
     mean moments (no airframe spread, no permanent moment), ideal sensors and constant
     speed: |B| of the dipoles (nT) per sensor through the detection emulation of
@@ -80,6 +82,7 @@ def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Mo
     ----------
     movement : a movement of the world's traffic whose kinematics (speed change, stop)
         replace the constant speed; ``motion`` is then not used, nor its tug.
+    levels_nT : thresholds of a thermometer-coded matrix (:mod:`cavebank.levels`), nT
 
     Raises
     ------
@@ -104,7 +107,8 @@ def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Mo
                                            _ideal_sensors(layout.n_sensors))
     rm = dataclasses.replace(model.reporting, nT_per_unit=1.0, noise_nT=0.0)
     sig = np.linalg.norm(field, axis=2)
-    return reporting.activations(sig, reporting.noise(np.random.default_rng(0), *sig.shape, rm), rm)
+    return reporting.activations(sig, reporting.noise(np.random.default_rng(0), *sig.shape, rm),
+                                 rm, levels_nT)
 
 
 def world_movement(w: world.World, movement_id: str, objects: dict[str, ObjectType],
@@ -132,6 +136,32 @@ def world_movement(w: world.World, movement_id: str, objects: dict[str, ObjectTy
     return days[day][movement_id]
 
 
+def recorded_levels(archive_url: str, events: pd.DataFrame, matrices: list[np.ndarray],
+                    dt_s: float, levels_nT: tuple[float, ...]) -> list[np.ndarray]:
+    """The recorded events' activation matrices thermometer-coded (:mod:`cavebank.levels`)
+    by the held deviation of their readings (:func:`cavebank.detect.event_deviation`).
+
+    Parameters
+    ----------
+    events : rows of the events store (``day``, ``t_start``, ``t_end``)
+    matrices : their B(E), in that order
+    dt_s : the events' time step, s
+    """
+    out: list[np.ndarray | None] = [None] * len(events)
+    for day, rows in events.groupby("day").groups.items():
+        t, s, xyz = archive.read_day(archive_url, day)
+        n_sensors = matrices[rows[0]].shape[1]
+        dev, _ = detect.day_deviation(t, s, xyz, n_sensors)
+        for i in rows:
+            t0, tk = int(events["t_start"][i]), int(events["t_end"][i])
+            lo = np.searchsorted(t, t0 - 120 * 10**9)      # as cavebank.events.event_rows
+            hi = np.searchsorted(t, tk, side="right")
+            level = detect.event_deviation(t0, tk, t[lo:hi], s[lo:hi], dev[lo:hi],
+                                           n_sensors, dt_s)
+            out[i] = thermometer(matrices[i], level, levels_nT)
+    return out
+
+
 def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
                       n: int = 60, seed: int = 0,
                       geometry_yaml: str | Path = CATALOG / "geometry.yaml",
@@ -139,7 +169,8 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
                       min_overlap: int | None = None,
                       lines: list[str] | None = None,
                       world_path: str | Path | None = None,
-                      true_kinematics: bool = False) -> pd.DataFrame:
+                      true_kinematics: bool = False,
+                      levels_nT: tuple[float, ...] = ()) -> pd.DataFrame:
     """Group ranks of the true type, cat17 and ARC among all catalog types simulated at
     each sampled event's true motion.
 
@@ -155,11 +186,13 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
         instead of the forward model
     true_kinematics : with ``world_path``, each movement's own kinematics (its speed
         change or stop, redrawn from the world's traffic model) instead of constant speed
+    levels_nT : thermometer-code both sides by these deviation thresholds, nT
+        (:mod:`cavebank.levels`; empty: binary, as the bank)
 
     Returns
     -------
-    DataFrame, one row per event: ``event_id``, ``type``, ``n_ones`` (activated cells of
-    the event), ``d_true`` (sdist to the true type's simulation), ``d_min``, ``nearest``
+    DataFrame, one row per event: ``event_id``, ``type``, ``n_ones`` (ones of the
+    event's matrix), ``d_true`` (sdist to the true type's simulation), ``d_min``, ``nearest``
     (the type of smallest sdist) and ``rank_<task>`` (1 = the nearest group).
     """
     if true_kinematics and world_path is None:
@@ -168,7 +201,12 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     space = load_space(space_path, objects)
     layout, model = load_layout(space.layout), sensor_model(space, Path(geometry_yaml))
     columns = line_columns(layout, lines)
+    if columns is not None:
+        columns = np.tile(columns, 1 + len(levels_nT))
     ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types), before)
+    recorded = [eventstore.activation(events_url, e) for e in ev["event_id"]]
+    if levels_nT:
+        recorded = recorded_levels(archive_url, ev, recorded, model.dt, levels_nT)
     w = None if world_path is None else world.load_world(world_path)
     days: dict[int, dict[str, Movement]] = {}
     types = np.array(space.types)
@@ -178,14 +216,15 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
     out = []
     rows = tqdm(mv.itertuples(index=False), total=len(mv), desc="events", unit="event")
     for k, m in enumerate(rows):
-        event = eventstore.activation(events_url, ev["event_id"][k])
+        event = recorded[k]
         motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
                         space.start_position)
         movement = world_movement(w, str(m.movement_id), objects, days) \
             if true_kinematics else None
         sims = [simulate(objects[t], layout, motion, model,
-                         np.random.default_rng([space.seed, i])) if w is None
-                else world_simulation(w, objects[t], layout, motion, model, movement)
+                         np.random.default_rng([space.seed, i]), levels_nT) if w is None
+                else world_simulation(w, objects[t], layout, motion, model, movement,
+                                      levels_nT)
                 for i, t in enumerate(types)]
         d = sdist_many(masked(event, columns), [masked(s, columns) for s in sims],
                        min_overlap=min_overlap)

@@ -29,6 +29,7 @@ import numba
 import numpy as np
 
 from cavebank.detect import _zscore, smoothed_zscore_reference
+from cavebank.levels import thermometer
 
 
 @dataclass(frozen=True)
@@ -67,11 +68,13 @@ def noise(rng: np.random.Generator, n_steps: int, n_sensors: int, m: ReportingMo
     return rng.standard_normal(shape, dtype=np.float32)
 
 
-def _trim(held: np.ndarray, signalled: np.ndarray) -> np.ndarray:
+def _trim(held: np.ndarray, level: np.ndarray, signalled: np.ndarray,
+          levels_nT: tuple[float, ...]) -> np.ndarray:
     rows = np.flatnonzero(signalled)
     if rows.size == 0:
-        return np.zeros((0, held.shape[1]), dtype=bool)
-    return held[rows[0]:rows[-1] + 1]
+        return np.zeros((0, held.shape[1] * (1 + len(levels_nT))), dtype=bool)
+    span = slice(rows[0], rows[-1] + 1)
+    return thermometer(held[span], level[span], levels_nT)
 
 
 def _deviation(a: float, n: np.ndarray) -> float:
@@ -79,7 +82,8 @@ def _deviation(a: float, n: np.ndarray) -> float:
     return math.sqrt(x0 * x0 + n[1] * n[1] + n[2] * n[2])
 
 
-def activations_literal(signal: np.ndarray, eps: np.ndarray, m: ReportingModel) -> np.ndarray:
+def activations_literal(signal: np.ndarray, eps: np.ndarray, m: ReportingModel,
+                        levels_nT: tuple[float, ...] = ()) -> np.ndarray:
     """Reference: the activation matrix of a simulated signal, one sensor at a time.
 
     Parameters
@@ -87,13 +91,17 @@ def activations_literal(signal: np.ndarray, eps: np.ndarray, m: ReportingModel) 
     signal : float (n_steps, n_sensors), the forward model's signal (unit: a gear part
         right above the sensor)
     eps : :func:`noise` for the window
+    levels_nT : thresholds of the deviation of the held report, nT: with any, the matrix
+        is thermometer-coded (:func:`cavebank.levels.thermometer`)
 
     Returns
     -------
-    bool (n_rows, n_sensors), from the first to the last signalled report
+    bool (n_rows, n_sensors x (1 + len(levels_nT))), from the first to the last
+    signalled report
     """
     n_steps, n_sensors = signal.shape
     held = np.zeros((n_steps, n_sensors), dtype=bool)
+    level = np.zeros((n_steps, n_sensors))
     signalled = np.zeros(n_steps, dtype=bool)
     sd = m.noise_nT
     for j in range(n_sensors):
@@ -110,12 +118,14 @@ def activations_literal(signal: np.ndarray, eps: np.ndarray, m: ReportingModel) 
             if z[r] > 0:
                 stop = steps[r + 1] if r + 1 < len(steps) else n_steps
                 held[k:stop, j] = True
+                level[k:stop, j] = y[m.lag + r]
                 signalled[k] = True
-    return _trim(held, signalled)
+    return _trim(held, level, signalled, levels_nT)
 
 
 @numba.njit(cache=True, nogil=True)
-def _activations(signal, eps, a, deadband, sd, lag, threshold, influence, held, signalled):
+def _activations(signal, eps, a, deadband, sd, lag, threshold, influence, held, level,
+                 signalled):
     n_steps, n_sensors = signal.shape
     y = np.empty(lag + n_steps)
     step = np.empty(n_steps, np.int64)
@@ -144,15 +154,18 @@ def _activations(signal, eps, a, deadband, sd, lag, threshold, influence, held, 
                 signalled[k0] = True
                 for k in range(k0, k1):
                     held[k, j] = True
+                    level[k, j] = y[i]
 
 
-def activations(signal: np.ndarray, eps: np.ndarray, m: ReportingModel) -> np.ndarray:
+def activations(signal: np.ndarray, eps: np.ndarray, m: ReportingModel,
+                levels_nT: tuple[float, ...] = ()) -> np.ndarray:
     """The activation matrix of a simulated signal (compiled; equal to
     :func:`activations_literal`)."""
     n_steps, n_sensors = signal.shape
     held = np.zeros((n_steps, n_sensors), dtype=bool)
+    level = np.zeros((n_steps, n_sensors))
     signalled = np.zeros(n_steps, dtype=bool)
     _activations(np.ascontiguousarray(signal, dtype=np.float64), eps, float(m.nT_per_unit),
                  float(m.deadband_nT), float(m.noise_nT), int(m.lag), float(m.threshold),
-                 float(m.influence), held, signalled)
-    return _trim(held, signalled)
+                 float(m.influence), held, level, signalled)
+    return _trim(held, level, signalled, levels_nT)

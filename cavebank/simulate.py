@@ -229,20 +229,22 @@ def _signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
 
 
 def _activated(sig: np.ndarray, in_range: np.ndarray, model: SensorModel,
-               rng: np.random.Generator) -> np.ndarray:
+               rng: np.random.Generator, levels_nT: tuple[float, ...]) -> np.ndarray:
     """The activation matrix of a signal: the threshold model, or the detection emulation
     when the sensor model has a reporting model (the fast path)."""
     n_steps, n_sensors = sig.shape
     if model.reporting is not None:
         eps = reporting.noise(rng, n_steps, n_sensors, model.reporting)
-        return reporting.activations(sig, eps, model.reporting)
+        return reporting.activations(sig, eps, model.reporting, levels_nT)
+    if levels_nT:
+        raise ValueError("levels_nT need a sensor model with a reporting section (nT)")
     eps = noise(rng, n_steps, n_sensors).astype(np.float64)   # the literal sums in float64
     tau = model.threshold
     return _trim(np.where(in_range, sig + model.noise_level * tau * eps, 0.0) >= tau)
 
 
 def simulate(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
-             rng: np.random.Generator) -> np.ndarray:
+             rng: np.random.Generator, levels_nT: tuple[float, ...] = ()) -> np.ndarray:
     """The activation matrix B(D_S) of one hypothesis.
 
     Parameters
@@ -254,18 +256,20 @@ def simulate(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel
     rng : numpy.random.Generator
         Source of the noise (one draw of :func:`noise`, or of
         :func:`cavebank.reporting.noise` with a reporting model, over the window).
+    levels_nT : thresholds of a thermometer-coded matrix (:mod:`cavebank.levels`), nT;
+        only with a reporting model
 
     Returns
     -------
     np.ndarray
-        bool (n_rows, n_sensors), rows from the first to the last activated time step
-        (0 rows if nothing is activated).
+        bool (n_rows, n_sensors x (1 + len(levels_nT))), rows from the first to the last
+        activated time step (0 rows if nothing is activated).
     """
     win = window(obj, layout, motion, model)
     if win is None:
-        return np.zeros((0, layout.n_sensors), dtype=bool)
+        return np.zeros((0, layout.n_sensors * (1 + len(levels_nT))), dtype=bool)
     sig, in_range = _signal(obj, layout, motion, model, *win)
-    return _activated(sig, in_range, model, rng)
+    return _activated(sig, in_range, model, rng, levels_nT)
 
 
 def simulate_literal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,

@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from cavebank.detect import (
+    event_deviation,
     event_matrix,
     segment_events,
     smoothed_zscore,
@@ -60,6 +61,12 @@ def test_event_matrix_holds_states_between_samples():
     # sensor 1: active from 0.2 s on (its later sample is active too)
     assert b[:, 1].tolist() == [0, 0, 1, 1, 1, 1, 1]
     assert not b[:, 2].any()
+    dev = np.array([10.0, 20.0, 30.0, 40.0])
+    d = event_deviation(0, 6 * ns, time, sensor, dev, 3, 0.1)
+    # each cell holds its sensor's latest reading's deviation, 0 before the first
+    assert d[:, 0].tolist() == [10, 10, 10, 10, 30, 30, 30]
+    assert d[:, 1].tolist() == [0, 0, 20, 20, 20, 20, 40]
+    assert not d[:, 2].any()
 
 
 @pytest.mark.parametrize("n", [0, 1, 7])

@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cavebank import eventstore, reporting, world
+from cavebank import archive, eventstore, reporting, world
 from cavebank.bank import sensor_model
 from cavebank.fidelity import (
     labelled_aircraft,
+    recorded_levels,
     summary,
     true_motion_ranks,
     world_movement,
@@ -189,3 +190,37 @@ def test_world_movement_is_the_logged_movement(recorded, objects):
         assert (m.stop_at is not None) == row.stopped
     with pytest.raises(KeyError, match="no movement 00000-999"):
         world_movement(w, "00000-999", objects, days)
+
+
+def test_recorded_levels_code_the_held_deviation_of_the_readings(recorded):
+    archive_url, events_url = recorded
+    ev, _ = labelled_aircraft(events_url, archive_url, 3, 0)
+    mats = [eventstore.activation(events_url, e) for e in ev["event_id"]]
+    coded = recorded_levels(archive_url, ev, mats, 0.1, (200.0, 800.0))
+    for k, (b, c) in enumerate(zip(mats, coded, strict=True)):
+        n = b.shape[1]
+        assert c.shape == (b.shape[0], 3 * n)
+        assert np.array_equal(c[:, :n], b)                   # plane 0 is B(E)
+        assert not (c[:, 2 * n:] & ~c[:, n:2 * n]).any()     # each plane within the last
+        # a cell literally: the sensor's latest reading at or before the row, its
+        # distance from the sensor's per-axis median reading of the day
+        t, s, xyz = archive.read_day(archive_url, ev["day"][k])
+        rows, cols = np.nonzero(b)
+        for r, j in list(zip(rows, cols, strict=True))[:: max(1, len(rows) // 8)]:
+            mine = s == j
+            at = ev["t_start"][k] + r * 10**8
+            last = np.flatnonzero(mine & (t <= at))[-1]
+            dev = np.linalg.norm(xyz[last] - np.median(xyz[mine], axis=0))
+            assert c[r, n + j] == (dev > 200.0) and c[r, 2 * n + j] == (dev > 800.0)
+
+
+def test_levels_only_add_to_the_binary_distance(recorded):
+    archive_url, events_url = recorded
+    binary = true_motion_ranks(events_url, archive_url, SPACE, n=3, seed=3)
+    coded = true_motion_ranks(events_url, archive_url, SPACE, n=3, seed=3,
+                              levels_nT=(200.0, 800.0))
+    assert (coded["event_id"] == binary["event_id"]).all()
+    # every plane adds its own Hamming distance at each shift
+    assert (coded["d_true"] >= binary["d_true"]).all()
+    assert (coded["n_ones"] >= binary["n_ones"]).all()
+    assert (coded["d_true"] > binary["d_true"]).any()

@@ -24,8 +24,11 @@ def test_deadband_reports_zscore_and_hold_by_hand():
     # Step 2 holds to step 3, step 3 to step 5 (steps 3, 4); rows run from the first to
     # the last signalled report (steps 2..3): nothing is held past it.
     expected = np.array([[True, False], [True, False]])
+    # levels: the held report's deviation, 15 then 30 nT; above 20 nT only step 3
+    coded = np.array([[True, False, False, False], [True, False, True, False]])
     for run in (activations, activations_literal):
         assert np.array_equal(run(sig, eps, m), expected)
+        assert np.array_equal(run(sig, eps, m, (20.0,)), coded)
 
 
 def test_nothing_above_the_deadband_gives_no_rows():
@@ -33,6 +36,7 @@ def test_nothing_above_the_deadband_gives_no_rows():
     sig = np.full((20, 3), 0.01)                          # 10 nT: within the deadband
     eps = noise(np.random.default_rng(0), 20, 3, m)
     assert activations(sig, eps, m).shape == (0, 3)
+    assert activations(sig, eps, m, (100.0, 200.0)).shape == (0, 9)
 
 
 def test_a_stronger_source_activates_a_sensor_that_a_weak_one_leaves_quiet():
@@ -53,3 +57,6 @@ def test_compiled_equals_literal(n, sensors, seed, scale, lag, threshold, influe
     m = ReportingModel(400.0, 40.0, sd, lag, threshold, influence)
     eps = noise(rng, n, sensors, m)
     assert np.array_equal(activations(sig, eps, m), activations_literal(sig, eps, m))
+    levels = (60.0, 150.0, 500.0)
+    assert np.array_equal(activations(sig, eps, m, levels),
+                          activations_literal(sig, eps, m, levels))
