@@ -17,18 +17,19 @@ import time
 
 import numpy as np
 
-from cavebank.detect import deviation, smoothed_zscore, smoothed_zscore_reference
-from cavebank.events import load_settings
-from cavebank.field import load_layout
-from cavebank.objects import CATALOG, load_objects
-from cavebank.world import generate_day, load_world
+from cavebank.inverse.detect import deviation
+from cavebank.scene.field import load_layout
+from cavebank.scene.objects import CATALOG, load_objects
+from cavebank.settings import inverse_settings
+from cavebank.world.generation import generate_day, load_world
+from cavebank.zscore import smoothed_zscore, smoothed_zscore_reference
 
 
 def zscore_ratio() -> dict:
     layout = load_layout("paper")
     readings, _ = generate_day(load_world(CATALOG / "worlds" / "demo.yaml"), load_objects(),
                                layout, 0)
-    det = load_settings()["detection"]
+    det = inverse_settings().detection
     series = []
     for j in range(layout.n_sensors):
         xyz = readings.xyz[readings.sensor == j]
@@ -61,7 +62,7 @@ def main() -> None:
     if not r["equal"]:
         raise SystemExit("fast and literal z-score disagree")
     if a.archive:
-        from cavebank.evaluation import text
+        from cavebank.inverse.evaluation import text
         from flows.inverse import run_inverse
 
         t0 = time.perf_counter()

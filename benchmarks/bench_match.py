@@ -8,9 +8,9 @@ percentiles with 1 % of their cells flipped) against a random sample of the bank
 matrices, with every sensor and, as ``cavebank match run`` scores them, with only the
 sensors of the matching settings' bus lines (``lines``; the others cleared). Dense
 matrices: random bits (half ones) of the same shapes. Each kernel
-of ``sdist_many`` scores the prepared sample (:class:`cavebank.match.SimulationSet`, its
+of ``sdist_many`` scores the prepared sample (:class:`cavebank.match.sdist.SimulationSet`, its
 preparation timed apart: a bank block is prepared once for all events), the literal
-``cavebank.match.sdist`` (numpy Hamming matrix and its diagonals) scores the first pairs,
+``cavebank.match.sdist.sdist`` (numpy Hamming matrix and its diagonals) scores the first pairs,
 in this process; all must agree. The bit-packed limit is one 64-bit word per cycle per
 core: ``bits`` on dense matrices is quoted as a share of it, counting the words a full
 evaluation of every diagonal needs.
@@ -25,10 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cavebank import eventstore
-from cavebank.bank import activation, open_bank, read_layout
-from cavebank.match import KERNELS, SimulationSet, sdist, sdist_many
-from cavebank.matching import line_columns, load_settings, masked
+from cavebank.forward.bank import activation, open_bank, read_layout
+from cavebank.inverse import eventstore
+from cavebank.match.matching import line_columns, masked
+from cavebank.match.sdist import KERNELS, SimulationSet, sdist, sdist_many
+from cavebank.settings import match_settings
 
 
 def clock_hz() -> float:
@@ -78,7 +79,7 @@ def realistic_events(ds, events_url: str, rng: np.random.Generator
     if Path(events_url).exists():
         ev = eventstore.read_events(events_url)
         ev = ev[ev["n_rows"] > 0].sort_values("n_rows", kind="stable")
-        return [(f"recorded {name}", eventstore.activation(
+        return [(f"recorded {name}", eventstore.read_activation(
             events_url, ev["event_id"].iloc[int(q * (len(ev) - 1))])) for name, q in qs]
     n_rows = ds["n_rows"].values
     nonempty = np.flatnonzero(n_rows > 0)
@@ -107,7 +108,7 @@ def main() -> None:
     nonempty = np.flatnonzero(n_rows > 0)
     pick = rng.choice(nonempty, min(a.pairs, nonempty.size), replace=False)
     sims = [activation(ds, int(i)) for i in pick]
-    lines = load_settings(a.settings).get("lines")
+    lines = match_settings(a.settings).lines
     columns = line_columns(read_layout(a.bank), lines)
     for name, event in realistic_events(ds, a.events, rng):
         measure(f"realistic, {name}", event, sims, a.literal)

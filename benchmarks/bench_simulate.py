@@ -2,7 +2,7 @@
 
     python benchmarks/bench_simulate.py [--sample 40] [--no-bank]
 
-1. Simulations per second of ``cavebank.simulate.simulate`` and of the literal
+1. Simulations per second of ``cavebank.forward.simulate.simulate`` and of the literal
    reference ``simulate_literal`` (shapely distance per sensor, part and step) on the
    same random sample of default-space hypotheses, in this process; both must agree.
 2. The wall time of the whole default bank built by the Prefect flow on a LocalCluster
@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cavebank import bank
-from cavebank.hypotheses import load_space
-from cavebank.objects import CATALOG, load_objects
-from cavebank.simulate import Motion, simulate, simulate_literal
+from cavebank.forward import bank
+from cavebank.forward.hypotheses import load_space
+from cavebank.forward.simulate import Motion, simulate, simulate_literal
+from cavebank.scene.objects import CATALOG, load_objects
 
 
 def throughput(sample: int, seed: int) -> dict:
@@ -81,7 +81,7 @@ def main() -> None:
     print(f"forward model, {r['sample']} default-space hypotheses "
           f"(mean {r['mean_rows']:.0f} rows x 121 sensors):")
     print(f"  literal shapely baseline  {r['literal_per_s']:10.1f} simulations/s")
-    print(f"  cavebank.simulate         {r['fast_per_s']:10.1f} simulations/s")
+    print(f"  cavebank.forward.simulate         {r['fast_per_s']:10.1f} simulations/s")
     print(f"  ratio                     {r['ratio']:10.0f} x   (outputs equal: {r['equal']})")
     if not r["equal"]:
         raise SystemExit("fast and literal forward models disagree")

@@ -10,11 +10,11 @@ import sys
 from pathlib import Path
 
 from cavebank.errors import CatalogError
-from cavebank.objects import CATALOG
+from cavebank.scene.objects import CATALOG
 
 
 def _catalog_build(args: argparse.Namespace) -> int:
-    from cavebank.acd import build_aircraft_catalog, write_catalog
+    from cavebank.scene.acd import build_aircraft_catalog, write_catalog
 
     rows = build_aircraft_catalog(Path(args.config))
     write_catalog(rows, Path(args.out))
@@ -23,9 +23,9 @@ def _catalog_build(args: argparse.Namespace) -> int:
 
 
 def _catalog_check(args: argparse.Namespace) -> int:
-    from cavebank.field import LAYOUTS, load_layout
-    from cavebank.hypotheses import load_space
-    from cavebank.objects import load_objects
+    from cavebank.forward.hypotheses import load_space
+    from cavebank.scene.field import LAYOUTS, load_layout
+    from cavebank.scene.objects import load_objects
 
     objects = load_objects()
     print(f"objects: {len(objects)} types")
@@ -47,7 +47,7 @@ def _bank_build(args: argparse.Namespace) -> int:
 
 
 def _bank_info(args: argparse.Namespace) -> int:
-    from cavebank.bank import open_bank
+    from cavebank.forward.bank import open_bank
 
     ds = open_bank(args.url, allow_partial=True)
     done = int(ds["chunk_done"].values.sum())
@@ -60,8 +60,8 @@ def _bank_info(args: argparse.Namespace) -> int:
 def _bank_plot(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from cavebank.bank import open_bank
-    from cavebank.plots import plot_activations
+    from cavebank.forward.bank import open_bank
+    from cavebank.report.plots import plot_activations
 
     ds = open_bank(args.url)
     indices = list(args.hypothesis)
@@ -86,7 +86,7 @@ def _world_generate(args: argparse.Namespace) -> int:
 
 
 def _archive_import(args: argparse.Namespace) -> int:
-    from cavebank.ingest import import_readings
+    from cavebank.world.ingest import import_readings
 
     summary = import_readings(args.file, args.archive, layout=args.layout)
     print(summary.text())
@@ -94,7 +94,7 @@ def _archive_import(args: argparse.Namespace) -> int:
 
 
 def _archive_info(args: argparse.Namespace) -> int:
-    from cavebank import archive
+    from cavebank.world import archive
 
     ds = archive.days(args.archive)
     log = archive.read_movements(args.archive)
@@ -108,8 +108,8 @@ def _archive_info(args: argparse.Namespace) -> int:
 
 
 def _archive_plot(args: argparse.Namespace) -> int:
-    from cavebank import archive
-    from cavebank.plots import plot_crossing
+    from cavebank.report.plots import plot_crossing
+    from cavebank.world import archive
 
     log = archive.read_movements(args.archive)
     rows = log[log.movement_id == args.movement] if args.movement else \
@@ -121,7 +121,7 @@ def _archive_plot(args: argparse.Namespace) -> int:
 
 
 def _inverse_run(args: argparse.Namespace) -> int:
-    from cavebank.evaluation import text
+    from cavebank.inverse.evaluation import text
     from flows.inverse import run_inverse
 
     figures = run_inverse(archive=args.archive, events=args.events, scheduler=args.scheduler,
@@ -132,7 +132,8 @@ def _inverse_run(args: argparse.Namespace) -> int:
 
 
 def _inverse_evaluate(args: argparse.Namespace) -> int:
-    from cavebank import archive, evaluation, eventstore
+    from cavebank.inverse import evaluation, eventstore
+    from cavebank.world import archive
 
     events = eventstore.read_events(args.events)
     log = archive.read_movements(args.archive)
@@ -176,7 +177,7 @@ def _match_run(args: argparse.Namespace) -> int:
 
 
 def _match_show(args: argparse.Namespace) -> int:
-    from cavebank.matching import read_matches
+    from cavebank.match.matching import read_matches
 
     m = read_matches(args.out)
     if args.event:
@@ -200,8 +201,8 @@ def _levels(text: str) -> tuple[float, ...]:
 
 
 def _fidelity(args: argparse.Namespace) -> int:
-    from cavebank.fidelity import summary, true_motion_ranks
-    from cavebank.matching import load_settings
+    from cavebank.report.fidelity import summary, true_motion_ranks
+    from cavebank.settings import match_settings
 
     if args.true_kinematics and not args.world:
         raise SystemExit("error: --true-kinematics needs --world")
@@ -209,7 +210,7 @@ def _fidelity(args: argparse.Namespace) -> int:
     _require(args.archive, "archive")
     for f in (args.space, args.geometry, args.settings, *([args.world] if args.world else [])):
         _require(f, "file")
-    lines = load_settings(args.settings).get("lines")
+    lines = match_settings(args.settings).lines
     ranks = true_motion_ranks(args.events, args.archive, args.space, args.n, args.seed,
                               args.geometry, args.before, args.min_overlap, lines, args.world,
                               args.true_kinematics, tuple(args.levels))
@@ -256,19 +257,19 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fusion_fit(args: argparse.Namespace) -> int:
-    from flows.train import fit_fusion
+def _combination_fit(args: argparse.Namespace) -> int:
+    from flows.train import fit_combination
 
     _require(args.events, "events store", "zarr.json")
     _require(args.models, "models folder", "phi.json")
     _require(args.matches, "results store", "matches.json")
-    path = fit_fusion(events=args.events, models=args.models, matches=args.matches)
-    print(f"fusion fitted: {path}")
+    path = fit_combination(events=args.events, models=args.models, matches=args.matches)
+    print(f"combination fitted: {path}")
     return 0
 
 
 def _identify(args: argparse.Namespace) -> int:
-    from cavebank.identify import read_identification, text
+    from cavebank.identify.identification import read_identification, text
     from flows.identify import identify_events
 
     _require(args.events, "events store", "zarr.json")
@@ -299,12 +300,8 @@ def _scheduler_option(p: argparse.ArgumentParser) -> None:
                         "else a LocalCluster)")
 
 
-def parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``cavebank`` command."""
-    p = argparse.ArgumentParser(prog="cavebank", description=__doc__)
-    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
-    stages = p.add_subparsers(dest="stage", required=True, metavar="STAGE")
-
+def _scene_and_forward(stages: argparse._SubParsersAction) -> None:
+    """Subcommands of the catalog and the bank."""
     cat = stages.add_parser("catalog", help="object catalog: build from the FAA ACD, check")
     cat_cmd = cat.add_subparsers(dest="command", required=True)
     b = cat_cmd.add_parser("build", help="rebuild catalog/aircraft.csv from the FAA table")
@@ -321,7 +318,7 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--out", required=True, help="store path or fsspec URL")
     _scheduler_option(b)
     b.add_argument("--overwrite", action="store_true",
-                   help="replace a store made from another catalog, space or code "
+                   help="replace a store made from another catalog, space or version "
                         "(a store of the same fingerprint is always resumed)")
     b.set_defaults(fn=_bank_build)
     i = bank_cmd.add_parser("info", help="summarise a bank")
@@ -334,6 +331,10 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--speed", type=float, default=5.0, help="speed of --type panels, m/s")
     g.add_argument("--out", default="bank.png")
     g.set_defaults(fn=_bank_plot)
+
+
+def _world(stages: argparse._SubParsersAction) -> None:
+    """Subcommands of the world and the archive."""
     world = stages.add_parser("world", help="historical world: generate readings and log")
     world_cmd = world.add_subparsers(dest="command", required=True)
     w = world_cmd.add_parser("generate", help="generate a world's days into an archive")
@@ -341,7 +342,7 @@ def parser() -> argparse.ArgumentParser:
     w.add_argument("--archive", required=True, help="archive folder or fsspec URL")
     _scheduler_option(w)
     w.add_argument("--overwrite", action="store_true",
-                   help="replace an archive made by another world configuration or code")
+                   help="replace an archive made by another world configuration or version")
     w.set_defaults(fn=_world_generate)
 
     arch = stages.add_parser("archive", help="archive of readings: import, inspect")
@@ -362,6 +363,9 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument("--out", default="crossing.png")
     i.set_defaults(fn=_archive_plot)
 
+
+def _inverse_and_classify(stages: argparse._SubParsersAction) -> None:
+    """Subcommands of inverse modeling and the classifiers."""
     inv = stages.add_parser("inverse", help="inverse modeling: events of the archive")
     inv_cmd = inv.add_subparsers(dest="command", required=True)
     i = inv_cmd.add_parser("run", help="detect the events of every archive day, evaluate")
@@ -369,7 +373,7 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument("--events", required=True, help="events store (Zarr)")
     _scheduler_option(i)
     i.add_argument("--overwrite", action="store_true",
-                   help="replace an events store made with other settings or code")
+                   help="replace an events store made with other settings or an older version")
     i.set_defaults(fn=_inverse_run)
     i = inv_cmd.add_parser("evaluate", help="evaluate events against the movement log")
     i.add_argument("--archive", required=True)
@@ -389,20 +393,24 @@ def parser() -> argparse.ArgumentParser:
     cl.add_argument("--models", required=True, help="folder written by cavebank train")
     cl.set_defaults(fn=_classify)
 
-    fu = stages.add_parser("fusion", help="CavePerception's fusion of phi(E) and the matching")
+
+def _identify_and_report(stages: argparse._SubParsersAction) -> None:
+    """Subcommands of the combination, the identification, the report."""
+    fu = stages.add_parser("combination",
+                           help="CavePerception's combination of phi(E) and the matching")
     fu_cmd = fu.add_subparsers(dest="command", required=True)
     i = fu_cmd.add_parser("fit", help="fit it on the saved split (evidence on training, "
                           "weights on validation), saved beside the classifiers")
     i.add_argument("--events", required=True, help="events store (Zarr)")
     i.add_argument("--models", required=True, help="folder written by cavebank train")
     i.add_argument("--matches", required=True, help="results store of cavebank match run")
-    i.set_defaults(fn=_fusion_fit)
+    i.set_defaults(fn=_combination_fit)
 
     idn = stages.add_parser("identify", help="CavePerception's answer for every event into "
-                            "an identification store (the fitted fusion applied)")
+                            "an identification store (the fitted combination applied)")
     idn.add_argument("--events", required=True, help="events store (Zarr)")
     idn.add_argument("--models", required=True, help="folder written by cavebank train "
-                     "(with the fusion of cavebank fusion fit)")
+                     "(with the combination of cavebank combination fit)")
     idn.add_argument("--matches", required=True, help="results store of cavebank match run")
     idn.add_argument("--out", required=True, help="identification store (folder or fsspec URL)")
     idn.add_argument("--show", type=int, default=5, help="identifications printed (default 5)")
@@ -417,17 +425,23 @@ def parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", required=True, help="report folder")
     rp.set_defaults(fn=_report)
 
+
+def _pipeline(stages: argparse._SubParsersAction) -> None:
+    """Subcommands of the whole pipeline."""
     pl = stages.add_parser("pipeline", help="every stage, end to end (Algorithm 1)")
     pl_cmd = pl.add_subparsers(dest="command", required=True)
-    i = pl_cmd.add_parser("run", help="bank, history, inverse, train, match, fusion, "
+    i = pl_cmd.add_parser("run", help="bank, history, inverse, train, match, combination, "
                           "identify, report")
     i.add_argument("--config", default="catalog/pipelines/demo.yaml",
                    help="pipeline YAML (default: catalog/pipelines/demo.yaml)")
     _scheduler_option(i)
     i.add_argument("--overwrite", action="store_true",
-                   help="replace stores made with other settings or code")
+                   help="replace stores made with other settings or an older version")
     i.set_defaults(fn=_pipeline_run)
 
+
+def _fidelity_command(stages: argparse._SubParsersAction) -> None:
+    """Subcommands of forward-model fidelity."""
     fi = stages.add_parser("fidelity", help="the forward model against labelled events at "
                            "their true motion (group ranks of the true classes)")
     fi.add_argument("--events", required=True, help="events store (Zarr)")
@@ -455,6 +469,9 @@ def parser() -> argparse.ArgumentParser:
     fi.add_argument("--out", help="CSV of the per-event ranks")
     fi.set_defaults(fn=_fidelity)
 
+
+def _match(stages: argparse._SubParsersAction) -> None:
+    """Subcommands of matching."""
     ma = stages.add_parser("match", help="matching: every event against its H_red of the bank")
     ma_cmd = ma.add_subparsers(dest="command", required=True)
     i = ma_cmd.add_parser("run", help="score, rank and summarise (settings: catalog/match.yaml)")
@@ -465,13 +482,27 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument("--settings", help="matching settings (default: catalog/match.yaml)")
     _scheduler_option(i)
     i.add_argument("--overwrite", action="store_true",
-                   help="replace results made with other settings, inputs or code")
+                   help="replace results made with other settings, inputs or version")
     i.set_defaults(fn=_match_run)
     i = ma_cmd.add_parser("show", help="print ranked events")
     i.add_argument("--out", required=True, help="results store (folder)")
     i.add_argument("--event", help="one event id")
     i.add_argument("--rows", type=int, default=20)
     i.set_defaults(fn=_match_show)
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``cavebank`` command."""
+    p = argparse.ArgumentParser(prog="cavebank", description=__doc__)
+    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    stages = p.add_subparsers(dest="stage", required=True, metavar="STAGE")
+    _scene_and_forward(stages)
+    _world(stages)
+    _inverse_and_classify(stages)
+    _identify_and_report(stages)
+    _pipeline(stages)
+    _fidelity_command(stages)
+    _match(stages)
     return p
 
 
@@ -480,18 +511,20 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from cavebank.archive import ArchiveMismatch
-    from cavebank.bank import BankIncomplete, BankMismatch
-    from cavebank.eventstore import EventStoreMismatch
-    from cavebank.ingest import ImportRefused
-    from cavebank.matching import MatchMismatch
-    from cavebank.models import ModelMismatch
-    from cavebank.reduction import UnknownClass
+    from cavebank.classify.models import ModelMismatch
+    from cavebank.forward.bank import BankIncomplete, BankMismatch
+    from cavebank.inverse.eventstore import EventStoreMismatch
+    from cavebank.match.matching import MatchMismatch
+    from cavebank.match.reduction import UnknownClass
+    from cavebank.versioning import OutdatedStore
+    from cavebank.world.archive import ArchiveMismatch
+    from cavebank.world.ingest import ImportRefused
 
     try:
         return args.fn(args)
     except (CatalogError, BankMismatch, BankIncomplete, ArchiveMismatch, ImportRefused,
-            EventStoreMismatch, ModelMismatch, MatchMismatch, UnknownClass) as err:
+            EventStoreMismatch, ModelMismatch, MatchMismatch, UnknownClass,
+            OutdatedStore) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

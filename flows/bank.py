@@ -13,10 +13,10 @@ from prefect import flow, get_run_logger, task
 from prefect.artifacts import create_markdown_artifact
 from prefect.cache_policies import NO_CACHE
 
-from cavebank import bank
 from cavebank.compute import dask_client, map_with_progress
-from cavebank.hypotheses import load_space
-from cavebank.objects import load_objects
+from cavebank.forward import bank
+from cavebank.forward.hypotheses import load_space
+from cavebank.scene.objects import load_objects
 
 
 @task(cache_policy=NO_CACHE)
@@ -60,7 +60,7 @@ def build_bank(space: str, out: str, scheduler: str | None = None,
     scheduler : str, optional
         Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else a LocalCluster).
     overwrite : bool
-        Replace a store made from another catalog, space or code version.
+        Replace a store made from another catalog, space or forward version.
     """
     logger = get_run_logger()
     t0 = time.perf_counter()

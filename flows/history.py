@@ -14,8 +14,8 @@ from prefect import flow, get_run_logger, task
 from prefect.artifacts import create_markdown_artifact
 from prefect.cache_policies import NO_CACHE
 
-from cavebank import history
 from cavebank.compute import dask_client, map_with_progress
+from cavebank.world import history
 
 
 @task(cache_policy=NO_CACHE)
@@ -50,7 +50,7 @@ def generate_history(world: str, archive: str, scheduler: str | None = None,
     scheduler : str, optional
         Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else a LocalCluster).
     overwrite : bool
-        Replace an archive made by another world configuration or code.
+        Replace an archive made by another world configuration or version.
     through : date, optional
         Extend the world to this day (appending days).
     """

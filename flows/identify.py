@@ -1,18 +1,18 @@
 """Identification: CavePerception's answer for every event into an identification store
-(the fitted fusion applied, nothing fitted)."""
+(the fitted combination applied, nothing fitted)."""
 
 from __future__ import annotations
 
 from prefect import flow, get_run_logger
 
-from cavebank import identify
+from cavebank.identify import identification as identify
 from flows.artifacts import summary_artifact
 
 
 @flow(name="identify")
 def identify_events(events: str, models: str, matches: str, out: str) -> dict:
     """Write the identification of every event of ``events`` (phi(E) from ``models``, the
-    matching of ``matches`` and its fitted fusion) to the store ``out``; logs a few."""
+    matching of ``matches`` and its fitted combination) to the store ``out``; logs a few."""
     summary = identify.identify(events, models, matches, out)
     logger = get_run_logger()
     logger.info("identified %d events into %s (%d months)", summary["events"], out,

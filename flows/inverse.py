@@ -11,8 +11,10 @@ import time
 from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 
-from cavebank import archive, evaluation, eventstore, inverse
 from cavebank.compute import dask_client, map_with_progress
+from cavebank.inverse import evaluation, eventstore
+from cavebank.inverse import run as inverse
+from cavebank.world import archive
 from flows.artifacts import summary_artifact
 
 
@@ -53,7 +55,7 @@ def evaluate(archive_url: str, events_url: str) -> dict:
 def run_inverse(archive: str, events: str, scheduler: str | None = None,
                 overwrite: bool = False) -> dict:
     """Detect the events of every archive day into ``events`` and evaluate them against
-    the movement log (``overwrite`` replaces a store made with other settings or code)."""
+    the movement log (``overwrite`` replaces a store made with other settings or version)."""
     logger = get_run_logger()
     t0 = time.perf_counter()
     inverse_plan = plan(archive, events, overwrite)

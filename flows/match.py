@@ -13,9 +13,9 @@ import numpy as np
 from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 
-from cavebank import matching
 from cavebank.compute import dask_client, map_with_progress
-from cavebank.ranking import TASKS
+from cavebank.match import matching
+from cavebank.settings import TASKS, match_settings
 from flows.artifacts import summary_artifact
 
 
@@ -23,7 +23,7 @@ from flows.artifacts import summary_artifact
 def plan(events: str, bank: str, out: str, archive: str | None, settings: str | None,
          overwrite: bool) -> matching.MatchPlan:
     return matching.plan_matching(events, bank, out, archive,
-                                  matching.load_settings(settings or matching.SETTINGS),
+                                  match_settings(settings) if settings else None,
                                   overwrite=overwrite)
 
 
@@ -79,7 +79,7 @@ def run_matching(events: str, bank: str, out: str, archive: str | None = None,
     scheduler : str, optional
         Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else a LocalCluster).
     overwrite : bool
-        Replace a results store made with other settings, inputs or code.
+        Replace a results store made with other settings, inputs or version.
     settings : str, optional
         Matching settings YAML (default ``catalog/match.yaml``).
     """

@@ -1,6 +1,6 @@
 """CavePerception end to end (the paper's Algorithm 1) as one flow of subflows: bank,
 history, inverse, train, match (the classifier's answer, the probabilistic reduction and
-the motion only), fit the fusion, identify, report. Every stage is resumable; the flow
+the motion only), fit the combination, identify, report. Every stage is resumable; the flow
 only wires them."""
 
 from __future__ import annotations
@@ -9,14 +9,14 @@ import time
 
 from prefect import flow, get_run_logger
 
-from cavebank.pipeline import PipelineConfig, load_pipeline
+from cavebank.settings import PipelineSettings, pipeline_settings
 from flows.bank import build_bank
 from flows.history import generate_history
 from flows.identify import identify_events
 from flows.inverse import run_inverse
 from flows.match import run_matching
 from flows.report import write_report
-from flows.train import fit_fusion, train_models
+from flows.train import fit_combination, train_models
 
 #: Table 1 row -> (matching settings, results store, identification store) attributes;
 #: the motion-only row where the pipeline names ``motion_match``
@@ -28,24 +28,23 @@ ROWS = {"CavePerception": ("match", "matches", "identification"),
                                                "motion_identification")}
 
 
-def rows(c: PipelineConfig) -> dict[str, tuple[str, str, str]]:
+def rows(c: PipelineSettings) -> dict[str, tuple[str, str, str]]:
     """The CavePerception rows a pipeline configuration runs."""
     return {row: attrs for row, attrs in ROWS.items() if getattr(c, attrs[0])}
 
 
-def match_identify_report(config: str, scheduler: str | None, overwrite: bool,
+def match_identify_report(c: PipelineSettings, scheduler: str | None, overwrite: bool,
                           refit: bool) -> dict:
     """The matching subflows (both reductions and, when configured, the motion only),
-    the fusion of each (fitted when ``refit``, else the saved one applied), the
-    identification stores and the report of one pipeline."""
-    c = load_pipeline(config)
+    the combination of each (fitted when ``refit``, else the saved one applied), the
+    identification stores and the report of one pipeline (its settings, read once)."""
     for s, m, _ in rows(c).values():
         run_matching(events=c.events, bank=c.bank, out=getattr(c, m), archive=c.archive,
                      scheduler=scheduler, overwrite=overwrite, settings=getattr(c, s))
     samples = []
     for _, m, ident in rows(c).values():
         if refit:
-            fit_fusion(events=c.events, models=c.models, matches=getattr(c, m))
+            fit_combination(events=c.events, models=c.models, matches=getattr(c, m))
         samples.append(identify_events(events=c.events, models=c.models,
                                        matches=getattr(c, m), out=getattr(c, ident)))
     figures = write_report(models=c.models, identification=_identification(c), out=c.report)
@@ -53,7 +52,7 @@ def match_identify_report(config: str, scheduler: str | None, overwrite: bool,
     return figures
 
 
-def _identification(c: PipelineConfig) -> dict[str, str]:
+def _identification(c: PipelineSettings) -> dict[str, str]:
     return {row: getattr(c, ident) for row, (_, _, ident) in rows(c).items()}
 
 
@@ -67,17 +66,17 @@ def pipeline(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None 
     scheduler : str, optional
         Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else a LocalCluster).
     overwrite : bool
-        Replace stores made with other settings or code.
+        Replace stores made with other settings or an older version.
     """
     logger = get_run_logger()
     t0 = time.perf_counter()
-    c = load_pipeline(config)
+    c = pipeline_settings(config)
     build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=overwrite)
     generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
                      overwrite=overwrite)
     run_inverse(archive=c.archive, events=c.events, scheduler=scheduler, overwrite=overwrite)
     train_models(events=c.events, archive=c.archive, out=c.models)
-    figures = match_identify_report(config, scheduler, overwrite, refit=True)
+    figures = match_identify_report(c, scheduler, overwrite, refit=True)
     figures["wall_s"] = round(time.perf_counter() - t0, 1)
     logger.info("pipeline %s done in %.0f s; report: %s", c.name, figures["wall_s"],
                 figures["report"])

@@ -10,7 +10,7 @@ from pathlib import Path
 from prefect import flow, get_run_logger
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 
-from cavebank import report
+from cavebank.report import table as report
 
 
 @flow(name="report")

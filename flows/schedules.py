@@ -1,5 +1,5 @@
 """The scheduled flows and their deployments: nightly (the previous day through detect,
-classify, match, identify and the reports), weekly (retrain, rematch, refit the fusion,
+classify, match, identify and the reports), weekly (retrain, rematch, refit the combination,
 identify, report), and a bank refresh
 that rebuilds the bank when the catalog or space changed.
 
@@ -19,12 +19,13 @@ from pathlib import Path
 import zarr
 from prefect import flow, get_run_logger, serve
 
-from cavebank import archive, bank
-from cavebank.hypotheses import load_space
-from cavebank.ingest import import_readings
-from cavebank.objects import load_objects
-from cavebank.pipeline import load_pipeline
+from cavebank.forward import bank
+from cavebank.forward.hypotheses import load_space
 from cavebank.prefect_server import prefect_server
+from cavebank.scene.objects import load_objects
+from cavebank.settings import pipeline_settings
+from cavebank.world import archive
+from cavebank.world.ingest import import_readings
 from flows.bank import build_bank
 from flows.history import generate_history
 from flows.inverse import run_inverse
@@ -41,10 +42,10 @@ REFRESH_CRON = "15 * * * *"
 def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = None) -> dict:
     """The previous day: import the inbox's readings files (or, for a synthetic world,
     generate its next day), detect, classify with the saved phi(E), match (only the
-    reopened window is redone), identify with the saved fusion and update the reports
+    reopened window is redone), identify with the saved combination and update the reports
     (Table 1 stays on the models' test split; the new days are a section of their
     own)."""
-    c = load_pipeline(config)
+    c = pipeline_settings(config)
     logger = get_run_logger()
     if c.inbox:
         for f in sorted(Path(c.inbox).glob("*")):
@@ -58,26 +59,26 @@ def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None =
                          through=through)
     run_inverse(archive=c.archive, events=c.events, scheduler=scheduler)
     classify_events(events=c.events, models=c.models)
-    return match_identify_report(config, scheduler, overwrite=False, refit=False)
+    return match_identify_report(c, scheduler, overwrite=False, refit=False)
 
 
 @flow(name="weekly")
 def weekly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = None) -> dict:
     """Retrain phi(E) on every labelled event (a new split, saved), then rematch (windows
-    whose classes changed are redone), refit the fusion, identify and update the
+    whose classes changed are redone), refit the combination, identify and update the
     reports."""
-    c = load_pipeline(config)
+    c = pipeline_settings(config)
     train_models(events=c.events, archive=c.archive, out=c.models)
-    return match_identify_report(config, scheduler, overwrite=False, refit=True)
+    return match_identify_report(c, scheduler, overwrite=False, refit=True)
 
 
 @flow(name="bank-refresh")
 def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
                  scheduler: str | None = None) -> dict:
-    """Rebuild the bank when its catalog, space or code changed (its fingerprint differs
+    """Rebuild the bank when its catalog, space or forward version changed (its fingerprint differs
     from the one the catalog gives now); then rematch and report when there is something
     to match. Returns whether it rebuilt."""
-    c = load_pipeline(config)
+    c = pipeline_settings(config)
     objects = load_objects()
     wanted = bank.plan_bank(load_space(c.space, objects), objects, space_file=c.space)
     try:
@@ -89,7 +90,7 @@ def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
         return {"rebuilt": False}
     build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=True)
     if Path(c.models).exists() and Path(c.events).exists():
-        match_identify_report(config, scheduler, overwrite=True, refit=True)
+        match_identify_report(c, scheduler, overwrite=True, refit=True)
     return {"rebuilt": True}
 
 

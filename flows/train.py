@@ -1,5 +1,5 @@
 """Training: phi(E) (the baselines of the paper's Table 1, the Transformer and their
-mixture chosen on validation), and the fusion of each results store (evidence on the
+mixture chosen on validation), and the combination of each results store (evidence on the
 training split, weights on the validation split)."""
 
 from __future__ import annotations
@@ -10,7 +10,8 @@ from prefect import flow, get_run_logger, task
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 from prefect.cache_policies import NO_CACHE
 
-from cavebank import identify, training
+from cavebank.classify import training
+from cavebank.identify import identification as identify
 
 
 @task(cache_policy=NO_CACHE)
@@ -46,10 +47,10 @@ def classify_events(events: str, models: str) -> int:
     return n
 
 
-@flow(name="fit-fusion")
-def fit_fusion(events: str, models: str, matches: str) -> str:
-    """Fit CavePerception's fusion on the matches of ``matches`` (training and validation
+@flow(name="fit-combination")
+def fit_combination(events: str, models: str, matches: str) -> str:
+    """Fit CavePerception's combination on the matches of ``matches`` (training and validation
     events of the saved split) and save it beside the classifiers."""
     path = identify.fit(events, models, matches)
-    get_run_logger().info("fusion of %s fitted: %s", matches, path)
+    get_run_logger().info("combination of %s fitted: %s", matches, path)
     return str(path)

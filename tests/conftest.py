@@ -18,8 +18,8 @@ os.environ["DO_NOT_TRACK"] = "1"
 os.environ["PREFECT_SERVER_ANALYTICS_ENABLED"] = "false"
 os.environ.pop("CAVEBANK_DASK_SCHEDULER", None)
 
-from cavebank.field import load_layout  # noqa: E402
-from cavebank.objects import load_objects  # noqa: E402
+from cavebank.scene.field import load_layout  # noqa: E402
+from cavebank.scene.objects import load_objects  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -112,7 +112,7 @@ def demo_world_archive(tmp: Path, name: str, days: int, movements: tuple[int, in
                        generate: int | None = None):
     """A world derived from the demo world (``days`` long, ``movements`` a day) and an
     archive holding its first ``generate`` days (all by default); returns (url, plan)."""
-    from cavebank import history
+    from cavebank.world import history
 
     world = tmp / f"{name}.yaml"
     world.write_text(yaml.safe_dump({
@@ -129,7 +129,7 @@ def demo_world_events(tmp: Path, name: str, days: int, movements: tuple[int, int
                       ) -> tuple[str, str]:
     """A world of :func:`demo_world_archive` and the inverse run over all its days;
     returns (archive url, events url)."""
-    from cavebank import inverse
+    from cavebank.inverse import run as inverse
 
     archive_url, _ = demo_world_archive(tmp, name, days, movements)
     events_url = str(tmp / f"{name}-events.zarr")
@@ -142,8 +142,8 @@ def demo_world_events(tmp: Path, name: str, days: int, movements: tuple[int, int
 @pytest.fixture(scope="session")
 def demo_bank(objects, tmp_path_factory):
     """The demo bank (catalog/spaces/demo.yaml), built in process; yields its URL."""
-    from cavebank import bank
-    from cavebank.hypotheses import load_space
+    from cavebank.forward import bank
+    from cavebank.forward.hypotheses import load_space
 
     plan = bank.plan_bank(load_space(ROOT / "catalog" / "spaces" / "demo.yaml", objects),
                           objects)

@@ -10,7 +10,7 @@ from cavebank.cli import main, parser
 STAGES = [["catalog", "build"], ["catalog", "check"], ["bank", "build"], ["bank", "info"],
           ["bank", "plot"], ["world", "generate"], ["archive", "import"], ["archive", "info"],
           ["archive", "plot"], ["inverse", "run"], ["inverse", "evaluate"], ["train"],
-          ["classify"], ["fusion", "fit"], ["identify"], ["report"], ["pipeline", "run"],
+          ["classify"], ["combination", "fit"], ["identify"], ["report"], ["pipeline", "run"],
           ["match", "run"], ["match", "show"], ["fidelity"]]
 
 

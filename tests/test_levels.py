@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cavebank.levels import thermometer
-from cavebank.match import sdist
+from cavebank.match.sdist import sdist
 
 LEVELS = (100.0, 300.0, 1000.0)
 

@@ -5,7 +5,7 @@ import contextlib
 import io
 import re
 
-from cavebank import bank
+from cavebank.forward import bank
 from tests.conftest import ROOT, demo_world_events
 
 
@@ -31,7 +31,7 @@ def test_identification_example_runs(tmp_path):
 
     import pandas as pd
 
-    from cavebank import identify
+    from cavebank.identify import identification as identify
 
     table = pd.DataFrame({
         "event_id": ["20250131-0000", "20250201-0000", "20250201-0001"],

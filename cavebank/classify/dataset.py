@@ -1,0 +1,179 @@
+"""Labelled events for the classifiers: inputs, labels and a temporal split."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cavebank.inverse import eventstore
+from cavebank.inverse.evaluation import assign
+from cavebank.world import archive
+from cavebank.world.traffic import UNKNOWN_TYPE
+
+UNKNOWN_CLASS = "Unknown"
+
+
+@dataclass
+class EventInputs:
+    """What a classifier sees of events: engineered features and token sequences.
+
+    Attributes
+    ----------
+    features : (n, F) float32, see cavebank.inverse.events.features (+ speed and direction)
+    tokens : list of (n_i, T) float32 arrays, see cavebank.inverse.events.tokens
+    """
+
+    features: np.ndarray
+    tokens: list[np.ndarray]
+
+    def __len__(self) -> int:
+        return len(self.tokens)
+
+    def subset(self, idx: np.ndarray) -> EventInputs:
+        """The events at ``idx``."""
+        return EventInputs(self.features[idx], [self.tokens[i] for i in idx])
+
+
+SPLITS = ("train", "validation", "test")
+LABELS_FILE = "labels.parquet"
+
+
+@dataclass
+class LabelledEvents:
+    """Aircraft events matched to one movement with a known type.
+
+    Attributes
+    ----------
+    inputs : EventInputs
+    labels : DataFrame with ``arc``, ``cat17``, ``type`` (str), ``day``, ``event_id`` and
+        ``split`` (``train``, ``validation``, ``test``)
+    fingerprint : str
+        sha256 of the events store's fingerprint and the event ids used.
+    """
+
+    inputs: EventInputs
+    labels: pd.DataFrame
+    fingerprint: str
+
+    def split(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Index arrays of the training, validation and test events."""
+        s = self.labels["split"].to_numpy()
+        return tuple(np.flatnonzero(s == name) for name in SPLITS)
+
+
+def temporal_split(days: np.ndarray, train_share: float = 0.6, val_share: float = 0.15
+                   ) -> np.ndarray:
+    """Temporal split by day: the earliest days train, the next validate, the last test.
+
+    Parameters
+    ----------
+    days : the day of every event
+
+    Returns
+    -------
+    np.ndarray
+        ``train``, ``validation`` or ``test`` for every event.
+    """
+    distinct = np.array(sorted(set(days)))
+    if len(distinct) < 3:
+        raise ValueError(f"a temporal split needs at least 3 days of events, got "
+                         f"{len(distinct)}")
+    i = min(max(int(len(distinct) * train_share), 1), len(distinct) - 2)
+    j = min(max(int(len(distinct) * (train_share + val_share)), i + 1), len(distinct) - 1)
+    a, b = distinct[i], distinct[j]
+    d = np.asarray(days)
+    return np.where(d < a, "train", np.where(d < b, "validation", "test")).astype(object)
+
+
+def read_inputs(events_url: str) -> tuple[pd.DataFrame, EventInputs]:
+    """Every event of a store (labelled or not): its row of ``read_events`` and its inputs
+    (engineered features plus speed and direction, token sequences)."""
+    events = eventstore.read_events(events_url)
+    features, _ = eventstore.read_features(events_url)
+    extra = np.column_stack([np.nan_to_num(events["speed"].to_numpy(), nan=-1.0),
+                             events["direction"].to_numpy()]).astype(np.float32)
+    return events, EventInputs(np.hstack([features, extra]), eventstore.read_tokens(events_url))
+
+
+def truth(events: pd.DataFrame, log: pd.DataFrame) -> pd.DataFrame:
+    """The true type, cat17 and ARC of each event (``type``, ``cat17``, ``arc``; empty
+    strings where unknown): known when the event overlaps exactly one movement, an
+    aircraft whose type the log names."""
+    log = log.reset_index(drop=True)
+    a = assign(events, log)
+    keep = ((a["movement"] >= 0) & (a["n_overlapping"] == 1)).to_numpy()
+    mv = log.iloc[np.where(keep, a["movement"].to_numpy(), 0)] if len(log) else log
+    out = pd.DataFrame({"type": "", "cat17": "", "arc": ""}, index=events.index)
+    if not len(log):
+        return out
+    ok = keep & (mv["kind"] == "aircraft").to_numpy() & (mv["object"] != UNKNOWN_TYPE).to_numpy()
+    mv = mv[ok]
+    out.loc[ok, "type"] = mv["object"].astype(str).to_numpy()
+    out.loc[ok, "cat17"] = mv["cat17"].astype(int).astype(str).to_numpy()
+    out.loc[ok, "arc"] = mv["arc"].astype(str).to_numpy()
+    return out
+
+
+def vocabulary(train_types: np.ndarray, min_type_count: int) -> set[str]:
+    """The type classes: the types with at least ``min_type_count`` events of the
+    training split (the validation and test labels never shape it)."""
+    counts = pd.Series(np.asarray(train_types, dtype=str)).value_counts()
+    return set(counts.index[counts >= min_type_count])
+
+
+def label_events(events: pd.DataFrame, log: pd.DataFrame, min_type_count: int = 20,
+                 train_share: float = 0.6, val_share: float = 0.15
+                 ) -> tuple[np.ndarray, pd.DataFrame]:
+    """The events :func:`truth` knows (their indices) and their labels: ``arc``,
+    ``cat17``, ``type`` (``Unknown`` outside the :func:`vocabulary` of the training
+    split), ``day``, ``event_id`` and ``split`` (:func:`temporal_split`)."""
+    known = truth(events, log)
+    idx = np.flatnonzero((known["type"] != "").to_numpy())
+    known = known.iloc[idx].reset_index(drop=True)
+    ev = events.iloc[idx].reset_index(drop=True)
+    split = temporal_split(ev["day"].to_numpy(), train_share, val_share)
+    vocab = vocabulary(known["type"].to_numpy()[split == "train"], min_type_count)
+    types = known["type"].where(known["type"].isin(vocab), UNKNOWN_CLASS)
+    return idx, pd.DataFrame({"arc": known["arc"], "cat17": known["cat17"], "type": types,
+                              "day": ev["day"].to_numpy(),
+                              "event_id": ev["event_id"].to_numpy(), "split": split})
+
+
+def save_labels(labels: pd.DataFrame, models_dir: str | Path) -> Path:
+    """Write the labelled events and their split beside the models: every later stage
+    (fusion, identification, report) reads this file instead of recomputing the split."""
+    path = Path(models_dir) / LABELS_FILE
+    labels.assign(day=pd.to_datetime(labels["day"])).to_parquet(path, index=False)
+    return path
+
+
+def read_labels(models_dir: str | Path) -> pd.DataFrame:
+    """The labelled events the models were trained, validated and tested on
+    (:func:`save_labels`); ``day`` as :class:`datetime.date`."""
+    path = Path(models_dir) / LABELS_FILE
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no saved split; run cavebank train first")
+    t = pd.read_parquet(path)
+    return t.assign(day=pd.to_datetime(t["day"]).dt.date)
+
+
+def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20,
+                  read: tuple[pd.DataFrame, EventInputs] | None = None,
+                  train_share: float = 0.6, val_share: float = 0.15) -> LabelledEvents:
+    """Join events to the movement log and keep the unambiguous, labelled aircraft.
+
+    An event is kept when :func:`truth` knows it; its split is by day
+    (:func:`temporal_split`) and types with fewer than ``min_type_count`` training
+    events become ``Unknown``. ``read`` is what :func:`read_inputs` returned for the
+    store, when already at hand.
+    """
+    events, everything = read or read_inputs(events_url)
+    idx, labels = label_events(events, archive.read_movements(archive_url), min_type_count,
+                               train_share, val_share)
+    fp = hashlib.sha256((eventstore.fingerprint_of(events_url) or "").encode()
+                        + "\n".join(labels["event_id"]).encode()).hexdigest()
+    return LabelledEvents(everything.subset(idx), labels, fp)

@@ -1,0 +1,319 @@
+"""The forward model: simulated activation matrices B(D_S) of objects crossing the field.
+
+An object's parts (shapely rectangles in the body frame, cavebank.scene.objects) move with
+constant velocity along the hypothesis' heading. Each sensor's signal is the sum over the
+parts within the detection range r of a dipole-like falloff,
+
+    s(t) = sum_p m_p * (z0 / sqrt(d_p(t)^2 + (h + z_p)^2))^3,      d_p(t) <= r,
+
+with d_p the horizontal distance from the sensor to part p (metres), h the burial depth,
+z_p the part's height, m_p its relative magnetic moment and z0 = h + gear height (so a
+unit gear part right above a sensor gives 1). Gaussian noise of standard deviation
+noise_level * tau is added where a part is in range (a sensor out of range of every part
+reads its baseline). A sensor is activated when s >= tau, with tau the signal of a unit
+gear part at exactly the detection range: this is the steady-state meaning of the
+inverse side's z-score threshold (a reading that stands out of a quiet baseline by more
+than the threshold), expressed in signal units. Rows run from the first to the last
+activated time step (dt apart).
+
+With a reporting model (cavebank.forward.emulation) the activations are instead those the
+inverse side would find in the simulated readings: the signal, with the falloff of a
+vertical dipole's field magnitude (:func:`dipole_factor`) and scaled to nT, through the
+sensors' deadband reporting and the smoothed z-score, activated reports held to the next
+report; the detection range then only bounds where the signal is evaluated.
+
+The fast path uses that every part is a rectangle aligned with the body axes and that,
+in the body frame, every sensor moves on a straight line parallel to the x axis: the
+lateral gap to each part is constant in time, so only (sensor, part) pairs within range
+laterally are evaluated, and only over the time window in which any part can be in range.
+:func:`simulate_literal` is the literal reference: shapely distances per step, sensor and
+part.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from shapely import Point
+from shapely.affinity import rotate, translate
+
+from cavebank.forward import emulation
+from cavebank.forward.emulation import ReportingModel
+from cavebank.scene.field import Layout
+from cavebank.scene.objects import ObjectType
+
+# A part exactly at the detection range is within it: distances that equal the range up
+# to rounding (metres) count as within it, on the fast path and the literal one alike.
+EDGE_M = 1e-9
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The motion of one hypothesis.
+
+    Attributes
+    ----------
+    direction : int
+        +1 towards +x along the guiding line, -1 towards -x.
+    speed : float
+        m/s.
+    angle : float
+        Heading off the guiding line, degrees, counter-clockwise positive.
+    offset : float
+        Lateral offset (y) of the main gear centre at x = 0, metres.
+    start_position : float
+        Distance of the main gear centre before the crossing point at t = 0, metres.
+    """
+
+    direction: int
+    speed: float
+    angle: float
+    offset: float
+    start_position: float
+
+    @property
+    def heading(self) -> float:
+        """Heading in radians, counter-clockwise from +x."""
+        return math.radians(self.angle) + (0.0 if self.direction > 0 else math.pi)
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """How a buried magnetometer turns nearby parts into an activation.
+
+    Attributes
+    ----------
+    detection_range : float
+        Horizontal range within which a part is seen, metres.
+    noise_level : float
+        Noise standard deviation as a fraction of the threshold.
+    burial_depth : float
+        Depth of the sensors below the surface, metres.
+    gear_height : float
+        Height of gear steel above the surface (the reference part), metres.
+    dt : float
+        Time step, seconds.
+    reporting : ReportingModel or None
+        None: a sensor is activated where the signal reaches the threshold tau. Given:
+        the signal goes through the detection emulation (cavebank.forward.emulation) and the
+        detection range is only where the signal is evaluated.
+    """
+
+    detection_range: float
+    noise_level: float
+    burial_depth: float = 0.3
+    gear_height: float = 0.5
+    dt: float = 0.1
+    reporting: ReportingModel | None = None
+
+    @property
+    def z0(self) -> float:
+        """Vertical distance from a sensor to a gear part, metres."""
+        return self.burial_depth + self.gear_height
+
+    @property
+    def threshold(self) -> float:
+        """tau: the signal of a unit gear part at the detection range."""
+        return (self.z0 / math.hypot(self.detection_range, self.z0)) ** 3
+
+    def response(self, d: np.ndarray, height: np.ndarray, moment: np.ndarray) -> np.ndarray:
+        """Signal of parts at horizontal distance ``d`` (m), zero beyond the range: the
+        falloff (z0 / r)^3, times :func:`dipole_factor` with a reporting model."""
+        zz = self.burial_depth + height
+        r2 = d * d + zz ** 2
+        r3 = (self.z0 / np.sqrt(r2)) ** 3
+        if self.reporting is not None:
+            r3 = r3 * dipole_factor(zz, r2)
+        return np.where(d <= self.detection_range + EDGE_M, moment * r3, 0.0)
+
+
+def dipole_factor(zz: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """|B| of a vertical dipole relative to its value right above (or below) it:
+    sqrt(1 + 3 cos^2 psi) / 2 with cos psi = zz / r (zz the vertical gap, r^2 = ``r2``,
+    metres); 1 right above the sensor, 1/2 far to the side. The induced moment of steel
+    points along the Earth's field, steeply down at mid latitudes (66 degrees at 50 N),
+    and the deviation the sensors report is the magnitude of the dipole's field."""
+    return np.sqrt(1 + 3 * zz ** 2 / r2) / 2
+
+
+def _parts(obj: ObjectType) -> tuple[np.ndarray, ...]:
+    b = np.array([p.polygon.bounds for p in obj.parts])  # minx, miny, maxx, maxy
+    centre = (b[:, :2] + b[:, 2:]) / 2
+    half = (b[:, 2:] - b[:, :2]) / 2
+    height = np.array([p.height_m for p in obj.parts])
+    moment = np.array([p.moment for p in obj.parts])
+    return centre, half, height, moment
+
+
+def _sensor_tracks(layout: Layout, motion: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """Body-frame sensor coordinates: u at t = 0 (forward, m) and w (left, m)."""
+    th = motion.heading
+    e = np.array([math.cos(th), math.sin(th)])
+    n = np.array([-math.sin(th), math.cos(th)])
+    rel = layout.xy - np.array([0.0, motion.offset])
+    return rel @ e + motion.start_position, rel @ n
+
+
+def _pairs(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel):
+    centre, half, height, moment = _parts(obj)
+    u0, w = _sensor_tracks(layout, motion)
+    dy = np.maximum(np.abs(w[:, None] - centre[None, :, 1]) - half[None, :, 1], 0.0)
+    s_idx, p_idx = np.nonzero(dy <= model.detection_range + EDGE_M)
+    reach = half[p_idx, 0] + np.sqrt(np.maximum(
+        model.detection_range ** 2 - dy[s_idx, p_idx] ** 2, 0.0)) + EDGE_M
+    rel = u0[s_idx] - centre[p_idx, 0]          # u - x_p at t = 0
+    return s_idx, p_idx, rel, dy[s_idx, p_idx], reach, half, height, moment
+
+
+def window(obj: ObjectType, layout: Layout, motion: Motion,
+           model: SensorModel) -> tuple[int, int] | None:
+    """Time steps [k_lo, k_hi] outside of which no part is within range of any sensor.
+
+    Returns
+    -------
+    (int, int) or None
+        None if the object never comes within range of a sensor.
+
+    Raises
+    ------
+    ValueError
+        If a part is already within range at t = 0 (the start position is too short).
+    """
+    s_idx, _, rel, _, reach, *_ = _pairs(obj, layout, motion, model)
+    if s_idx.size == 0:
+        return None
+    v, dt = motion.speed, model.dt
+    t_lo = (rel - reach).min() / v
+    if t_lo <= 0:
+        raise ValueError(f"{obj.type}: start position {motion.start_position} m puts a part "
+                         f"in range at t = 0; it needs at least "
+                         f"{motion.start_position - t_lo * v:.1f} m")
+    return math.ceil(t_lo / dt - 1e-9), math.floor((rel + reach).max() / v / dt + 1e-9)
+
+
+def noise(rng: np.random.Generator, n_steps: int, n_sensors: int) -> np.ndarray:
+    """Standard normal noise for the time window, (n_steps, n_sensors) float32."""
+    return rng.standard_normal((n_steps, n_sensors), dtype=np.float32)
+
+
+def _trim(active: np.ndarray) -> np.ndarray:
+    rows = np.flatnonzero(active.any(axis=1))
+    if rows.size == 0:
+        return np.zeros((0, active.shape[1]), dtype=bool)
+    return active[rows[0]:rows[-1] + 1]
+
+
+def _signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+            k_lo: int, k_hi: int) -> tuple[np.ndarray, np.ndarray]:
+    """Signal (n_steps, n_sensors) over time steps [k_lo, k_hi] and where a part is in
+    range (the fast path)."""
+    n_steps, n_sensors = k_hi - k_lo + 1, layout.n_sensors
+    s_idx, p_idx, rel, dy, reach, half, height, moment = _pairs(obj, layout, motion, model)
+    step = motion.speed * model.dt                      # metres per time step
+    # each (sensor, part) pair is in range only for its own steps [first, last]
+    first = np.maximum(np.ceil((rel - reach) / step - 1e-9).astype(np.int64), k_lo)
+    last = np.minimum(np.floor((rel + reach) / step + 1e-9).astype(np.int64), k_hi)
+    count = np.maximum(last - first + 1, 0)
+    pair = np.repeat(np.arange(s_idx.size), count)
+    k = first[pair] + (np.arange(pair.size) - np.repeat(np.cumsum(count) - count, count))
+    dx = np.maximum(np.abs(rel[pair] - step * k) - half[p_idx[pair], 0], 0.0)
+    contrib = model.response(np.sqrt(dx * dx + dy[pair] ** 2), height[p_idx[pair]],
+                             moment[p_idx[pair]])
+    cell = (k - k_lo) * n_sensors + s_idx[pair]
+    size = n_steps * n_sensors
+    sig = np.bincount(cell, weights=contrib, minlength=size).reshape(n_steps, n_sensors)
+    in_range = np.bincount(cell, weights=contrib > 0, minlength=size).reshape(sig.shape) > 0
+    return sig, in_range
+
+
+def _activated(sig: np.ndarray, in_range: np.ndarray, model: SensorModel,
+               rng: np.random.Generator, levels_nT: tuple[float, ...]) -> np.ndarray:
+    """The activation matrix of a signal: the threshold model, or the detection emulation
+    when the sensor model has a reporting model (the fast path)."""
+    n_steps, n_sensors = sig.shape
+    if model.reporting is not None:
+        eps = emulation.noise(rng, n_steps, n_sensors, model.reporting)
+        return emulation.emulate(sig, eps, model.reporting, levels_nT)
+    if levels_nT:
+        raise ValueError("levels_nT need a sensor model with a reporting section (nT)")
+    eps = noise(rng, n_steps, n_sensors).astype(np.float64)   # the literal sums in float64
+    tau = model.threshold
+    return _trim(np.where(in_range, sig + model.noise_level * tau * eps, 0.0) >= tau)
+
+
+def simulate(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+             rng: np.random.Generator, levels_nT: tuple[float, ...] = ()) -> np.ndarray:
+    """The activation matrix B(D_S) of one hypothesis.
+
+    Parameters
+    ----------
+    obj : ObjectType
+    layout : Layout
+    motion : Motion
+    model : SensorModel
+    rng : numpy.random.Generator
+        Source of the noise (one draw of :func:`noise`, or of
+        :func:`cavebank.forward.emulation.noise` with a reporting model, over the window).
+    levels_nT : thresholds of a thermometer-coded matrix (:mod:`cavebank.levels`), nT;
+        only with a reporting model
+
+    Returns
+    -------
+    np.ndarray
+        bool (n_rows, n_sensors x (1 + len(levels_nT))), rows from the first to the last
+        activated time step (0 rows if nothing is activated).
+    """
+    win = window(obj, layout, motion, model)
+    if win is None:
+        return np.zeros((0, layout.n_sensors * (1 + len(levels_nT))), dtype=bool)
+    sig, in_range = _signal(obj, layout, motion, model, *win)
+    return _activated(sig, in_range, model, rng, levels_nT)
+
+
+def simulate_literal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+                     rng: np.random.Generator) -> np.ndarray:
+    """Reference forward model: shapely distance per time step, sensor and part.
+
+    Moves each part's polygon to its world position at every step of the window and
+    measures ``Point(sensor).distance(polygon)``; same signal, noise and threshold (or
+    :func:`cavebank.forward.emulation.emulate_literal`) as :func:`simulate`, which must
+    equal it.
+    """
+    win = window(obj, layout, motion, model)
+    if win is None:
+        return np.zeros((0, layout.n_sensors), dtype=bool)
+    steps = range(win[0], win[1] + 1)
+    th = motion.heading
+    body = [rotate(p.polygon, th, origin=(0, 0), use_radians=True) for p in obj.parts]
+    points = [Point(x, y) for x, y in layout.xy]
+    sig = np.zeros((len(steps), layout.n_sensors))
+    seen = np.zeros(sig.shape, dtype=bool)
+    for row, k in enumerate(steps):
+        along = motion.speed * model.dt * k - motion.start_position
+        cx, cy = along * math.cos(th), motion.offset + along * math.sin(th)
+        world = [translate(b, cx, cy) for b in body]
+        for j, pt in enumerate(points):
+            for part, poly in zip(obj.parts, world, strict=True):
+                d = pt.distance(poly)
+                if d <= model.detection_range + EDGE_M:
+                    seen[row, j] = True
+                    zz = model.burial_depth + part.height_m
+                    r2 = d * d + zz ** 2
+                    r3 = (model.z0 / math.sqrt(r2)) ** 3
+                    if model.reporting is not None:
+                        r3 = r3 * (math.sqrt(1 + 3 * zz ** 2 / r2) / 2)
+                    sig[row, j] += part.moment * r3
+    if model.reporting is not None:
+        eps = emulation.noise(rng, len(steps), layout.n_sensors, model.reporting)
+        return emulation.emulate_literal(sig, eps, model.reporting)
+    eps = noise(rng, len(steps), layout.n_sensors)
+    tau = model.threshold
+    out = np.zeros(sig.shape, dtype=bool)
+    for row in range(sig.shape[0]):
+        for j in range(sig.shape[1]):
+            if seen[row, j]:
+                noisy = float(sig[row, j]) + model.noise_level * tau * float(eps[row, j])
+                out[row, j] = noisy >= tau
+    return _trim(out)

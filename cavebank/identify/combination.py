@@ -1,0 +1,339 @@
+"""CavePerception's answer: the inverse model's class probabilities and the forward
+model's matching evidence, combined.
+
+For an event and a task (type, cat17, ARC), every class c of the classifier has a
+probability p(c) (calibrated, written back as ``proba_<task>``) and, when H_red holds
+hypotheses of c, a best distance d_c (the smallest sdist over them; a bank type outside
+the classifier's type classes counts for ``Unknown``). The matching's evidence
+P_m(c | event) is the calibrated conditional logit of :mod:`cavebank.identify.evidence`,
+fit on the training split. The combined score is
+
+    s(c) = log p(c) + mu * log P_m(c | event)
+
+over the classes that H_red holds (H_red = H_sim ∩ H_real: the others are ruled out).
+mu = 0 is the classifier restricted to H_red; large mu is the calibrated matching's best
+class. mu is chosen on the validation split (days apart from training and test) by
+weighted F1, never on the test. An event with an empty H_red keeps the classifier's
+answer.
+
+The coarser tasks (cat17, ARC) also hear the type task: the combined type answer as a
+distribution q(type) (:func:`type_posterior`), summed over the types of each coarse class
+with the shares of the training split (:func:`class_map`), gives P_t(c), and
+
+    s(c) = log p(c) + mu * log P_m(c | event) + lambda * log P_t(c),
+
+lambda chosen on the validation split after mu (lambda = 0 is the score above). The type
+task carries what the matching knows of the whole geometry (gear, engines, wheelbase),
+which a coarse class's evidence, a best distance per class, loses; with a probabilistic
+H_red (several ARC letters) it is what lets the matching move the ARC answer.
+
+:func:`fit_combination` fits all of it once, in training (evidence on the training split, mu
+and lambda on the validation split), into a :class:`Combination` saved beside the classifiers;
+:meth:`Combination.posteriors` only applies it (the identification stage).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+from cavebank.classify.dataset import UNKNOWN_CLASS
+from cavebank.classify.metrics import weighted_prf
+from cavebank.identify import evidence
+from cavebank.settings import TASKS
+
+WEIGHTS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 5.0)
+
+
+def class_codes(bank_labels: np.ndarray, classes: list[str]) -> np.ndarray:
+    """For every bank hypothesis, the index of its class among ``classes`` (a type the
+    classifier lacks: ``Unknown`` where it has that class, else -1)."""
+    index = {c: i for i, c in enumerate(classes)}
+    unknown = index.get(UNKNOWN_CLASS, -1)
+    return np.array([index.get(str(x), unknown) for x in bank_labels], dtype=np.int64)
+
+
+def class_distances(score_files: Iterable[Path], event_ids: list[str],
+                    codes: dict[str, np.ndarray], n_classes: dict[str, int]
+                    ) -> dict[str, np.ndarray]:
+    """Per task, the (event, class) best sdist over each event's H_red (inf where H_red
+    holds no hypothesis of the class), for the events ``event_ids``; the matching's score
+    files are read once, one at a time.
+
+    Parameters
+    ----------
+    codes : task -> :func:`class_codes` of the bank
+    n_classes : task -> number of classes
+    """
+    row = {e: i for i, e in enumerate(event_ids)}
+    out = {t: np.full((len(event_ids), n_classes[t]), np.inf) for t in codes}
+    for f in score_files:
+        t = pq.read_table(f).to_pandas()
+        r = t["event_id"].map(row)
+        keep = r.notna().to_numpy()
+        if not keep.any():
+            continue
+        ev = r[keep].to_numpy(np.int64)
+        hyp = t["hypothesis"].to_numpy(np.int64)[keep]
+        d = t["distance"].to_numpy(np.float64)[keep]
+        for task, c in codes.items():
+            cl = c[hyp]
+            ok = cl >= 0
+            np.minimum.at(out[task], (ev[ok], cl[ok]), d[ok])
+    return out
+
+
+def _log_classifier(proba: np.ndarray) -> np.ndarray:
+    """log p(c), a missing probability (NaN) or zero floored at 1e-12."""
+    return np.log(np.maximum(np.nan_to_num(proba, nan=0.0), 1e-12))
+
+
+def _score(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
+           log_types: np.ndarray | None, lam: float) -> tuple[np.ndarray, np.ndarray]:
+    """The combined score s(c) (-inf outside H_red) and the classifier's log p(c)."""
+    logp = _log_classifier(proba)
+    held = np.isfinite(log_evidence)
+    s = logp + mu * np.where(held, log_evidence, 0.0)
+    if log_types is not None and lam != 0.0:
+        s = s + lam * log_types
+    return np.where(held, s, -np.inf), logp
+
+
+def combine(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
+         log_types: np.ndarray | None = None, lam: float = 0.0) -> np.ndarray:
+    """Index of the combined class of every event (see the module docstring).
+
+    Parameters
+    ----------
+    proba : (n_events, n_classes) classifier probabilities.
+    log_evidence : (n_events, n_classes) log P_m(c | event), -inf where H_red holds no
+        hypothesis of c (:meth:`cavebank.identify.evidence.MatchingEvidence.log_proba`).
+    mu : weight of the matching evidence.
+    log_types : (n_events, n_classes) log P_t(c), the combined type answer summed to these
+        classes (:func:`log_from_types`); None for the type task itself.
+    lam : its weight lambda.
+    """
+    s, logp = _score(proba, log_evidence, mu, log_types, lam)
+    held = np.isfinite(log_evidence)
+    return np.where(held.any(axis=1), np.argmax(s, axis=1), np.argmax(logp, axis=1))
+
+
+def _best(trials: list[dict], key: str) -> float:
+    """The weight of best F1, the smallest on ties."""
+    return max(trials, key=lambda t: (t["f1"], -t[key]))[key]
+
+
+def choose_weight(proba: np.ndarray, log_evidence: np.ndarray, truth: np.ndarray,
+                  classes: list[str], weights: tuple[float, ...] = WEIGHTS
+                  ) -> tuple[float, list[dict]]:
+    """The mu of best weighted F1 (the smallest on ties) on labelled events."""
+    names = np.array(classes, dtype=object)
+    trials = [{"mu": mu, "f1": weighted_prf(truth, names[combine(proba, log_evidence, mu)])[2]}
+              for mu in weights]
+    return _best(trials, "mu"), trials
+
+
+def choose_type_weight(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
+                       log_types: np.ndarray, truth: np.ndarray, classes: list[str],
+                       weights: tuple[float, ...] = WEIGHTS) -> tuple[float, list[dict]]:
+    """The lambda of best weighted F1 (the smallest on ties) on labelled events, mu
+    fixed (chosen first by :func:`choose_weight`)."""
+    names = np.array(classes, dtype=object)
+    trials = [{"lambda": lam, "f1": weighted_prf(
+        truth, names[combine(proba, log_evidence, mu, log_types, lam)])[2]} for lam in weights]
+    return _best(trials, "lambda"), trials
+
+
+def predictions(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str],
+                mu: float, log_types: np.ndarray | None = None, lam: float = 0.0
+                ) -> pd.Series:
+    """The combined class names."""
+    return pd.Series(np.array(classes, dtype=object)[combine(proba, log_evidence, mu,
+                                                          log_types, lam)])
+
+
+def posterior(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
+              log_types: np.ndarray | None = None, lam: float = 0.0) -> np.ndarray:
+    """The combined answer as a distribution (n_events, n_classes): the softmax of the
+    combined score over the classes H_red holds; the classifier's probabilities
+    (normalised) for an event with an empty H_red. Its argmax is :func:`combine`."""
+    s, logp = _score(proba, log_evidence, mu, log_types, lam)
+    s = np.where(np.isfinite(log_evidence).any(axis=1, keepdims=True), s, logp)
+    s = s - s.max(axis=1, keepdims=True)
+    q = np.exp(s)
+    return q / q.sum(axis=1, keepdims=True)
+
+
+def type_posterior(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:
+    """The combined type answer q (n_events, n_types), which the coarser tasks hear."""
+    return posterior(proba, log_evidence, mu)
+
+
+def class_map(types: np.ndarray, coarse: np.ndarray, type_classes: list[str],
+              classes: list[str]) -> np.ndarray:
+    """(n_types, n_classes): the share of each coarse class among the labelled events of
+    each type class (one 1 per row for a catalog type; a mix for ``Unknown``, which lumps
+    rare types; a zero row for a type class without events).
+
+    Parameters
+    ----------
+    types, coarse : the type and the coarse class (cat17 or ARC) of labelled events
+    """
+    t_idx, c_idx = truth_index(types, type_classes), truth_index(coarse, classes)
+    ok = (t_idx >= 0) & (c_idx >= 0)
+    m = np.zeros((len(type_classes), len(classes)))
+    np.add.at(m, (t_idx[ok], c_idx[ok]), 1.0)
+    return m / np.maximum(m.sum(axis=1, keepdims=True), 1.0)
+
+
+def log_from_types(q: np.ndarray, shares: np.ndarray) -> np.ndarray:
+    """log P_t(c) = log sum_type q(type) shares(type, c), floored at log 1e-12."""
+    return np.log(np.maximum(q @ shares, 1e-12))
+
+
+def matching_alone(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str]
+                   ) -> pd.Series:
+    """The calibrated matching's best class (the classifier's where H_red is empty)."""
+    logp = _log_classifier(proba)
+    held = np.isfinite(log_evidence).any(axis=1)
+    best = np.where(held, np.argmax(log_evidence, axis=1), np.argmax(logp, axis=1))
+    return pd.Series(np.array(classes, dtype=object)[best])
+
+
+def truth_index(truth: np.ndarray, classes: list[str]) -> np.ndarray:
+    """Index of each true class among ``classes`` (-1 for a class the classifier lacks)."""
+    index = {c: i for i, c in enumerate(classes)}
+    return np.array([index.get(str(t), -1) for t in truth], dtype=np.int64)
+
+
+@dataclass
+class TaskCombination:
+    """The fitted combination of one task.
+
+    Attributes
+    ----------
+    classes : the classifier's classes (the columns of every array)
+    evidence : the matching evidence, fit on the training split
+    mu, lam : the weights, chosen on the validation split (lam 0 for the type task)
+    shares : (n_type_classes, n_classes) :func:`class_map` of the training split (None
+        for the type task)
+    validation : the weights tried and their validation F1
+    """
+
+    classes: list[str]
+    evidence: evidence.MatchingEvidence
+    mu: float
+    lam: float = 0.0
+    shares: np.ndarray | None = None
+    validation: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        e = self.evidence
+        return {"classes": self.classes, "mu": self.mu, "lambda": self.lam,
+                "evidence": {"bias": e.bias.tolist(), "weights": e.weights.tolist(),
+                             "n_fit": e.n_fit},
+                "shares": None if self.shares is None else self.shares.tolist(),
+                "validation": self.validation}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TaskCombination:
+        e = d["evidence"]
+        return cls(d["classes"], evidence.MatchingEvidence(
+            np.array(e["bias"]), np.array(e["weights"]), e["n_fit"]), d["mu"], d["lambda"],
+            None if d["shares"] is None else np.array(d["shares"]), d["validation"])
+
+
+@dataclass
+class Combination:
+    """CavePerception's fitted answer for every task, and what it was fitted on.
+
+    Attributes
+    ----------
+    tasks : task -> :class:`TaskCombination`
+    fingerprints : ``models`` (the training events'), ``matches`` (the results store's)
+    """
+
+    tasks: dict[str, TaskCombination]
+    fingerprints: dict[str, str]
+
+    def posteriors(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
+                   ) -> dict[str, np.ndarray]:
+        """The combined distribution of every task (type first: the others hear it).
+
+        Parameters
+        ----------
+        proba : task -> (n_events, n_classes) phi(E)'s probabilities
+        distances : task -> (n_events, n_classes) best sdist per class (inf: not in H_red)
+        """
+        out: dict[str, np.ndarray] = {}
+        for t in ("type", *(t for t in TASKS if t != "type")):
+            f = self.tasks[t]
+            log_ev = f.evidence.log_proba(distances[t])
+            log_types = None if f.shares is None else log_from_types(out["type"], f.shares)
+            out[t] = posterior(proba[t], log_ev, f.mu, log_types, f.lam)
+        return out
+
+    def matching_alone(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
+                       ) -> dict[str, pd.Series]:
+        """The calibrated matching's best class of every task."""
+        return {t: matching_alone(proba[t], f.evidence.log_proba(distances[t]), f.classes)
+                for t, f in self.tasks.items()}
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"fingerprints": self.fingerprints, "tasks": {
+            t: f.to_dict() for t, f in self.tasks.items()}}, indent=1))
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Combination:
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no fitted combination; run cavebank combination fit")
+        d = json.loads(path.read_text())
+        return cls({t: TaskCombination.from_dict(f) for t, f in d["tasks"].items()},
+                   d["fingerprints"])
+
+
+def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
+               classes: dict[str, list[str]], labels: pd.DataFrame,
+               fingerprints: dict[str, str]) -> Combination:
+    """Fit the combination on labelled events: the evidence of each task on the training
+    split, mu and then lambda on the validation split (never the test split).
+
+    Parameters
+    ----------
+    proba, distances : task -> (n, n_classes) for the labelled events, in ``labels`` order
+    classes : task -> the classifier's classes
+    labels : ``split`` and one column per task (:func:`cavebank.classify.dataset.read_labels`)
+    """
+    tr = (labels["split"] == "train").to_numpy()
+    va = (labels["split"] == "validation").to_numpy()
+    train, val = labels[tr], labels[va]
+    tasks: dict[str, TaskCombination] = {}
+    q = None
+    for t in ("type", *(t for t in TASKS if t != "type")):
+        c, p, d = classes[t], proba[t], distances[t]
+        model = evidence.fit(d[tr], truth_index(train[t].to_numpy(), c), len(c))
+        log_ev = model.log_proba(d)
+        truth = val[t].to_numpy()
+        mu, trials = choose_weight(p[va], log_ev[va], truth, c)
+        if t == "type":
+            tasks[t] = TaskCombination(c, model, mu, validation={"mu": trials})
+            q = type_posterior(p, log_ev, mu)
+            continue
+        shares = class_map(train["type"].to_numpy(), train[t].to_numpy(), classes["type"], c)
+        log_types = log_from_types(q, shares)
+        lam, lam_trials = choose_type_weight(p[va], log_ev[va], mu, log_types[va], truth, c)
+        tasks[t] = TaskCombination(c, model, mu, lam, shares,
+                              {"mu": trials, "lambda": lam_trials})
+    return Combination(tasks, fingerprints)

@@ -1,0 +1,267 @@
+"""Identification: CavePerception's answer for every event, as a store of its own.
+
+The stage only applies what training fitted: phi(E)'s probabilities (written into the
+events store by :func:`cavebank.classify.training.classify`), the matching's best distance per
+class (the results store's score files) and the
+:class:`cavebank.identify.combination.Combination` fitted by
+:func:`fit` (evidence on the training split, weights on the validation split, saved as
+``MODELS/combination/<matches folder name>.json``). Nothing is fitted here, so a nightly run,
+an ad hoc query or an operator reads "what was this event?" without a report.
+
+The identification store (a local folder or any fsspec URL)::
+
+    identification/
+      identification.json     format, the fingerprints and versions it was made from,
+                              the columns
+      months/YYYY-MM.parquet  one row per event of that month (see COLUMNS)
+
+Each month is written whole under a temporary name and renamed, so a killed run leaves
+nothing half-written and a rerun (everything is deterministic) ends with the same files.
+Read it with ``pandas.read_parquet(URL + "/months")`` or :func:`read_identification`.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import logging
+from pathlib import Path
+
+import fsspec
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+from tqdm import tqdm
+
+import cavebank
+from cavebank import versioning
+from cavebank.classify.dataset import read_labels
+from cavebank.classify.training import read_phi
+from cavebank.forward import bank
+from cavebank.identify import VERSION
+from cavebank.identify.combination import Combination, class_codes, class_distances, fit_combination
+from cavebank.inverse import eventstore
+from cavebank.match import matching
+from cavebank.settings import TASKS
+
+log = logging.getLogger(__name__)
+FORMAT = "cavebank-identification/1"
+#: the answer and the next two classes of every task
+RANKS = 3
+COLUMNS = {
+    "event_id": "the event (events store)", "day": "date", "t_start": "timestamp (UTC)",
+    "t_end": "timestamp (UTC)",
+    "direction": "+1 / -1 along x, 0 unknown", "speed_mps": "m/s, NaN unknown",
+    "angle_deg": "degrees, NaN unknown",
+    "scenario": "i class and motion, ii class only, iii motion only, iv neither",
+    "<task>": "CavePerception's answer (type, cat17, arc)", "<task>_p": "its probability",
+    "<task>_2, <task>_3": "the next two classes", "<task>_2_p, <task>_3_p": "theirs",
+    "phi_<task>, phi_<task>_p": "phi(E)'s own answer and probability",
+    "matching_<task>": "the calibrated matching's best class (the classifier unheard)",
+    "hred_class": "the class(es) that cut H_red ('' every type)", "n_hred": "size of H_red",
+    "top_hypotheses": "bank indices of the best hypotheses", "top_types": "their types",
+    "top_distances": "their sdist", "top_groups": "their dissimilarity group ranks",
+}
+
+
+def combination_path(models_dir: str | Path, matches_dir: str) -> Path:
+    """Where the combination fitted on ``matches_dir`` is saved beside the classifiers."""
+    return Path(models_dir) / "combination" / f"{Path(matches_dir.rstrip('/')).name}.json"
+
+
+def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.DataFrame,
+            event_ids: list[str]) -> tuple[dict, dict, dict]:
+    """phi(E)'s classes and probabilities and the best distance per class, per task, of
+    ``event_ids``.
+
+    Parameters
+    ----------
+    events : :func:`cavebank.inverse.eventstore.read_events` of ``events_url``
+    coords : :func:`cavebank.forward.bank.read_coordinates` of the matches' bank
+    """
+    row = {e: i for i, e in enumerate(events["event_id"])}
+    missing = [e for e in event_ids if e not in row]
+    if missing:
+        raise KeyError(f"{events_url}: {len(missing)} events not in the store, "
+                       f"e.g. {missing[0]}")
+    rows = np.array([row[e] for e in event_ids], dtype=np.int64)
+    classes, proba = {}, {}
+    for t in TASKS:
+        names, p = eventstore.read_probabilities(events_url, t)
+        if not names:
+            raise ValueError(f"{events_url}: no class probabilities for {t}; run "
+                             f"cavebank train or cavebank classify first")
+        classes[t], proba[t] = names, p[rows].astype(np.float64)
+    labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
+              "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
+    files = sorted((Path(matches_dir) / "scores").glob("*/*.parquet"))
+    dists = class_distances(tqdm(files, desc="best distance per class", unit="file"),
+                            event_ids,
+                            {t: class_codes(labels[t], classes[t]) for t in TASKS},
+                            {t: len(classes[t]) for t in TASKS})
+    return classes, proba, dists
+
+
+def fit(events_url: str, models_dir: str | Path, matches_dir: str) -> Path:
+    """Fit the combination of one results store on the saved split (training and validation
+    events only) and save it beside the classifiers; returns its path."""
+    labels = read_labels(models_dir)
+    labels = labels[labels["split"].isin(("train", "validation"))].reset_index(drop=True)
+    classes, proba, dists = _inputs(
+        events_url, eventstore.read_events(events_url), matches_dir,
+        bank.read_coordinates(matching.read_meta(matches_dir)["bank"]),
+        list(labels["event_id"]))
+    combination = fit_combination(proba, dists, classes, labels, {
+        "models": read_phi(models_dir)["fingerprint"],
+        "matches": matching.read_meta(matches_dir)["fingerprint"]})
+    return combination.save(combination_path(models_dir, matches_dir))
+
+
+def _top(q: np.ndarray, classes: list[str], k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The k most probable classes of every row and their probabilities."""
+    order = np.argsort(-q, axis=1, kind="stable")[:, :k]
+    names = np.array(classes + [""] * max(0, k - len(classes)), dtype=object)
+    pad = np.pad(q, ((0, 0), (0, max(0, k - q.shape[1]))), constant_values=np.nan)
+    if q.shape[1] < k:
+        order = np.hstack([order, np.arange(q.shape[1], k)[None, :].repeat(len(q), 0)])
+    return names[order], np.take_along_axis(pad, order, axis=1)
+
+
+def group_ranks(distances: list[int]) -> list[int]:
+    """Dissimilarity group ranks of the top-k distances (sorted ascending): the top-k
+    hold every smaller distance of H_red, so the dense rank among them is the group
+    rank."""
+    return (np.unique(distances, return_inverse=True)[1] + 1).tolist() if distances else []
+
+
+def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str) -> dict:
+    """Write the identification of every event of ``events_url`` to the store ``out``.
+
+    Refuses a combination fitted for other models or another results store. Returns a summary
+    (events, months, the fingerprints).
+    """
+    combination = Combination.load(combination_path(models_dir, matches_dir))
+    phi = read_phi(models_dir)
+    meta = matching.read_meta(matches_dir)
+    wanted = {"models": phi["fingerprint"], "matches": meta["fingerprint"]}
+    if combination.fingerprints != wanted:
+        raise ValueError(f"{combination_path(models_dir, matches_dir)}: fitted for other models "
+                         f"or matches; run cavebank combination fit again")
+    ranked = matching.read_matches(matches_dir)
+    everything = eventstore.read_events(events_url)
+    coords = bank.read_coordinates(meta["bank"])
+    classes, proba, dists = _inputs(events_url, everything, matches_dir, coords,
+                                    list(ranked["event_id"]))
+    for t in TASKS:
+        if classes[t] != combination.tasks[t].classes:
+            raise ValueError(f"{events_url}: {t} classified with other classes than the "
+                             f"combination's; run cavebank classify with {models_dir}")
+    q = combination.posteriors(proba, dists)
+    alone = combination.matching_alone(proba, dists)
+    events = everything.set_index("event_id").loc[ranked["event_id"]]
+    types = coords["type"].to_numpy().astype(str)
+    table = pd.DataFrame({
+        "event_id": ranked["event_id"].to_numpy(), "day": ranked["day"].to_numpy(),
+        "t_start": pd.to_datetime(events["t_start"].to_numpy(), utc=True),
+        "t_end": pd.to_datetime(events["t_end"].to_numpy(), utc=True),
+        "direction": events["direction"].to_numpy().astype(np.int8),
+        "speed_mps": events["speed"].to_numpy().astype(np.float64),
+        "angle_deg": events["angle"].to_numpy().astype(np.float64),
+        "scenario": ranked["scenario"].to_numpy()})
+    for t in TASKS:
+        names, p = _top(q[t], classes[t], RANKS)
+        table[t], table[f"{t}_p"] = names[:, 0], p[:, 0]
+        for k in range(1, RANKS):
+            table[f"{t}_{k + 1}"], table[f"{t}_{k + 1}_p"] = names[:, k], p[:, k]
+        pn, pp = _top(np.nan_to_num(proba[t], nan=0.0), classes[t], 1)
+        table[f"phi_{t}"], table[f"phi_{t}_p"] = pn[:, 0], pp[:, 0]
+        table[f"matching_{t}"] = alone[t].to_numpy()
+    table["hred_class"] = ranked["hred_class"].to_numpy()
+    table["n_hred"] = ranked["n_hred"].to_numpy()
+    table["top_hypotheses"] = ranked["top_hypotheses"].map(list)
+    table["top_types"] = ranked["top_hypotheses"].map(lambda h: types[np.asarray(h, int)]
+                                                      .tolist())
+    table["top_distances"] = ranked["top_distances"].map(list)
+    table["top_groups"] = table["top_distances"].map(group_ranks)
+    doc = {"format": FORMAT, "fingerprints": {
+        **wanted, "events": eventstore.fingerprint_of(events_url),
+        "bank": bank.read_fingerprint(meta["bank"])},
+        "fingerprint_scheme": versioning.SCHEME,
+        "versions": {"cavebank": cavebank.__version__, "identify": VERSION}, "phi": {
+            t: v["name"] for t, v in phi["tasks"].items()},
+        "combination": {t: {"mu": f.mu, "lambda": f.lam} for t, f in combination.tasks.items()},
+        "inputs": {"events": events_url, "models": str(models_dir), "matches": matches_dir,
+                   "reduction": meta["settings"]["reduction"]},
+        "columns": COLUMNS}
+    months = write_store(table, doc, out)
+    return {"events": len(table), "months": months, "store": out}
+
+
+def _month(day: dt.date) -> str:
+    return f"{day.year:04d}-{day.month:02d}"
+
+
+def write_store(table: pd.DataFrame, doc: dict, out: str) -> int:
+    """Write ``identification.json`` and one Parquet file per month (each to a temporary
+    name, then renamed); files of months no longer held are removed."""
+    fs, root = fsspec.core.url_to_fs(out)
+    fs.makedirs(f"{root}/months", exist_ok=True)
+    _put(fs, f"{root}/identification.json", json.dumps(doc, indent=1).encode())
+    month = table["day"].map(_month)
+    wanted = set(month)
+    for m in sorted(wanted):
+        part = table[(month == m).to_numpy()].reset_index(drop=True)
+        sink = pa.BufferOutputStream()
+        pq.write_table(pa.Table.from_pandas(part, preserve_index=False), sink)
+        _put(fs, f"{root}/months/{m}.parquet", sink.getvalue().to_pybytes())
+    for f in fs.ls(f"{root}/months", detail=False):
+        name = f.rstrip("/").rsplit("/", 1)[-1]
+        if name.endswith(".parquet") and name[:-len(".parquet")] not in wanted:
+            fs.rm(f)
+    return len(wanted)
+
+
+def _put(fs, path: str, data: bytes) -> None:
+    tmp = f"{path}.tmp"
+    with fs.open(tmp, "wb") as f:
+        f.write(data)
+    fs.mv(tmp, path)
+
+
+def read_meta(url: str) -> dict:
+    """``identification.json`` of a store."""
+    with fsspec.open(f"{url.rstrip('/')}/identification.json", "rt") as f:
+        return json.load(f)
+
+
+def read_identification(url: str) -> pd.DataFrame:
+    """Every event of an identification store, in event order."""
+    fs, root = fsspec.core.url_to_fs(url)
+    files = sorted(f for f in fs.ls(f"{root}/months", detail=False) if f.endswith(".parquet"))
+    if not files:
+        return pd.DataFrame(columns=["event_id", "day", *TASKS])
+    frames = []
+    for f in files:
+        with fs.open(f, "rb") as fh:
+            frames.append(pq.read_table(fh).to_pandas())
+    t = pd.concat(frames, ignore_index=True)
+    return t.sort_values("event_id", ignore_index=True)
+
+
+def text(table: pd.DataFrame, n: int = 5) -> str:
+    """A few identifications as lines an operator reads."""
+    lines = []
+    for r in table.head(n).itertuples(index=False):
+        motion = ("unknown motion" if r.direction == 0 else
+                  f"{'+x' if r.direction > 0 else '-x'} {r.speed_mps:.1f} m/s"
+                  + (f" at {r.angle_deg:+.1f} deg" if np.isfinite(r.angle_deg) else ""))
+        then = ", ".join(f"{c} {p:.0%}" for c, p in ((r.type_2, r.type_2_p),
+                                                      (r.type_3, r.type_3_p)) if c)
+        lines.append(f"{r.event_id} {pd.Timestamp(r.t_start):%Y-%m-%d %H:%M:%S} {motion}, "
+                     f"scenario {r.scenario}: type {r.type} ({r.type_p:.0%}"
+                     + (f"; then {then}" if then else "") + f"), cat17 {r.cat17} "
+                     f"({r.cat17_p:.0%}), ARC {r.arc} ({r.arc_p:.0%}); phi(E) said "
+                     f"{r.phi_type}; H_red {r.n_hred:,}")
+    return "\n".join(lines)
+

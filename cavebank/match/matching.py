@@ -1,0 +1,420 @@
+"""Matching an events store against a bank: H_red, sdist over work units, ranking.
+
+The work is cut into units (event batch, bank block): an event batch is the events of a
+fixed window of ``days_per_batch`` calendar days (windows counted from 1970-01-01, so an
+appended day reopens only the last window), a bank block ``bank_block_chunks``
+consecutive chunks of the bank. A unit scores every event of its batch against the part
+of the event's H_red that lies in its block; only units with such pairs exist. When all
+units of a batch are written, the batch is ranked.
+
+The results store (a folder; Parquet, one writer per file, each written to a temporary
+name and renamed, so a killed task leaves nothing half-written)::
+
+    matches/
+      matches.json                  format, fingerprint, settings, bank, events
+      scores/<batch>/block-NNNN.parquet
+          event_id (string), hypothesis (int32, bank index), distance (int32, sdist)
+      ranked/<batch>.parquet        one row per event, see RANKED_COLUMNS
+
+``<batch>`` is the window's first day and a digest of the event ids it holds and the
+classes that restrict their H_red (``2024-01-01-1a2b3c4d``): a window whose events or
+classification changed (an appended day, a retrained classifier) gets a new name and the
+old files are removed. A rerun skips what is written, so a killed run resumes and ends with
+the files an uninterrupted run writes.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from cavebank import versioning
+from cavebank.classify.dataset import truth
+from cavebank.forward import bank
+from cavebank.forward.hypotheses import RealHypothesis
+from cavebank.inverse import eventstore
+from cavebank.match import VERSION
+from cavebank.match.ranking import rank_event
+from cavebank.match.reduction import BankIndex, Tolerances
+from cavebank.match.sdist import SimulationSet, sdist_many
+from cavebank.scene.field import Layout
+from cavebank.settings import TASKS, MatchSettings, match_settings
+from cavebank.world import archive
+
+FORMAT = "cavebank-matches/1"
+REBUILD = "cavebank match run --events EVENTS --bank BANK --out FOLDER --overwrite"
+NOT_CLASSIFIED = ("", "unclassified", "Unknown")
+RANKED_COLUMNS = {
+    "event_id": "string", "day": "date", "scenario": "i..iv, the paper's four scenarios",
+    "hred_class": "the class that restricted H_red ('' = every type)",
+    "n_hred": "size of H_red", "d_min": "sdist of H̃ (-1: H_red empty)",
+    "n_htilde": "size of H̃", "htilde": "list of bank indices of H̃",
+    "top_hypotheses": "list of the top-k bank indices", "top_distances": "their sdist",
+    "n_groups": "dissimilarity groups", "predicted_<task>": "type, cat17, arc (tie rule: "
+    "cavebank.match.ranking)", "true_<task>": "from the movement log ('' unknown)",
+    "rank_<task>": "group rank of the true class (0 not in H_red, -1 truth unknown)",
+}
+
+
+class MatchMismatch(RuntimeError):
+    """A results store made with other settings, bank, events or version."""
+
+
+def line_columns(layout: Layout, lines: list[str] | None) -> np.ndarray | None:
+    """The sensors (a bool mask over the columns of B) on the bus lines the distance
+    counts; None for every sensor.
+
+    Raises
+    ------
+    ValueError
+        If a line is not in the layout.
+    """
+    if lines is None:
+        return None
+    unknown = sorted(set(lines) - set(layout.line))
+    if unknown:
+        raise ValueError(f"layout {layout.name} has no bus line {unknown[0]!r} "
+                         f"(it has {sorted(set(layout.line))})")
+    return np.isin(layout.line, lines)
+
+
+def masked(matrix: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
+    """An activation matrix with the sensors outside ``columns`` cleared (rows kept, so
+    that the time alignment of the sliding match is that of the whole matrix)."""
+    return matrix if columns is None else matrix & columns[None, :]
+
+
+def masked_bits(bits: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
+    """Padded bank rows (hypothesis, rows, bytes; little-endian bit order) with the
+    sensors outside ``columns`` cleared."""
+    if columns is None:
+        return bits
+    mask = np.packbits(np.pad(columns, (0, bits.shape[2] * 8 - columns.size)),
+                       bitorder="little")
+    return bits & mask[None, None, :]
+
+
+@dataclass(frozen=True, eq=False)
+class MatchPlan:
+    """A matching run: inputs, settings, the events and their H_real, the units."""
+
+    events_url: str
+    bank_url: str
+    out: str
+    settings: MatchSettings
+    fingerprint: str
+    n_sensors: int
+    columns: np.ndarray | None      # sensors the distance counts (settings' lines)
+    index: BankIndex
+    events: pd.DataFrame            # event_id, day, batch, hred_class, motion, truth
+    batches: list[str]
+    blocks: list[tuple[int, int]]
+    units: list[tuple[str, int]]
+    unit_pairs: dict[tuple[str, int], int] = field(default_factory=dict)
+    pending_units: list[tuple[str, int]] = field(default_factory=list)
+    pending_batches: list[str] = field(default_factory=list)
+
+    @property
+    def tolerances(self) -> Tolerances:
+        r = self.settings.reduction
+        return Tolerances(r.speed_tolerance_mps, r.angle_tolerance_deg)
+
+    def real(self, row) -> RealHypothesis:
+        """H_real of one row of ``events`` (``hred_class``: classes joined by ``|``)."""
+        classes = tuple(row.hred_class.split("|")) if row.hred_class else None
+        if classes is not None and len(classes) == 1:
+            classes = classes[0]
+        return RealHypothesis.from_estimates(classes, int(row.direction), float(row.speed),
+                                             float(row.angle))
+
+    def hred(self, events: pd.DataFrame) -> list[np.ndarray]:
+        """H_red of each event (sorted bank indices); equal H_real computed once."""
+        cache: dict[tuple, np.ndarray] = {}
+        out = []
+        for row in events.itertuples(index=False):
+            real = self.real(row)
+            key = (real.object_class, real.direction, real.speed, real.angle)
+            if key not in cache:
+                cache[key] = self.index.select(real, self.tolerances)
+            out.append(cache[key])
+        return out
+
+
+def _digest(parts: list[str]) -> str:
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
+
+
+def fingerprint(settings: MatchSettings, bank_fingerprint: str, events_fingerprint: str
+                ) -> str:
+    """The matching stage's version, its settings and the bank's and the events store's
+    fingerprints (the classes of the events enter each batch's name)."""
+    return versioning.fingerprint("match", VERSION, settings.model_dump(mode="json"),
+                                  {"bank": bank_fingerprint, "events": events_fingerprint})
+
+
+def hred_classes(events_url: str, category: str, mass: float | None) -> np.ndarray:
+    """The class(es) that restrict H_red of every event, joined by ``|`` ('' = every type).
+
+    Without ``mass`` the classifier's answer (unclassified: every type). With it, the
+    probabilistic reduction: the most probable classes until their probability reaches
+    ``mass`` (at least one; ``Unknown`` dropped, only ``Unknown`` = every type); events
+    without stored probabilities keep the classifier's answer. ``category`` None: H_red
+    from the motion only (every type for every event).
+    """
+    if category is None:
+        return np.full(len(eventstore.read_events(events_url)), "", dtype=object)
+    prefix = "" if category == "type" else f"{category}:"
+    c = eventstore.read_classification(events_url, (category,))[f"class_{category}"]
+    c = c.astype(str).to_numpy()
+    out = np.where(np.isin(c, NOT_CLASSIFIED), "", np.char.add(prefix, c)).astype(object)
+    if mass is None:
+        return out
+    names, proba = eventstore.read_probabilities(events_url, category)
+    names = np.array(names, dtype=object)
+    for i in np.flatnonzero(np.isfinite(proba).all(axis=1)) if proba.size else []:
+        order = np.argsort(-proba[i], kind="stable")
+        n = int(np.searchsorted(np.cumsum(proba[i][order]), mass) + 1)
+        top = [f"{prefix}{x}" for x in names[order[:n]] if x not in NOT_CLASSIFIED]
+        out[i] = "|".join(top)
+    return out
+
+
+def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | None = None,
+                  settings: MatchSettings | None = None, overwrite: bool = False) -> MatchPlan:
+    """Check or create the results store, find H_red of every event and list the work.
+
+    Parameters
+    ----------
+    events_url, bank_url : the events store and the bank
+    out : folder of the results store
+    archive_url : archive whose movement log gives the true classes (optional)
+    settings : matching settings (default ``catalog/match.yaml``)
+    overwrite : replace a results store made with other settings, inputs or version
+    """
+    settings = settings or match_settings()
+    header = bank.read_header(bank_url)
+    fp = fingerprint(settings, header.fingerprint, eventstore.fingerprint_of(events_url))
+    root = Path(out)
+    meta = root / "matches.json"
+    if meta.exists():
+        old = json.loads(meta.read_text())
+        if not overwrite:
+            versioning.check_scheme(old, out, REBUILD)
+        if old.get("fingerprint") != fp:
+            if not overwrite:
+                raise MatchMismatch(f"{out} holds matches of other settings, bank, events or "
+                                    f"code (fingerprint {old.get('fingerprint')}); pass "
+                                    f"overwrite to replace them")
+            shutil.rmtree(root)
+    root.mkdir(parents=True, exist_ok=True)
+    if not meta.exists():
+        _atomic_write_text(meta, json.dumps({
+            "format": FORMAT, "fingerprint": fp, "fingerprint_scheme": versioning.SCHEME,
+            "settings": settings.model_dump(mode="json"), "bank": bank_url,
+            "events": events_url, "archive": archive_url, "columns": RANKED_COLUMNS},
+            indent=1))
+    events = eventstore.read_events(events_url)
+    r = settings.reduction
+    events["hred_class"] = hred_classes(events_url, r.category, r.probability_mass)
+    known = truth(events, archive.read_movements(archive_url)) if archive_url else \
+        pd.DataFrame({t: "" for t in TASKS}, index=events.index)
+    for t in TASKS:
+        events[f"true_{t}"] = known[t].to_numpy()
+    window = settings.days_per_batch
+    epoch = dt.date(1970, 1, 1)
+    start = [epoch + dt.timedelta(days=(d - epoch).days // window * window)
+             for d in events["day"]]
+    events["batch"] = ""
+    start = np.array(start)
+    for s in sorted(set(start)):
+        mine = start == s
+        digest = _digest(list(events.loc[mine, "event_id"] + "\t"
+                              + events.loc[mine, "hred_class"]))[:8]
+        events.loc[mine, "batch"] = f"{s.isoformat()}-{digest}"
+    coords, chunk = header.coordinates, header.chunk_size
+    block = chunk * settings.bank_block_chunks
+    blocks = [(lo, min(lo + block, len(coords))) for lo in range(0, len(coords), block)]
+    columns = line_columns(header.layout, settings.lines)
+    plan = MatchPlan(events_url, bank_url, out, settings, fp, header.n_sensors,
+                     columns, BankIndex(coords), events,
+                     sorted(set(events["batch"])), blocks, [])
+    pairs: dict[tuple[str, int], int] = {}
+    for b in plan.batches:
+        count = np.zeros(len(blocks), np.int64)
+        for h in plan.hred(events[events["batch"] == b]):
+            count += np.bincount(h // block, minlength=len(blocks))
+        pairs.update({(b, int(k)): int(count[k]) for k in np.flatnonzero(count)})
+    units = list(pairs)
+    _remove_stale(root, set(plan.batches))
+    pending_units = [u for u in units if not _unit_path(out, *u).exists()]
+    pending_batches = [b for b in plan.batches if not _ranked_path(out, b).exists()]
+    plan.index.clear()
+    return MatchPlan(**{**plan.__dict__, "units": units, "unit_pairs": pairs,
+                        "pending_units": pending_units,
+                        "pending_batches": pending_batches})
+
+
+def _unit_path(out: str, batch: str, block: int) -> Path:
+    return Path(out) / "scores" / batch / f"block-{block:04d}.parquet"
+
+
+def _ranked_path(out: str, batch: str) -> Path:
+    return Path(out) / "ranked" / f"{batch}.parquet"
+
+
+def _remove_stale(root: Path, batches: set[str]) -> None:
+    """Files of batches whose events changed (an appended day reopens its window)."""
+    for p in (root / "scores").glob("*") if (root / "scores").exists() else []:
+        if p.name not in batches:
+            shutil.rmtree(p)
+    for p in (root / "ranked").glob("*.parquet") if (root / "ranked").exists() else []:
+        if p.stem not in batches:
+            p.unlink()
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _atomic_write_table(path: Path, table: pa.Table) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    pq.write_table(table, tmp, compression="zstd")
+    os.replace(tmp, path)
+
+
+@lru_cache(maxsize=2)
+def _batch_matrices(events_url: str, fingerprint: str, batch: str,
+                    days: tuple[dt.date, ...]) -> dict[str, np.ndarray]:
+    """B(E) of every event of the batch's days, read once per batch and process: the
+    units of a batch (one per bank block) reuse it. The run's fingerprint (which holds the
+    events store's) and ``batch`` (its events and their H_red classes) make the key, so
+    other events are never served from the cache."""
+    out: dict[str, np.ndarray] = {}
+    for day in days:
+        ids, mats = eventstore.read_day_activations(events_url, day)
+        out.update(zip(ids, mats, strict=True))
+    return out
+
+
+def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
+    """sdist of every event of ``batch`` against its H_red within bank block ``block``;
+    writes the unit's scores file and returns the number of pairs scored."""
+    path = _unit_path(plan.out, batch, block)
+    events = plan.events[plan.events["batch"] == batch]
+    lo, hi = plan.blocks[block]
+    hred = [h[(h >= lo) & (h < hi)] for h in plan.hred(events)]
+    need = np.unique(np.concatenate(hred)) if hred else np.zeros(0, np.int64)
+    ids, hyps, dists = [], [], []
+    if need.size:
+        bits, n_rows = bank.read_rows(plan.bank_url, need)
+        sims = SimulationSet.from_padded(masked_bits(bits, plan.columns), n_rows,
+                                         plan.n_sensors)
+        matrices = _batch_matrices(plan.events_url, plan.fingerprint, batch,
+                                   tuple(sorted(set(events["day"]))))
+        m = plan.settings.min_overlap_rows
+        for event_id, h in zip(events["event_id"], hred, strict=True):
+            if not h.size:
+                continue
+            d = sdist_many(masked(matrices[event_id], plan.columns), sims,
+                           plan.settings.kernel, m,
+                           which=np.searchsorted(need, h))
+            ids.append(np.full(h.size, event_id, dtype=object))
+            hyps.append(h)
+            dists.append(d)
+    def cat(xs: list[np.ndarray], dtype) -> np.ndarray:
+        return np.concatenate(xs).astype(dtype) if xs else np.zeros(0, dtype)
+
+    table = pa.table({"event_id": pa.array(cat(ids, object), pa.string()),
+                      "hypothesis": pa.array(cat(hyps, np.int32)),
+                      "distance": pa.array(cat(dists, np.int32))})
+    _atomic_write_table(path, table)
+    return table.num_rows
+
+
+def rank_batch(plan: MatchPlan, batch: str) -> int:
+    """Rank every event of a batch from its units' scores; writes the batch's ranked
+    file and returns the number of events."""
+    events = plan.events[plan.events["batch"] == batch]
+    files = [_unit_path(plan.out, b, k) for b, k in plan.units if b == batch]
+    missing = [str(f) for f in files if not f.exists()]
+    if missing:
+        raise FileNotFoundError(f"batch {batch}: units not scored: {', '.join(missing)}")
+    scores = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) if files else \
+        pd.DataFrame({"event_id": [], "hypothesis": [], "distance": []})
+    groups = {k: g for k, g in scores.groupby("event_id", sort=False)}
+    top_k = plan.settings.top_k
+    rows = []
+    for row in events.itertuples(index=False):
+        g = groups.get(row.event_id)
+        hyps = g["hypothesis"].to_numpy(np.int64) if g is not None else np.zeros(0, np.int64)
+        dist = g["distance"].to_numpy(np.int64) if g is not None else np.zeros(0, np.int64)
+        r = rank_event(hyps, dist, plan.index.labels,
+                       {t: getattr(row, f"true_{t}") for t in TASKS}, top_k)
+        rows.append({
+            "event_id": row.event_id, "day": row.day, "scenario": plan.real(row).scenario,
+            "hred_class": row.hred_class, "n_hred": r.n_hred, "d_min": r.d_min,
+            "n_htilde": int(r.htilde.size), "htilde": r.htilde.tolist(),
+            "top_hypotheses": r.top_hypotheses.tolist(),
+            "top_distances": r.top_distances.tolist(), "n_groups": r.n_groups,
+            **{f"predicted_{t}": r.predicted[t] for t in TASKS},
+            **{f"true_{t}": getattr(row, f"true_{t}") for t in TASKS},
+            **{f"rank_{t}": r.group_rank[t] for t in TASKS}})
+    _atomic_write_table(_ranked_path(plan.out, batch), pa.Table.from_pylist(rows, _SCHEMA))
+    return len(rows)
+
+
+_SCHEMA = pa.schema(
+    [("event_id", pa.string()), ("day", pa.date32()), ("scenario", pa.string()),
+     ("hred_class", pa.string()), ("n_hred", pa.int64()), ("d_min", pa.int64()),
+     ("n_htilde", pa.int64()), ("htilde", pa.list_(pa.int64())),
+     ("top_hypotheses", pa.list_(pa.int64())), ("top_distances", pa.list_(pa.int64())),
+     ("n_groups", pa.int64())]
+    + [(f"predicted_{t}", pa.string()) for t in TASKS]
+    + [(f"true_{t}", pa.string()) for t in TASKS]
+    + [(f"rank_{t}", pa.int64()) for t in TASKS])
+
+
+def run_local(plan: MatchPlan) -> None:
+    """Every pending unit and batch in this process, in order (the reference the
+    distributed flow must equal)."""
+    for b, k in plan.pending_units:
+        score_unit(plan, b, k)
+    for b in plan.pending_batches:
+        rank_batch(plan, b)
+
+
+def read_meta(out: str) -> dict:
+    """``matches.json`` of a results store: format, fingerprint, settings, inputs."""
+    return json.loads((Path(out) / "matches.json").read_text())
+
+
+def read_matches(out: str) -> pd.DataFrame:
+    """All ranked events of a results store, in event order."""
+    files = sorted((Path(out) / "ranked").glob("*.parquet"))
+    if not files:
+        return _SCHEMA.empty_table().to_pandas()
+    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) \
+        .sort_values("event_id", ignore_index=True)
+
+
+def read_scores(out: str) -> pd.DataFrame:
+    """Every (event, hypothesis, distance) of a results store, sorted."""
+    files = sorted((Path(out) / "scores").glob("*/*.parquet"))
+    if not files:
+        return pd.DataFrame({"event_id": [], "hypothesis": [], "distance": []})
+    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) \
+        .sort_values(["event_id", "hypothesis"], ignore_index=True)

@@ -1,0 +1,289 @@
+"""Reports: Table 1 with the CavePerception rows, group-rank histograms (the paper's
+Fig. 3) and shares, the days since training, one page linking all. Nothing is fitted here.
+
+The protocol:
+
+- Every row is scored on the models' own test split (``MODELS/labels.parquet``, days
+  apart from training and validation), whatever days the stores have gained since.
+- The type classes are the classifiers' (a vocabulary of the training split); a
+  predicted type outside them counts as ``Unknown``, never decided by test labels.
+- A task whose test events or classifiers hold a single class is "not scored (one
+  class)": every answer would be right.
+- CavePerception's answers are read from identification stores
+  (:mod:`cavebank.identify.identification`); phi(E) alone is a row of its own, so that a
+  mixture's own gain is not credited to the matching.
+- Group ranks are shown for every results store: after H_red as the paper does (H_red
+  cut by phi(E)'s class: that class's rank is then decided by the classifier, 1 or 0)
+  and with H_red from the motion only (every type), which measures the matching itself.
+- Days after the split's last day are a separate section (counts, class mix, agreement
+  with phi(E), and, where the log labels them, their F1), never mixed into Table 1.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from cavebank.classify.dataset import UNKNOWN_CLASS, read_labels  # noqa: E402
+from cavebank.classify.metrics import weighted_prf  # noqa: E402
+from cavebank.classify.training import PHI, read_phi, table1  # noqa: E402
+from cavebank.identify import identification as identify
+from cavebank.match import matching  # noqa: E402
+from cavebank.settings import TASKS  # noqa: E402
+
+TASK_NAMES = {"type": "aircraft type", "cat17": "17 geometric categories", "arc": "ARC"}
+MAX_RANK = 20
+NOT_SCORED = "not scored (one class)"
+METRICS = ("precision", "recall", "f1")
+
+
+def as_type_classes(predicted: np.ndarray, type_classes: list[str]) -> np.ndarray:
+    """The Unknown rule: a predicted type outside the classifiers' type classes (or none,
+    an empty H_red) is ``Unknown``."""
+    p = np.asarray(predicted, dtype=object)
+    return np.where(np.isin(p.astype(str), list(type_classes)), p, UNKNOWN_CLASS)
+
+
+def score(name: str, truth: pd.DataFrame, answers: pd.DataFrame,
+          classes: dict[str, list[str]]) -> list[dict]:
+    """Table 1 rows of one model: weighted precision, recall and F1 per task, or
+    :data:`NOT_SCORED` (NaN figures) where the task has one class.
+
+    Parameters
+    ----------
+    truth, answers : one column per task, rows aligned (the test events)
+    classes : task -> the classifiers' classes
+    """
+    out = []
+    for t in TASKS:
+        y = truth[t].to_numpy().astype(str)
+        pred = answers[t].to_numpy()
+        if t == "type":
+            pred = as_type_classes(pred, classes[t])
+        if len(set(y)) < 2 or len(classes[t]) < 2:
+            out.append({"model": name, "task": t, **dict.fromkeys(METRICS, math.nan),
+                        "scored": False})
+            continue
+        p, r, f = weighted_prf(y, pred.astype(str))
+        out.append({"model": name, "task": t, "precision": p, "recall": r, "f1": f,
+                    "scored": True})
+    return out
+
+
+def table1_markdown(table: pd.DataFrame) -> str:
+    """Table 1 as Markdown, three decimals; only the best value of each column bold (every
+    row that shows it, on a tie); an unscored task reads :data:`NOT_SCORED`."""
+    cols = list(table.columns)
+    header = "| model | " + " | ".join(f"{t} {m}" for t, m in cols) + " |"
+    lines = [header, "|" + "---|" * (len(cols) + 1)]
+    shown = table.round(3)
+    best = {c: shown[c].max(skipna=True) for c in cols}
+    for name, row in shown.iterrows():
+        cells = []
+        for c in cols:
+            v = row[c]
+            if not np.isfinite(v):
+                cells.append(NOT_SCORED if c[1] == "f1" else "-")
+            else:
+                cells.append(f"**{v:.3f}**" if v == best[c] else f"{v:.3f}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def rank_counts(ranks: np.ndarray) -> tuple[list[int], float]:
+    """Histogram of group ranks of the true class (ranks 1..MAX_RANK, beyond, not in
+    H_red) over the events whose truth is known (rank >= 0), and the share in ranks 1-3
+    (NaN when none is known)."""
+    r = np.asarray(ranks)
+    r = r[r >= 0]
+    counts = [int((r == k).sum()) for k in range(1, MAX_RANK + 1)]
+    counts += [int((r > MAX_RANK).sum()), int((r == 0).sum())]
+    share = float(np.mean((r >= 1) & (r <= 3))) if r.size else math.nan
+    return counts, share
+
+
+def plot_group_ranks(ranks: np.ndarray, out: Path, title: str) -> Path:
+    """The histogram of :func:`rank_counts` as a PNG."""
+    counts, share = rank_counts(ranks)
+    n = max(sum(counts), 1)
+    labels = [str(k) for k in range(1, MAX_RANK + 1)] + [f">{MAX_RANK}", "not in\nH_red"]
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    colors = ["tab:green"] * 3 + ["tab:blue"] * (MAX_RANK - 3) + ["tab:gray", "tab:red"]
+    ax.bar(range(len(counts)), np.array(counts) / n, color=colors)
+    ax.set_xticks(range(len(counts)), labels, fontsize=8)
+    ax.set_xlabel("group rank of the true class")
+    ax.set_ylabel("share of test events")
+    ax.set_title(f"{title} ({sum(counts):,} events, {share:.1%} in ranks 1-3)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _classes(models_dir: str | Path) -> dict[str, list[str]]:
+    return {t: json.loads((Path(models_dir) / t / PHI / "model.json").read_text())["classes"]
+            for t in TASKS}
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() else "-" for c in name.lower()).strip("-")
+
+
+def since_training(ident: pd.DataFrame, ranked: pd.DataFrame, last_day,
+                   type_classes: list[str]) -> dict:
+    """The days after the split's last day: events, days, the answers' class mix, their
+    agreement with phi(E) and, where the movement log labels them, weighted F1."""
+    new = ident[ident["day"] > last_day]
+    out: dict = {"events": len(new), "days": int(new["day"].nunique())}
+    if not len(new):
+        return out
+    out["first_day"], out["last_day"] = str(new["day"].min()), str(new["day"].max())
+    out["arc_mix"] = new["arc"].value_counts(normalize=True).round(3).to_dict()
+    out["top_types"] = new["type"].value_counts().head(5).to_dict()
+    out["agreement_with_phi"] = {t: float((new[t] == new[f"phi_{t}"]).mean()) for t in TASKS}
+    truth = ranked.set_index("event_id").reindex(new["event_id"])
+    known = (truth["true_type"].fillna("") != "").to_numpy()
+    out["labelled"] = int(known.sum())
+    if known.any():
+        y = truth[known]
+        out["f1"] = {t: weighted_prf(
+            (as_type_classes(y[f"true_{t}"].to_numpy(), type_classes) if t == "type"
+             else y[f"true_{t}"].to_numpy()).astype(str),
+            new[known][t].to_numpy().astype(str))[2] for t in TASKS}
+    return out
+
+
+def _group_ranks(test: pd.DataFrame, ranked: pd.DataFrame, name: str, out: Path,
+                 pngs: list) -> dict:
+    """Mean H_red and the share in ranks 1-3 per task of the test events of a results
+    store; their histograms written as PNGs (appended to ``pngs``)."""
+    m = test[["event_id"]].merge(ranked, on="event_id", how="inner")
+    f = {"mean_hred": float(m["n_hred"].mean()) if len(m) else math.nan}
+    for t in TASKS:
+        f[f"top3_{t}"] = rank_counts(m[f"rank_{t}"].to_numpy())[1]
+        png = plot_group_ranks(m[f"rank_{t}"].to_numpy(),
+                               out / f"group-rank-{_slug(name)}-{t}.png",
+                               f"{name}: {TASK_NAMES[t]}")
+        pngs.append((name, t, png.name))
+    return f
+
+
+def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
+          pngs: list[tuple[str, str, str]], last_day, models_dir: str | Path,
+          identification: dict[str, str]) -> list[str]:
+    """The lines of ``report.md``: the test split, Table 1, the group ranks and their
+    figures, the days since training, the combination's weights and the sources."""
+    lines = ["# CavePerception report", "",
+             f"Test split (saved with the models): {len(test):,} labelled aircraft events, "
+             f"days {test['day'].min()} to {test['day'].max()} (training and validation "
+             "before them). Weighted precision, recall and F1; the best of each column "
+             "bold.", "",
+             "phi(E), the classifier behind H_red and the combination (chosen on the validation "
+             "split): " + "; ".join(f"{t} = {v}" for t, v in figures["phi"].items()) + ". "
+             "Every CavePerception row uses it; its row alone is `phi(E)`.", "",
+             "## Table 1 ([CSV](table1.csv))", "", md, "",
+             "## Group ranks of the true class", "",
+             "| results | " + " | ".join(f"{t} in ranks 1-3" for t in TASKS) + " | mean H_red |",
+             "|---|" + "---|" * (len(TASKS) + 1)]
+    for name, f in figures["stores"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{f[f'top3_{t}']:.1%}" for t in TASKS)
+                     + f" | {f['mean_hred']:,.0f} |")
+    lines += [""] + [f"- {c}" for c in caveats] + [""]
+    for name, t, png in pngs:
+        lines += [f"### {name}: {TASK_NAMES[t]}", "", f"![{name} {t}]({png})", ""]
+    lines += ["## Days since training (not in Table 1)", ""]
+    for name, f in figures["stores"].items():
+        s = f["since_training"]
+        if not s["events"]:
+            lines.append(f"- {name}: no events after {last_day}.")
+            continue
+        agree = ", ".join(f"{t} {v:.1%}" for t, v in s["agreement_with_phi"].items())
+        lines.append(f"- {name}: {s['events']:,} events on {s['days']} days "
+                     f"({s['first_day']} to {s['last_day']}); ARC mix {s['arc_mix']}; "
+                     f"most frequent types {s['top_types']}; agreement with phi(E) {agree}"
+                     + (f"; weighted F1 on the {s['labelled']:,} the log labels: " + ", ".join(
+                         f"{t} {v:.3f}" for t, v in s["f1"].items()) if "f1" in s else ""))
+    lines += ["", "## Combination weights (fitted in training: evidence on the training split, "
+              "mu then lambda on the validation split)", "",
+              "| results | " + " | ".join(TASKS) + " |", "|---|" + "---|" * len(TASKS)]
+    for name, f in figures["stores"].items():
+        lines.append(f"| {name} | " + " | ".join(
+            f"mu {f['combination'][t]['mu']:g}" + (f", lambda {f['combination'][t]['lambda']:g}"
+                                              if t != "type" else "") for t in TASKS) + " |")
+    lines += ["", "## Sources", "", f"- models: `{models_dir}`"] + \
+        [f"- {n}: `{u}`" for n, u in identification.items()]
+    return lines
+
+
+def write_report(models_dir: str | Path, identification: dict[str, str],
+                 out: str | Path) -> dict:
+    """Table 1 (the classifiers' rows and phi(E) from ``models_dir``, one CavePerception
+    row per identification store: row name -> URL), the group-rank PNGs and shares, the
+    days since training, and ``report.md`` linking them. Returns the figures."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    labels = read_labels(models_dir)
+    test = labels[labels["split"] == "test"].reset_index(drop=True)
+    classes = _classes(models_dir)
+    phi = read_phi(models_dir)
+    saved = pd.read_json(Path(models_dir) / "rows.json")
+    rows = [{"model": r["model"], "task": r["task"],
+             **{m: (r[m] if len(set(test[r["task"]])) > 1 and len(classes[r["task"]]) > 1
+                    else math.nan) for m in METRICS}}
+            for r in saved.to_dict("records")]
+    figures: dict = {"n_test": len(test), "n_validation": int((labels["split"] == "validation")
+                                                            .sum()),
+                     "n_train": int((labels["split"] == "train").sum()),
+                     "phi": {t: v["name"] for t, v in phi["tasks"].items()}, "stores": {}}
+    pngs, caveats, alone_rows = [], [], []
+    last_day = labels["day"].max()
+    for k, (name, url) in enumerate(identification.items()):
+        ident = identify.read_identification(url)
+        meta = identify.read_meta(url)
+        ranked = matching.read_matches(meta["inputs"]["matches"])
+        ans = test[["event_id"]].merge(ident, on="event_id", how="left", validate="1:1")
+        rows += score(name, test, ans.fillna({t: "" for t in TASKS}), classes)
+        if k == 0:
+            m = test[["event_id"]].merge(ranked, on="event_id", how="left", validate="1:1")
+            alone_rows += score(f"{name}: matching alone", test, m.rename(
+                columns={f"predicted_{t}": t for t in TASKS}).fillna(
+                {t: "" for t in TASKS}), classes)
+            alone_rows += score(f"{name}: matching alone, calibrated", test, ans.rename(
+                columns={t: f"cp_{t}" for t in TASKS}).rename(
+                columns={f"matching_{t}": t for t in TASKS}).fillna({t: "" for t in TASKS}),
+                classes)
+        r = meta["inputs"]["reduction"]
+        if r.get("category") and r.get("probability_mass") is None:
+            caveats.append(f"{name}: H_red is cut by phi(E)'s {r['category']}, so the "
+                           f"{r['category']} group rank of a classified event is 1 or 0: "
+                           "it is decided by the classifier, not by the matching.")
+        elif not r.get("category"):
+            caveats.append(f"{name}: H_red holds every type at the estimated motion, so "
+                           "its group ranks are the matching's own (phi(E) enters only "
+                           "the combination).")
+        f = _group_ranks(test, ranked, name, out, pngs)
+        f.update({"combination": meta["combination"], "reduction": r,
+                  "since_training": since_training(ident, ranked, last_day, classes["type"])})
+        figures["stores"][name] = f
+    rows += alone_rows
+    table = table1(rows)
+    flat = table.copy()
+    flat.columns = [f"{t} {m}" for t, m in flat.columns]
+    flat.to_csv(out / "table1.csv", float_format="%.3f")
+    md = table1_markdown(table)
+    (out / "table1.md").write_text(md)
+    figures["table1"] = {f"{m} {t}": float(table.loc[m, (t, "f1")])
+                         for m in table.index for t in TASKS}
+    lines = _page(figures, test, md, caveats, pngs, last_day, models_dir, identification)
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    (out / "figures.json").write_text(json.dumps(figures, indent=1, default=str))
+    figures["report"] = str(out / "report.md")
+    return figures

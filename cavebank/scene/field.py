@@ -1,0 +1,107 @@
+"""The sensor field: a 2-D layout of magnetometers on bus lines."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from cavebank.errors import CatalogError
+
+LAYOUTS = Path(__file__).resolve().parents[2] / "catalog" / "layouts"
+_COLUMNS = ("sensor_id", "x_m", "y_m", "line")
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """A sensor layout.
+
+    Attributes
+    ----------
+    name : str
+        The layout's name (its file stem).
+    sensor_id : np.ndarray
+        Sensor ids (str), in column order of every activation matrix.
+    xy : np.ndarray
+        (n_sensors, 2) positions in metres: x along the guiding line, y to its left.
+    line : np.ndarray
+        Bus line of each sensor (str).
+    path : Path
+        The file it was read from.
+    """
+
+    name: str
+    sensor_id: np.ndarray
+    xy: np.ndarray
+    line: np.ndarray
+    path: Path
+
+    @property
+    def n_sensors(self) -> int:
+        """Number of sensors."""
+        return len(self.sensor_id)
+
+
+def load_layout(path: str | Path) -> Layout:
+    """Read a layout CSV (``sensor_id,x_m,y_m,line``), validated.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file, or a layout name under ``catalog/layouts`` (``paper``).
+
+    Raises
+    ------
+    CatalogError
+        On a missing column, a duplicate or empty sensor id, a coordinate that is not a
+        finite number, two sensors at one position, or an empty layout.
+    """
+    p = Path(path)
+    if not p.suffix:
+        p = LAYOUTS / f"{p}.csv"
+    ids: list[str] = []
+    xy: list[tuple[float, float]] = []
+    lines: list[str] = []
+    seen: dict[str, int] = {}
+    with open(p, newline="") as fh:
+        reader = csv.DictReader(fh)
+        for col in _COLUMNS:
+            if col not in (reader.fieldnames or []):
+                raise CatalogError(str(p), "header", col, "column missing")
+        for lineno, row in enumerate(reader, start=2):
+            sid = (row["sensor_id"] or "").strip()
+            record = f"line {lineno} ({sid or '?'})"
+            if not sid:
+                raise CatalogError(str(p), record, "sensor_id", "missing value")
+            if sid in seen:
+                raise CatalogError(str(p), record, "sensor_id",
+                                   f"duplicate sensor id, first on line {seen[sid]}")
+            seen[sid] = lineno
+            coords = []
+            for col in ("x_m", "y_m"):
+                try:
+                    value = float(row[col])
+                except (TypeError, ValueError):
+                    raise CatalogError(str(p), record, col, f"not a number: {row[col]!r}") from None
+                if not np.isfinite(value):
+                    raise CatalogError(str(p), record, col, f"not finite: {row[col]!r}")
+                coords.append(value)
+            if not (row["line"] or "").strip():
+                raise CatalogError(str(p), record, "line", "missing value")
+            ids.append(sid)
+            xy.append((coords[0], coords[1]))
+            lines.append(row["line"].strip())
+    if not ids:
+        raise CatalogError(str(p), "-", "sensor_id", "layout has no sensors")
+    pos = np.asarray(xy, dtype=float)
+    if len(ids) > 1:
+        d, j = cKDTree(pos).query(pos, k=2)
+        clash = np.flatnonzero(d[:, 1] == 0)
+        if clash.size:
+            i = clash[0]
+            raise CatalogError(str(p), f"line {i + 2} ({ids[i]})", "x_m",
+                               f"same position as sensor {ids[j[i, 1]]}")
+    return Layout(p.stem, np.asarray(ids), pos, np.asarray(lines), p.resolve())

@@ -1,0 +1,272 @@
+"""Objects that cross the field: aircraft and ground vehicles as shapely parts.
+
+Each object is a set of detectable parts (gear bogies, nose gear, engines), each a
+rectangle in the body frame: x metres forward of the main gear centre, y metres to the
+left of the centreline, with a height above ground (metres) and a relative magnetic
+moment. Geometry comes from ``catalog/aircraft.csv`` (FAA ACD, see cavebank.scene.acd),
+``catalog/vehicles.csv`` and the rules in ``catalog/geometry.yaml``.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
+from pathlib import Path
+
+import yaml
+from shapely import Polygon, box
+
+from cavebank.errors import CatalogError
+from cavebank.scene.acd import AIRCRAFT_COLUMNS, parse_gear_config
+
+CATALOG = Path(__file__).resolve().parents[2] / "catalog"
+VEHICLE_ARC = "-"   # ground vehicles have no Aerodrome Reference Code
+VEHICLE_CAT17 = 0   # and sit outside the 17 aircraft categories
+
+_POSITIVE = ["wingspan_m", "length_m", "tail_height_m", "wheelbase_m",
+             "cockpit_to_main_gear_m", "main_gear_width_m", "nacelle_diameter_m",
+             "nacelle_length_m"]
+
+
+@dataclass(frozen=True)
+class Part:
+    """One detectable part of an object.
+
+    Attributes
+    ----------
+    name : str
+        ``main_gear_l``, ``nose_gear``, ``engine_2``, ...
+    polygon : shapely.Polygon
+        Footprint in the body frame, metres.
+    height_m : float
+        Height of the part's steel above the ground, metres.
+    moment : float
+        Magnetic moment relative to one main-gear wheel.
+    """
+
+    name: str
+    polygon: Polygon
+    height_m: float
+    moment: float
+
+
+@dataclass(frozen=True)
+class ObjectType:
+    """An object type with its labels and its parts.
+
+    Attributes
+    ----------
+    type : str
+        ICAO type designator, or the vehicle class (``TUG``, ``BUS``, ...).
+    kind : str
+        ``aircraft`` or ``vehicle``.
+    arc : str
+        ARC letter A..F, ``-`` for vehicles.
+    cat17 : int
+        Geometric category 1..17, 0 for vehicles.
+    ifr_operations : int
+        US IFR operations 2021-2022 (traffic prior), 0 for vehicles.
+    parts : tuple of Part
+    record : dict
+        The catalog record it was made from (strings, metres), for other models of
+        the same object (the history world).
+    """
+
+    type: str
+    kind: str
+    arc: str
+    cat17: int
+    ifr_operations: int
+    parts: tuple[Part, ...]
+    record: dict = dataclass_field(default_factory=dict, repr=False, compare=False)
+
+
+def _number(row: dict, field: str, path: str, record: str) -> float:
+    text = row.get(field)
+    if text is None or not str(text).strip():
+        raise CatalogError(path, record, field, "missing value")
+    try:
+        return float(text)
+    except ValueError:
+        raise CatalogError(path, record, field, f"not a number: {text!r}") from None
+
+
+def _numbers(row: dict, field: str, path: str, record: str, n: int) -> list[float]:
+    text = (row.get(field) or "").strip()
+    if not text:
+        raise CatalogError(path, record, field, "missing value")
+    try:
+        values = [float(v) for v in text.split(";")]
+    except ValueError:
+        raise CatalogError(path, record, field, f"not a ';'-list of numbers: {text!r}") from None
+    if len(values) != n:
+        raise CatalogError(path, record, field, f"{len(values)} values for {n} engines")
+    return values
+
+
+def _part(name: str, cx: float, cy: float, length: float, width: float, height: float,
+          moment: float, path: str, record: str, field: str) -> Part:
+    poly = box(cx - length / 2, cy - width / 2, cx + length / 2, cy + width / 2)
+    if poly.is_empty or not poly.is_valid or poly.area <= 0:
+        raise CatalogError(path, record, field, f"part {name} has an empty or invalid polygon")
+    return Part(name, poly, height, moment)
+
+
+def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) -> tuple[Part, ...]:
+    """Make the shapely parts of one catalog record.
+
+    Parameters
+    ----------
+    row : dict
+        A record of ``aircraft.csv`` or ``vehicles.csv`` (strings or numbers).
+    kind : str
+        ``aircraft`` or ``vehicle`` (a vehicle's front axle spans its track).
+    geometry : dict
+        ``catalog/geometry.yaml``.
+    path, record : str
+        Where the record comes from, for errors.
+
+    Returns
+    -------
+    tuple of Part
+
+    Raises
+    ------
+    CatalogError
+        Naming the field that is missing, not a number, not positive, or that makes
+        an empty or invalid polygon.
+    """
+    v = {f: _number(row, f, path, record) for f in _POSITIVE}
+    for f in _POSITIVE:
+        if not v[f] > 0:
+            raise CatalogError(path, record, f, f"must be positive, got {v[f]}")
+    n_eng = int(_number(row, "n_engines", path, record))
+    if n_eng < 1:
+        raise CatalogError(path, record, "n_engines", f"must be at least 1, got {n_eng}")
+    try:
+        groups = parse_gear_config(str(row.get("main_gear_config", "")))
+    except ValueError as err:
+        raise CatalogError(path, record, "main_gear_config", str(err)) from None
+    t, mag = geometry["tyre"], geometry["magnetics"]
+    gear_w = v["main_gear_width_m"]
+    tw = t["width_intercept_m"] + t["width_per_gear_width"] * gear_w
+    z_gear = mag["gear_height_m"]
+
+    def bogie_size(n_axles: int, per_axle: int, tyre_w: float) -> tuple[float, float]:
+        width = (per_axle - 1) * t["dual_spacing_per_width"] * tyre_w + tyre_w
+        length = (n_axles - 1) * t["axle_spacing_per_width"] * tyre_w + \
+            t["diameter_per_width"] * tyre_w
+        return length, width
+
+    parts: list[Part] = []
+    wing = groups[0]
+    bl, bw = bogie_size(wing.n_axles, wing.wheels_per_axle, tw)
+    if bw >= gear_w:
+        raise CatalogError(path, record, "main_gear_width_m",
+                           f"{gear_w} m is narrower than two bogies of {bw:.2f} m")
+    wheels = wing.n_axles * wing.wheels_per_axle
+    for leg in range(wing.count):
+        x = (leg - (wing.count - 1) / 2) * (bl + tw)
+        for side, sign in (("l", 1), ("r", -1)):
+            parts.append(_part(f"main_gear_{side}{leg}", x, sign * (gear_w - bw) / 2, bl, bw,
+                               z_gear, wheels * mag["moment_per_wheel"], path, record,
+                               "main_gear_width_m"))
+    body = geometry["body_gear"]
+    for gi, g in enumerate(groups[1:]):
+        gl, gwid = bogie_size(g.n_axles, g.wheels_per_axle, tw)
+        ys = [0.0] if g.count == 1 else [body["lateral_per_gear_width"] * gear_w * s
+                                         for s in (1, -1)]
+        for j, y in enumerate(ys):
+            parts.append(_part(f"body_gear_{gi}{j}", -body["aft_per_bogie_length"] * bl, y, gl,
+                               gwid, z_gear, g.n_axles * g.wheels_per_axle
+                               * mag["moment_per_wheel"], path, record, "main_gear_config"))
+    nose = geometry["nose_gear"]
+    if kind == "vehicle":   # a front axle as wide as the rear track
+        for side, sign in (("l", 1), ("r", -1)):
+            parts.append(_part(f"front_axle_{side}", v["wheelbase_m"], sign * (gear_w - bw) / 2,
+                               bl, bw, z_gear, wing.wheels_per_axle
+                               * mag["nose_moment_per_wheel"], path, record, "wheelbase_m"))
+    else:
+        ntw = nose["tyre_width_fraction"] * tw
+        n_main = 2 * wing.count * wheels
+        per_axle = 2 if n_main > nose["dual_when_main_wheels_over"] else 1
+        nl, nw = bogie_size(1, per_axle, ntw)
+        parts.append(_part("nose_gear", v["wheelbase_m"], 0.0, nl, nw, z_gear,
+                           per_axle * mag["nose_moment_per_wheel"], path, record,
+                           "wheelbase_m"))
+    return (*parts, *_engine_parts(row, v, n_eng, mag, path, record))
+
+
+def _engine_parts(row: dict, v: dict[str, float], n_eng: int, mag: dict, path: str,
+                  record: str) -> list[Part]:
+    """The nacelles of one record: at their catalog positions, with the moment of their
+    engine class scaled by (nacelle diameter / 2 m)^3."""
+    ex = _numbers(row, "engine_x_m", path, record, n_eng)
+    ey = _numbers(row, "engine_y_m", path, record, n_eng)
+    ez = _numbers(row, "engine_z_m", path, record, n_eng)
+    eclass = str(row.get("engine_class", "")).strip()
+    if eclass not in mag["engine_moment_2m"]:
+        raise CatalogError(path, record, "engine_class", f"unknown engine class {eclass!r}")
+    engine_moment = mag["engine_moment_2m"][eclass] * (v["nacelle_diameter_m"] / 2.0) ** 3
+    parts = []
+    for i, (x, y, z) in enumerate(zip(ex, ey, ez, strict=True)):
+        if z < 0:
+            raise CatalogError(path, record, "engine_z_m", f"engine {i} below ground: {z} m")
+        parts.append(_part(f"engine_{i}", x, y, v["nacelle_length_m"], v["nacelle_diameter_m"],
+                           z, engine_moment, path, record, "nacelle_diameter_m"))
+    return parts
+
+
+def _read_rows(path: Path, required: list[str]) -> list[tuple[str, dict]]:
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        header = reader.fieldnames or []
+        for f in required:
+            if f not in header:
+                raise CatalogError(str(path), "header", f, "column missing")
+        return [(f"line {i} ({(r.get('type') or '').strip() or '?'})", r)
+                for i, r in enumerate(reader, start=2)]
+
+
+def load_objects(aircraft_csv: Path = CATALOG / "aircraft.csv",
+                 vehicles_csv: Path = CATALOG / "vehicles.csv",
+                 geometry_yaml: Path = CATALOG / "geometry.yaml") -> dict[str, ObjectType]:
+    """Load every object type of the catalog, validated.
+
+    Returns
+    -------
+    dict
+        Object types by type code, aircraft first then vehicles.
+
+    Raises
+    ------
+    CatalogError
+        On a missing column, a bad value, a duplicate type, or a bad polygon.
+    """
+    geometry = yaml.safe_load(Path(geometry_yaml).read_text())
+    out: dict[str, ObjectType] = {}
+    vehicle_cols = [c for c in AIRCRAFT_COLUMNS
+                    if c not in ("manufacturer", "ifr_operations", "arc", "cat17")]
+    for path, kind, cols in ((aircraft_csv, "aircraft", AIRCRAFT_COLUMNS),
+                             (vehicles_csv, "vehicle", vehicle_cols)):
+        for record, row in _read_rows(Path(path), cols):
+            code = (row.get("type") or "").strip()
+            if not code:
+                raise CatalogError(str(path), record, "type", "missing value")
+            if code in out:
+                raise CatalogError(str(path), record, "type", f"duplicate type {code}")
+            parts = build_parts(row, kind, geometry, str(path), record)
+            if kind == "aircraft":
+                arc = row["arc"].strip()
+                if arc not in "ABCDEF" or len(arc) != 1:
+                    raise CatalogError(str(path), record, "arc", f"not a letter A..F: {arc!r}")
+                cat = int(_number(row, "cat17", str(path), record))
+                if not 1 <= cat <= 17:
+                    raise CatalogError(str(path), record, "cat17", f"not in 1..17: {cat}")
+                ops = int(_number(row, "ifr_operations", str(path), record))
+                out[code] = ObjectType(code, kind, arc, cat, ops, parts, dict(row))
+            else:
+                out[code] = ObjectType(code, kind, VEHICLE_ARC, VEHICLE_CAT17, 0, parts,
+                                       dict(row))
+    return out

@@ -1,0 +1,431 @@
+"""Settings: every configuration file of ``catalog/`` read by one loader, validated by a
+schema, and passed down as objects.
+
+A file may start with ``base: OTHER.yaml`` (a path relative to it): it inherits the other
+file and overrides it key by key, mappings merged at every depth. Unknown keys, missing
+keys and values of the wrong type or range are refused with a
+:class:`cavebank.errors.CatalogError` naming the file and the key, before anything runs.
+The schemas are data only: any stage may import this module.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+from typing import Annotated, Literal, TypeVar
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from cavebank.errors import CatalogError
+
+ROOT = Path(__file__).resolve().parent.parent
+CATALOG = ROOT / "catalog"
+TASKS = ("arc", "cat17", "type")   # the paper's three classification tasks, in its order
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Share = Annotated[float, Field(ge=0, le=1)]
+Count = Annotated[int, Field(gt=0)]
+Range = tuple[float, float]
+
+
+class Schema(BaseModel):
+    """A settings section: unknown keys refused, immutable once read."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# --- inverse modeling (catalog/inverse.yaml) -------------------------------------------
+
+class Detection(Schema):
+    """How readings become activations and events.
+
+    Attributes: ``lag`` (z-score window, samples of one sensor), ``threshold`` (moving
+    standard deviations), ``influence`` (weight of signals in the baseline),
+    ``event_gap_s`` (activated samples closer in time form one event, s), ``dt_s`` (rows
+    of B(E), the bank's time step, s).
+    """
+
+    lag: Count
+    threshold: Positive
+    influence: Share
+    event_gap_s: Positive
+    dt_s: Positive
+
+
+class Clustering(Schema):
+    """ST-DBSCAN: spatial radius ``eps1_m`` (m), temporal radius ``eps2_s`` (s),
+    ``min_samples`` neighbours of a core point, the point included."""
+
+    eps1_m: Positive
+    eps2_s: Positive
+    min_samples: Count
+
+
+class EventFusion(Schema):
+    """Cluster fusion (``cluster_gap_s``) and event fusion of a stopped object
+    (``event_gap_s``, ``edge_window_s``), s."""
+
+    cluster_gap_s: NonNegative
+    event_gap_s: NonNegative
+    edge_window_s: Positive
+
+
+class MotionRules(Schema):
+    """The motion estimate's rules (:mod:`cavebank.inverse.motion`)."""
+
+    min_along_sensors: Count
+    min_kendall_tau: Share
+    max_angle_ci_deg: Positive
+    dipole_height_m: Positive
+    nose_half_spacing_m: NonNegative
+    pass_search_m: Positive
+    pass_window_m: Positive
+    weight_ref_nT_m: Positive
+
+
+class Sequence(Schema):
+    """``max_tokens``: activated samples kept, evenly in time, as the event's sequence."""
+
+    max_tokens: Count
+
+
+class InverseSettings(Schema):
+    """``catalog/inverse.yaml``: detection, clustering, fusion, motion, sequence."""
+
+    detection: Detection
+    clustering: Clustering
+    fusion: EventFusion
+    motion: MotionRules
+    sequence: Sequence
+
+
+# --- matching (catalog/match*.yaml) ----------------------------------------------------
+
+class Reduction(Schema):
+    """H_red: the class that cuts it (``category``, None for every type), the share of
+    phi(E)'s probability it keeps (``probability_mass``, None: the top class), and the
+    motion tolerances (m/s, degrees)."""
+
+    category: Literal["arc", "cat17", "type"] | None
+    probability_mass: Annotated[float, Field(gt=0, le=1)] | None = None
+    speed_tolerance_mps: NonNegative
+    angle_tolerance_deg: NonNegative
+
+
+class MatchSettings(Schema):
+    """``catalog/match.yaml``: H_red, the sdist kernel, the bus lines it counts, partial
+    matching, how many hypotheses are kept, and the work units."""
+
+    reduction: Reduction
+    kernel: Literal["runs", "bits", "torch"]
+    lines: Annotated[list[str], Field(min_length=1)] | None
+    min_overlap_rows: Count | None
+    top_k: Count
+    days_per_batch: Count
+    bank_block_chunks: Count
+
+
+# --- training (catalog/train.yaml) -----------------------------------------------------
+
+class Split(Schema):
+    """By day: the earliest ``train_share`` of the days train, the next ``val_share``
+    validate, the rest test."""
+
+    train_share: Annotated[float, Field(gt=0, lt=1)]
+    val_share: Annotated[float, Field(gt=0, lt=1)]
+
+
+class TrainSettings(Schema):
+    """``catalog/train.yaml``: the split, the type vocabulary's floor, the confidence
+    below which an event is unclassified, the seed and the hyper-parameter search."""
+
+    split: Split
+    min_type_count: Count
+    confidence_threshold: Share
+    seed: int
+    search: dict[Literal["random", "rf", "xgboost", "transformer"],
+                 Annotated[list[dict], Field(min_length=1)]]
+    search_max_train: Count
+    phi_grid_step: Annotated[float, Field(gt=0, le=1)] = 0.1
+
+
+# --- worlds (catalog/worlds/*.yaml) ----------------------------------------------------
+
+class MinMax(Schema):
+    min: NonNegative
+    max: NonNegative
+
+
+class SpeedLaw(Schema):
+    """Log-normal speed at the field, m/s: median, sigma, clipped to [min, max]."""
+
+    median: Positive
+    sigma: NonNegative
+    min: Positive
+    max: Positive
+
+
+class Clipped(Schema):
+    """A normal law of standard deviation ``sd`` clipped to +-``max``."""
+
+    sd: NonNegative
+    max: NonNegative
+
+
+class Traffic(Schema):
+    """The world's traffic model (:mod:`cavebank.world.traffic`)."""
+
+    movements_per_day: MinMax
+    weekday_factor: Annotated[list[NonNegative], Field(min_length=7, max_length=7)]
+    banks: list[tuple[float, Positive, Positive]]
+    vehicle_share: Share
+    vehicles: dict[str, NonNegative]
+    towed_share: Share
+    tow_bar_m: Positive
+    rare_type_floor_operations: NonNegative
+    speed_mps: SpeedLaw
+    towed_speed_mps: Range
+    vehicle_speed_mps: Range
+    max_accel_mps2: Positive
+    speed_change_share: Share
+    stop_share: Share
+    stop_s: Range
+    offset_m: Clipped
+    angle_deg: Clipped
+    close_pair_share: Share
+    close_pair_gap_s: Range
+    unknown_label_share: Share
+
+
+class TyreWidth(Schema):
+    intercept: Positive
+    per_gear_width: NonNegative
+
+
+class Magnetics(Schema):
+    """The world's magnetic objects (:mod:`cavebank.world.generation`), nT and A m^2."""
+
+    earth_field_nT: tuple[float, float, float]
+    wheel_moment_Am2: NonNegative
+    nose_wheel_moment_Am2: NonNegative
+    engine_moment_Am2_2m: NonNegative
+    fuselage_moment_Am2_per_m: NonNegative
+    fuselage_height_m: Positive
+    vehicle_chassis_Am2_per_m: NonNegative
+    wheel_height_m: Positive
+    airframe_variation_sd: NonNegative
+    permanent_share: NonNegative
+    tyre_width_m: TyreWidth
+    dual_spacing_per_tyre_width: Positive
+    axle_spacing_per_tyre_width: Positive
+
+
+class Sensors(Schema):
+    """The world's sensors: burial, sampling, reporting, errors and radio."""
+
+    burial_depth_m: Positive
+    sample_hz: Positive
+    quiet_step_s: Positive
+    near_m: Positive
+    deadband_nT: Positive
+    heartbeat_s: Positive
+    noise_nT: NonNegative
+    gain_sd: NonNegative
+    offset_sd_nT: NonNegative
+    orientation_sd_deg: NonNegative
+    drift_nT_per_K: Range
+    diurnal_amplitude_K: NonNegative
+    seasonal_amplitude_K: NonNegative
+    spike_rate_per_day: NonNegative
+    spike_nT: Range
+    packet_loss: Share
+    clock_offset_sd_s: NonNegative
+    clock_jitter_s: NonNegative
+
+
+class WorldSettings(Schema):
+    """``catalog/worlds/NAME.yaml``: the span and seed of a world and its three models."""
+
+    name: str
+    layout: str
+    start_date: dt.date
+    days: Count
+    seed: int
+    traffic: Traffic
+    magnetics: Magnetics
+    sensors: Sensors
+
+
+# --- pipelines (catalog/pipelines/*.yaml) ----------------------------------------------
+
+class PipelineSettings(Schema):
+    """``catalog/pipelines/NAME.yaml``: which space, world and matching settings, and the
+    folder of the run's stores. Paths are made absolute on load (relative ones from the
+    repository root).
+
+    Attributes
+    ----------
+    space, world, match, probabilistic_match : hypothesis space, world and matching
+        settings files
+    data : the stores' folder: ``bank.zarr``, ``archive``, ``events.zarr``, ``models``,
+        ``matches``, ``matches-probabilistic``, ``matches-motion``, ``identification``,
+        ``identification-probabilistic``, ``identification-motion``, ``report``
+    inbox : folder whose readings files the nightly schedule imports (None: generate the
+        world's next day)
+    motion_match : matching settings of H_red from the motion only (a CavePerception row
+        of its own and the report's second view of the group ranks); None: not run
+    shared_bank : YAML key ``bank``: a bank store of another pipeline of the same space to
+        use instead of ``DATA/bank.zarr`` (several worlds, one bank)
+    """
+
+    name: str
+    space: str
+    world: str
+    data: str
+    match: str
+    probabilistic_match: str
+    inbox: str | None = None
+    motion_match: str | None = None
+    shared_bank: str | None = Field(None, alias="bank")
+
+    @field_validator("space", "world", "data", "match", "probabilistic_match", "inbox",
+                     "motion_match", "shared_bank")
+    @classmethod
+    def _absolute(cls, p: str | None) -> str | None:
+        return None if p is None else str(p if Path(p).is_absolute() else ROOT / p)
+
+    def store(self, name: str) -> str:
+        """Path of one store of the run."""
+        return str(Path(self.data) / name)
+
+    @property
+    def bank(self) -> str:
+        return self.shared_bank or self.store("bank.zarr")
+
+    @property
+    def archive(self) -> str:
+        return self.store("archive")
+
+    @property
+    def events(self) -> str:
+        return self.store("events.zarr")
+
+    @property
+    def models(self) -> str:
+        return self.store("models")
+
+    @property
+    def matches(self) -> str:
+        return self.store("matches")
+
+    @property
+    def probabilistic_matches(self) -> str:
+        return self.store("matches-probabilistic")
+
+    @property
+    def motion_matches(self) -> str:
+        return self.store("matches-motion")
+
+    @property
+    def identification(self) -> str:
+        return self.store("identification")
+
+    @property
+    def probabilistic_identification(self) -> str:
+        return self.store("identification-probabilistic")
+
+    @property
+    def motion_identification(self) -> str:
+        return self.store("identification-motion")
+
+    @property
+    def report(self) -> str:
+        return self.store("report")
+
+
+# --- the loader ------------------------------------------------------------------------
+
+S = TypeVar("S", bound=Schema)
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) \
+            else v
+    return out
+
+
+def read_yaml(path: str | Path) -> dict:
+    """A YAML mapping with its ``base:`` chain resolved (each base relative to the file
+    that names it).
+
+    Raises
+    ------
+    CatalogError
+        If a file of the chain is missing, not YAML, not a mapping, or bases itself.
+    """
+    path = Path(path)
+    chain: list[Path] = []
+    raw: dict = {}
+    while True:
+        if path.resolve() in chain:
+            raise CatalogError(str(chain[0]), "base", "base", f"{path} bases itself")
+        chain.append(path.resolve())
+        if not path.is_file():
+            where = str(chain[-2]) if len(chain) > 1 else str(path)
+            raise CatalogError(where, "base" if len(chain) > 1 else "-", "-",
+                               f"no such file: {path}")
+        try:
+            doc = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as e:
+            raise CatalogError(str(path), "-", "-", f"not YAML: {e}") from None
+        if not isinstance(doc, dict):
+            raise CatalogError(str(path), "-", "-", "must be a YAML mapping")
+        raw = _merge(doc, raw)
+        base = raw.pop("base", None)
+        if base is None:
+            return raw
+        path = path.parent / str(base)
+
+
+def load(path: str | Path, schema: type[S]) -> S:
+    """Read and validate a settings file.
+
+    Raises
+    ------
+    CatalogError
+        Naming the file and the first key that is unknown, missing or wrong.
+    """
+    raw = read_yaml(path)
+    try:
+        return schema.model_validate(raw)
+    except ValidationError as e:
+        err = e.errors()[0]
+        key = ".".join(str(p) for p in err["loc"]) or "-"
+        kind = {"extra_forbidden": "unknown key", "missing": "missing key"}.get(
+            err["type"], f"{err['msg']} (got {err.get('input')!r})")
+        raise CatalogError(str(path), key, str(err["loc"][-1]) if err["loc"] else "-",
+                           kind) from None
+
+
+def inverse_settings(path: str | Path = CATALOG / "inverse.yaml") -> InverseSettings:
+    """``catalog/inverse.yaml`` (or another file) validated."""
+    return load(path, InverseSettings)
+
+
+def match_settings(path: str | Path = CATALOG / "match.yaml") -> MatchSettings:
+    """``catalog/match.yaml`` (or another file) validated."""
+    return load(path, MatchSettings)
+
+
+def train_settings(path: str | Path = CATALOG / "train.yaml") -> TrainSettings:
+    """``catalog/train.yaml`` (or another file) validated."""
+    return load(path, TrainSettings)
+
+
+def pipeline_settings(path: str | Path) -> PipelineSettings:
+    """A pipeline file validated."""
+    return load(path, PipelineSettings)

@@ -1,0 +1,89 @@
+"""Training end to end on a small world: Table 1, saved models, predictions written back
+to the events store, the Prefect flow."""
+
+import json
+
+import numpy as np
+import pytest
+import zarr
+
+from cavebank.classify import models, training
+from cavebank.classify.dataset import load_labelled, read_labels
+from cavebank.classify.metrics import weighted_prf
+from cavebank.inverse import eventstore
+from cavebank.settings import TrainSettings
+from tests.conftest import demo_world_events
+
+pytestmark = pytest.mark.slow
+
+CFG = TrainSettings.model_validate({
+    "split": {"train_share": 0.6, "val_share": 0.2}, "min_type_count": 3,
+    "confidence_threshold": 0.5, "seed": 0, "search_max_train": 200,
+    "search": {"random": [{}], "rf": [{"n_estimators": 30}, {"n_estimators": 30, "max_depth": 6}],
+               "xgboost": [{"n_estimators": 30, "max_depth": 3}],
+               "transformer": [{"d_model": 16, "epochs": 2, "max_len": 32}]}})
+
+
+@pytest.fixture(scope="module")
+def small_events(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("train")
+    return demo_world_events(tmp, "train", 5, (25, 30))
+
+
+def test_temporal_split_keeps_days_apart(small_events):
+    arch, events = small_events
+    data = load_labelled(events, arch, min_type_count=3, train_share=0.6, val_share=0.2)
+    train, val, test = data.split()
+    days = data.labels["day"].to_numpy()
+    assert days[train].max() < days[val].min() <= days[val].max() < days[test].min()
+    assert set(data.labels["arc"]) <= set("ABCDEF")
+    # the type classes are those with >= 3 events in the training split only
+    raw = load_labelled(events, arch, min_type_count=1, train_share=0.6, val_share=0.2)
+    counts = raw.labels["type"][train].value_counts()
+    vocab = set(counts.index[counts >= 3])
+    assert set(data.labels["type"]) - {"Unknown"} == vocab
+
+
+def test_train_all_writes_table_models_and_predictions(small_events, tmp_path):
+    arch, events = small_events
+    rows = training.train_all(events, arch, tmp_path, cfg=CFG)
+    assert {(r["model"], r["task"]) for r in rows} == {
+        (m, t) for m in ("Random", "RF", "XGBoost", "Transformer", "phi(E)")
+        for t in ("arc", "cat17", "type")}
+    # the split is saved with the models and phi(E) is the validation's best mixture
+    labels = read_labels(tmp_path)
+    assert list(labels["split"].unique()) == ["train", "validation", "test"]
+    phi = training.read_phi(tmp_path)
+    data = load_labelled(events, arch, 3, train_share=0.6, val_share=0.2)
+    val = data.split()[1]
+    fp = data.fingerprint
+    for task, chosen in phi["tasks"].items():
+        assert abs(sum(chosen["weights"].values()) - 1) < 1e-9
+        assert set(chosen["weights"]) <= {"rf", "xgboost", "transformer"}
+        y = data.labels[task].to_numpy()[val]
+        for name in ("rf", "xgboost", "transformer"):   # a single model is a mixture too
+            single = models.load(tmp_path / task / name, fp)
+            f1 = weighted_prf(y, single.predict(data.inputs.subset(val)))[2]
+            assert chosen["validation_f1"] >= f1 - 1e-12, (task, name)
+    table = (tmp_path / "table1.md").read_text()
+    assert "| Transformer |" in table and "arc f1" in table
+    for r in rows:
+        assert 0 <= r["f1"] <= 1
+    m = models.load(tmp_path / "type" / "transformer", fp)
+    assert m.classes_.size >= 2
+    g = zarr.open_group(events, mode="r")[f"days/{eventstore.days(events)[0].isoformat()}"]
+    cls = np.array(g["class_arc"][:].tolist())
+    conf = g["confidence_arc"][:]
+    assert cls.size == g.attrs["n"] and np.all((conf >= 0) & (conf <= 1))
+    assert set(cls) <= set("ABCDEF") | {"unclassified"}
+    assert g.attrs["classified_by"] == "phi"
+    json.loads((tmp_path / "rows.json").read_text())
+
+
+def test_train_flow(prefect_api, small_events, tmp_path, monkeypatch):
+    from flows.train import train_models
+
+    arch, events = small_events
+    monkeypatch.setattr(training, "train_settings", lambda path=None: CFG)
+    rows = train_models(events=events, archive=arch, out=str(tmp_path))
+    assert len(rows) == 15 and (tmp_path / "table1.csv").exists()

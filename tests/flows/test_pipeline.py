@@ -1,0 +1,142 @@
+"""The whole pipeline on a tiny world through Prefect, and the scheduled deployments on
+a real ``prefect server`` on 127.0.0.1."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from cavebank.forward import bank
+from cavebank.identify import identification as identify
+from cavebank.match import matching
+from cavebank.prefect_server import prefect_server
+from cavebank.settings import pipeline_settings
+from tests.conftest import ROOT, _free_port
+
+pytestmark = pytest.mark.slow
+
+
+def tiny_pipeline(tmp_path, write_space, days=4):
+    world = tmp_path / "tiny-world.yaml"
+    world.write_text(yaml.safe_dump({
+        "base": str(ROOT / "catalog" / "worlds" / "demo.yaml"), "name": "tiny", "days": days,
+        "traffic": {"movements_per_day": {"min": 14, "max": 18}}}))
+    # every ARC letter of the traffic (B, C, D, E) has a type: phi(E)'s letter cuts H_red
+    space = write_space(objects={"types": ["A320", "B738", "CRJ9", "E75L", "CRJ2", "E145",
+                                           "B763", "B77W", "A388"], "vehicles": ["TUG"]})
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump({
+        "name": "tiny", "space": str(space), "world": str(world), "data": str(tmp_path / "d"),
+        "match": str(ROOT / "catalog" / "match-arc.yaml"),
+        "probabilistic_match": str(ROOT / "catalog" / "match-probabilistic.yaml"),
+        "motion_match": str(ROOT / "catalog" / "match-motion.yaml")}))
+    return str(cfg)
+
+
+def test_pipeline_end_to_end(prefect_api, tmp_path, write_space):
+    from flows.pipeline import pipeline
+
+    cfg = tiny_pipeline(tmp_path, write_space)
+    figures = pipeline(config=cfg)
+    c = pipeline_settings(cfg)
+    page = Path(figures["report"])
+    assert page.exists() and "CavePerception (probabilistic H_red)" in page.read_text()
+    table = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
+    assert list(table.index) == ["Random", "RF", "XGBoost", "Transformer", "phi(E)",
+                                 "CavePerception", "CavePerception (probabilistic H_red)",
+                                 "CavePerception (motion-only H_red)",
+                                 "CavePerception: matching alone",
+                                 "CavePerception: matching alone, calibrated"]
+    assert ((table.isna()) | ((table >= 0) & (table <= 1))).all().all()
+    for png in page.parent.glob("group-rank-*.png"):
+        assert png.stat().st_size > 5000
+    assert len(list(page.parent.glob("group-rank-*.png"))) == 9      # 3 stores, 3 tasks
+    # one identification per matched event, answers among phi(E)'s classes
+    ident = identify.read_identification(c.identification)
+    m = matching.read_matches(c.matches)
+    assert list(ident["event_id"]) == list(m["event_id"])
+    phi_classes = json.loads((Path(c.models) / "arc" / "phi" / "model.json").read_text())
+    assert set(ident["arc"]) <= set(phi_classes["classes"])
+    assert ((ident["arc_p"] >= ident["arc_2_p"].fillna(0)) & (ident["arc_p"] <= 1)).all()
+    assert "identification_sample" in figures and figures["identification_sample"]
+    events = pd.read_parquet(next(Path(c.matches).glob("ranked/*.parquet")))
+    assert len(m) >= len(events) > 0 and (m["n_hred"] > 0).mean() > 0.9
+    for name, f in figures["stores"].items():
+        assert all(0 <= f[f"top3_{t}"] <= 1 for t in ("type", "cat17", "arc")), name
+    # a second run finds every stage done and changes nothing
+    before = matching.read_matches(c.matches)
+    pipeline(config=cfg)
+    pd.testing.assert_frame_equal(matching.read_matches(c.matches), before)
+    pd.testing.assert_frame_equal(identify.read_identification(c.identification), ident)
+    # the nightly adds a day: identified with the saved combination, shown apart from Table 1,
+    # which stays on the models' own test split
+    from flows.schedules import nightly
+
+    combination_file = Path(c.models) / "combination" / "matches.json"
+    fitted = combination_file.read_bytes()
+    night = nightly(config=cfg)
+    after = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
+    pd.testing.assert_frame_equal(after, table)
+    assert combination_file.read_bytes() == fitted
+    new = night["stores"]["CavePerception"]["since_training"]
+    assert new["events"] > 0 and new["days"] == 1
+    assert len(identify.read_identification(c.identification)) == len(ident) + new["events"]
+    assert "## Days since training" in Path(night["report"]).read_text()
+
+
+def test_deployments_on_a_real_prefect_server(tmp_path, write_space):
+    from prefect.deployments import run_deployment
+    from prefect.settings import PREFECT_API_URL, temporary_settings
+
+    cfg = tiny_pipeline(tmp_path, write_space)
+    home = tmp_path / "prefect-home"
+    home.mkdir()
+    with prefect_server(_free_port(), home=str(home)) as url:
+        env = {**os.environ, "PREFECT_API_URL": url, "PREFECT_HOME": str(home),
+               "DO_NOT_TRACK": "1"}
+        served = subprocess.Popen([sys.executable, "-m", "flows.schedules", "--config", cfg],
+                                  env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            with temporary_settings({PREFECT_API_URL: url}):
+                names = wait_for_deployments(url, 3, served)
+                assert names == {"nightly/nightly", "weekly/weekly",
+                                 "bank-refresh/bank-refresh"}
+                run = run_deployment("bank-refresh/bank-refresh", timeout=300)
+                assert run.state.is_completed(), run.state
+                c = pipeline_settings(cfg)
+                assert not bank.pending_chunks(c.bank)
+                built = Path(c.bank, "zarr.json").stat().st_mtime
+                again = run_deployment("bank-refresh/bank-refresh", timeout=300)
+                assert again.state.is_completed()
+                assert Path(c.bank, "zarr.json").stat().st_mtime == built   # up to date
+        finally:
+            os.killpg(served.pid, 15)
+            served.wait(timeout=60)
+
+
+def wait_for_deployments(url, n, served, timeout_s=180):
+    import asyncio
+
+    from prefect.client.orchestration import get_client
+
+    async def names():
+        async with get_client() as client:
+            ds = await client.read_deployments()
+            flows = {f.id: f.name for f in await client.read_flows()}
+            return {f"{flows[d.flow_id]}/{d.name}" for d in ds}
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert served.poll() is None, "the serve process stopped"
+        got = asyncio.run(names())
+        if len(got) >= n:
+            return got
+        time.sleep(1)
+    raise AssertionError(f"deployments not registered on {url}")

@@ -1,0 +1,88 @@
+"""Hypothesis spaces: the default and demo grids, validation, order, pruning."""
+
+import itertools
+
+import pytest
+
+from cavebank.errors import CatalogError
+from cavebank.forward.hypotheses import load_space
+from cavebank.scene.objects import CATALOG
+
+
+def test_default_space_covers_every_type(objects):
+    space = load_space(CATALOG / "spaces" / "default.yaml", objects)
+    assert space.size >= 100_000
+    assert set(space.types) == set(objects)
+
+
+def test_demo_space_is_small(objects):
+    assert load_space(CATALOG / "spaces" / "demo.yaml", objects).size < 2000
+
+
+def test_grid_order_and_labels(objects, write_space):
+    space = load_space(write_space(), objects)
+    grid = space.grid(objects)
+    expected = list(itertools.product(space.types, space.directions, space.speeds,
+                                      space.angles, space.offsets))
+    got = list(grid[["type", "direction", "speed", "angle", "offset"]]
+               .itertuples(index=False, name=None))
+    assert [(t, d, float(s), float(a), float(o)) for t, d, s, a, o in got] == expected
+    a388 = grid[grid["type"] == "A388"]
+    assert set(a388["arc"]) == {"F"} and set(a388["cat17"]) == {objects["A388"].cat17}
+    assert set(grid.loc[grid["type"] == "TUG", "arc"]) == {"-"}
+
+
+REPORTING = {"nT_per_unit": 1000.0, "deadband_nT": 40.0, "noise_nT": 3.0}
+
+
+def test_reporting_section_makes_the_detection_emulation(objects, write_space):
+    from cavebank.forward.bank import sensor_model
+    from cavebank.settings import inverse_settings
+    space = load_space(write_space(noise_level=None, reporting=REPORTING), objects)
+    model = sensor_model(space)
+    z = inverse_settings().detection
+    assert space.noise_level == 0.0
+    assert (model.reporting.nT_per_unit, model.reporting.deadband_nT,
+            model.reporting.noise_nT) == (1000.0, 40.0, 3.0)
+    assert (model.reporting.lag, model.reporting.threshold, model.reporting.influence) == \
+        (z.lag, z.threshold, z.influence)
+    assert sensor_model(load_space(write_space(), objects)).reporting is None
+
+
+def test_filters_select_by_arc_and_traffic(objects, write_space):
+    space = load_space(write_space(objects={"arc": ["F"], "min_ifr_operations": 100_000}),
+                       objects)
+    assert set(space.types) == {t for t, o in objects.items()
+                                if o.arc == "F" and o.ifr_operations >= 100_000}
+    assert "B748" in space.types
+
+
+def test_range_axis(objects, write_space):
+    space = load_space(write_space(speeds_mps={"start": 2, "stop": 4, "step": 0.5}), objects)
+    assert space.speeds == (2.0, 2.5, 3.0, 3.5, 4.0)
+
+
+@pytest.mark.parametrize("override,record,field", [
+    ({"objects": {"types": ["A320", "XXXX"]}}, "objects.types[1]", "type"),
+    ({"speeds_mps": [3, -2]}, "speeds_mps[1]", "speed"),
+    ({"speeds_mps": [0]}, "speeds_mps[0]", "speed"),
+    ({"directions": [1, 0]}, "directions[1]", "direction"),
+    ({"angles_deg": [0, "left"]}, "angles_deg[1]", "angle"),
+    ({"detection_range_m": -1}, "detection_range_m", "detection_range_m"),
+    ({"noise_level": -0.1}, "noise_level", "noise_level"),
+    ({"offsets_m": []}, "offsets_m", "offset"),
+    ({"objects": {"vehicles": ["BIKE"]}}, "objects.vehicles[0]", "type"),
+    ({"dt_s": None}, "dt_s", "dt_s"),
+    ({"noise_level": None}, "noise_level", "noise_level"),
+    ({"reporting": REPORTING}, "noise_level", "noise_level"),
+    ({"noise_level": None, "reporting": {**REPORTING, "deadband_nT": -1}}, "reporting",
+     "deadband_nT"),
+    ({"noise_level": None, "reporting": {"nT_per_unit": 1000.0, "noise_nT": 0.0}},
+     "reporting", "deadband_nT"),
+    ({"noise_level": None, "reporting": {**REPORTING, "gain": 2}}, "reporting", "gain"),
+])
+def test_bad_space_names_file_record_field(objects, write_space, override, record, field):
+    path = write_space(**override)
+    with pytest.raises(CatalogError) as err:
+        load_space(path, objects)
+    assert (err.value.path, err.value.record, err.value.field) == (str(path), record, field)

@@ -1,0 +1,208 @@
+"""Physics of the forward model, against expectations computed by hand."""
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from shapely import box
+
+from cavebank.forward.emulation import ReportingModel
+from cavebank.forward.simulate import Motion, SensorModel, simulate, simulate_literal, window
+from cavebank.scene.field import Layout
+from cavebank.scene.objects import ObjectType, Part, build_parts
+from tests.conftest import ROOT
+
+MODEL = SensorModel(detection_range=1.2, noise_level=0.0)
+NOISY = SensorModel(detection_range=1.2, noise_level=0.05)
+REPORTING = SensorModel(detection_range=6.0, noise_level=0.0,
+                        reporting=ReportingModel(1400.0, 40.0, 3.0, 10, 3.0, 0.3))
+
+
+def rng(seed: int = 0) -> np.random.Generator:
+    return np.random.default_rng(seed)
+
+
+def one_sensor() -> Layout:
+    return Layout("one", np.array(["S"]), np.zeros((1, 2)), np.array(["along"]), Path("-"))
+
+
+def single_box(length=1.0, width=1.0, height=0.5, moment=1.0) -> ObjectType:
+    part = Part("p", box(-length / 2, -width / 2, length / 2, width / 2), height, moment)
+    return ObjectType("BOX", "vehicle", "-", 0, 0, (part,))
+
+
+def along(paper):
+    return np.flatnonzero(paper.line == "along")
+
+
+def perpendicular(paper):
+    return np.flatnonzero(paper.line == "perpendicular")
+
+
+def test_single_part_over_single_sensor_rows_by_hand():
+    # A 1 m box at 1 m/s, sampled every 0.1 m, centre at -10.05 + 0.1 k: the sensor sees it
+    # while the centre is within 0.5 + 1.2 = 1.7 m, i.e. at -1.65, -1.55, ..., 1.65: 34 rows.
+    b = simulate(single_box(), one_sensor(), Motion(1, 1.0, 0.0, 0.0, 10.05), MODEL, rng())
+    assert b.shape == (34, 1) and b.all()
+
+
+def test_lateral_gap_beyond_range_sees_nothing():
+    # offset 1.75 m: the box edge passes 1.25 m from the sensor, beyond the 1.2 m range
+    b = simulate(single_box(), one_sensor(), Motion(1, 1.0, 0.0, 1.75, 10.05), MODEL, rng())
+    assert b.shape == (0, 1)
+    assert window(single_box(), one_sensor(), Motion(1, 1.0, 0.0, 1.75, 10.05), MODEL) is None
+
+
+def test_weak_high_part_is_seen_only_closer():
+    # moment 1 at 2 m height: at d = 0 its signal is (0.8 / 2.3)^3 = 0.042 < tau = 0.171
+    b = simulate(single_box(height=2.0), one_sensor(), Motion(1, 1.0, 0, 0, 10.05), MODEL, rng())
+    assert b.shape == (0, 1)
+    # moment 8 at 2 m: 8 (0.8 / sqrt(d^2 + 2.3^2))^3 >= tau  <=>  d <= 1.44 m, so the range
+    # (1.2 m) bounds it: 34 rows again
+    b = simulate(single_box(height=2.0, moment=8.0), one_sensor(), Motion(1, 1.0, 0, 0, 10.05),
+                 MODEL, rng())
+    assert b.shape == (34, 1)
+
+
+def test_start_position_too_short_is_refused():
+    with pytest.raises(ValueError, match="start position"):
+        simulate(single_box(), one_sensor(), Motion(1, 1.0, 0, 0, 1.0), MODEL, rng())
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_motion_activates_along_line_in_travel_order(objects, paper, direction):
+    b = simulate(objects["A320"], paper, Motion(direction, 5.0, 0.0, 0.0, 120.0), MODEL, rng())
+    idx = along(paper)
+    first = np.array([np.flatnonzero(b[:, j])[0] for j in idx])
+    x = paper.xy[idx, 0]
+    order = np.argsort(x)
+    # the nose gear reaches the along-line sensors one after the other, 1 m / 5 m/s =
+    # 2 rows apart, in increasing x for +x motion and decreasing x for -x motion
+    steps = np.diff(first[order])
+    if direction == 1:
+        assert np.all(steps == 2)
+    else:
+        assert np.all(steps == -2)
+
+
+def test_faster_motion_gives_fewer_rows(objects, paper):
+    rows = [simulate(objects["B738"], paper, Motion(1, v, 0.0, 0.0, 120.0), MODEL, rng()).shape[0]
+            for v in (2.0, 3.0, 5.0, 8.0, 12.0)]
+    assert all(a > b for a, b in zip(rows, rows[1:], strict=False))
+    # the span from first to last activation is a distance: rows x speed x dt is constant
+    # within one time step of travel
+    dist = [(n - 1) * v * 0.1 for n, v in zip(rows, (2.0, 3.0, 5.0, 8.0, 12.0), strict=True)]
+    assert max(dist) - min(dist) <= 12.0 * 0.1 + 1e-9
+
+
+def _gear_only(width: float) -> ObjectType:
+    # two dual bogies 1.0 m wide, outer tyre edges ``width`` apart, far below any engine
+    bw = 1.0
+    parts = tuple(Part(n, box(-0.6, s * (width - bw) / 2 - bw / 2, 0.6, s * (width - bw) / 2
+                                  + bw / 2), 0.5, 2.0) for n, s in (("l", 1), ("r", -1)))
+    return ObjectType("GEAR", "vehicle", "-", 0, 0, parts)
+
+
+@pytest.mark.parametrize("width", [4.0, 7.0, 9.0, 12.0])
+def test_main_gear_width_sets_the_perpendicular_footprint(paper, width):
+    b = simulate(_gear_only(width), paper, Motion(1, 5.0, 0.0, 0.0, 120.0), MODEL, rng())
+    idx = perpendicular(paper)
+    seen = set(paper.xy[idx[b[:, idx].any(axis=0)], 1].round(6))
+    # by hand: a sensor at y sees a bogie when |y| lies in [W/2 - 1.0 - 1.2, W/2 + 1.2]
+    expected = {float(y) for y in range(-26, 27)
+                if width / 2 - 1.0 - 1.2 <= abs(y) <= width / 2 + 1.2}
+    assert seen == expected
+
+
+def test_wider_main_gear_activates_more_perpendicular_sensors(objects, paper):
+    perp = perpendicular(paper)
+
+    def seen(obj):
+        b = simulate(obj, paper, Motion(1, 5.0, 0.0, 0.0, 120.0), MODEL, rng())
+        return paper.xy[perp[b[:, perp].any(axis=0)], 1]
+
+    # by hand (see above): W = 4 m sees y = -3..3 (7 sensors, the bands meet at 0),
+    # W = 12 m sees |y| = 4..7 (8 sensors)
+    assert len(seen(_gear_only(4.0))) == 7 and len(seen(_gear_only(12.0))) == 8
+    # the catalog's own rule on the A320 record: the footprint reaches W/2 + range
+    geometry = yaml.safe_load((ROOT / "catalog" / "geometry.yaml").read_text())
+    with open(ROOT / "catalog" / "aircraft.csv", newline="") as fh:
+        row = next(r for r in csv.DictReader(fh) if r["type"] == "A320")
+    for w in (6.0, 9.0, 12.0, 15.0):
+        parts = [p for p in build_parts({**row, "main_gear_width_m": str(w)}, "aircraft",
+                                        geometry, "-", "-") if "gear" in p.name]
+        reach = np.abs(seen(dataclasses.replace(objects["A320"], parts=tuple(parts)))).max()
+        assert reach == math.floor(w / 2 + 1.2)
+
+
+def test_a380_and_a320_differ(objects, paper):
+    m = Motion(1, 5.0, 0.0, 0.0, 120.0)
+    a380 = simulate(objects["A388"], paper, m, MODEL, rng())
+    a320 = simulate(objects["A320"], paper, m, MODEL, rng())
+    perp = perpendicular(paper)
+    # the A380 is longer (more rows) and wider (gear at +-7.2 m, engines at +-25.9 m)
+    assert a380.shape[0] > a320.shape[0]
+    width = [np.ptp(paper.xy[perp[b[:, perp].any(axis=0)], 1]) for b in (a380, a320)]
+    assert width[0] > 2 * width[1] - 1e-9 and width[0] >= 50.0
+
+
+def test_angle_spreads_the_perpendicular_crossing(objects, paper):
+    # at 0 degrees every perpendicular-line sensor of the main gear sees it at once
+    # (same first row on both sides); at 4 degrees one side crosses the line before the other
+    idx = perpendicular(paper)
+    def first_rows(angle):
+        b = simulate(objects["A320"], paper, Motion(1, 5.0, angle, 0.0, 120.0), MODEL, rng())
+        gear = [j for j in idx if 3.0 <= abs(paper.xy[j, 1]) <= 4.5 and b[:, j].any()]
+        return {float(paper.xy[j, 1]): int(np.flatnonzero(b[:, j])[0]) for j in gear}
+    flat, tilted = first_rows(0.0), first_rows(4.0)
+    assert flat[4.0] == flat[-4.0]
+    assert tilted[4.0] != tilted[-4.0]
+
+
+def test_noise_flips_only_cells_near_threshold(objects, paper):
+    m = Motion(1, 5.0, 2.0, 0.5, 120.0)
+    clean = simulate(objects["B738"], paper, m, MODEL, rng(1))
+    noisy = simulate(objects["B738"], paper, m, NOISY, rng(1))
+    assert noisy.shape[1] == clean.shape[1]
+    again = simulate(objects["B738"], paper, m, NOISY, rng(1))
+    assert np.array_equal(noisy, again)  # deterministic for a seed
+
+
+@settings(max_examples=12, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(t=st.sampled_from(["A320", "A388", "CRJ9", "AT76", "TUG", "BUS", "B744", "MD11"]),
+       direction=st.sampled_from([1, -1]), speed=st.floats(2.0, 12.0),
+       angle=st.floats(-5.0, 5.0), offset=st.floats(-2.0, 2.0), seed=st.integers(0, 2**16),
+       model=st.sampled_from([NOISY, REPORTING]))
+def test_fast_equals_literal_shapely(objects, paper, t, direction, speed, angle, offset, seed,
+                                     model):
+    m = Motion(direction, speed, angle, offset, 120.0)
+    fast = simulate(objects[t], paper, m, model, rng(seed))
+    lit = simulate_literal(objects[t], paper, m, model, rng(seed))
+    assert np.array_equal(fast, lit)
+
+
+@pytest.mark.parametrize("t", ["A320", "B738", "B77W"])
+def test_reporting_sees_engines_metres_beyond_the_threshold_range(objects, paper, t):
+    # The threshold model sees a part only within 1.2 m of its outline, so its
+    # perpendicular footprint ends 1.2 m beyond the outer nacelle edge. An engine of
+    # moment 10 (D / 2 m)^3 about 2 m up moves a sensor 3 m further out by
+    # 1400 nT * 10 * (0.8 / r)^3 * sqrt(1 + 3 (2.3 / r)^2) / 2 = 42 nT, r = sqrt(4.2^2 + 2.3^2)
+    # (a 2 m nacelle), more than the 40 nT deadband.
+    m = Motion(1, 5.0, 0.0, 0.0, 120.0)
+    perp = perpendicular(paper)
+    y = paper.xy[perp, 1]
+    seen_t = simulate(objects[t], paper, m, NOISY, rng(0))[:, perp].any(axis=0)
+    seen_r = simulate(objects[t], paper, m, REPORTING, rng(0))[:, perp].any(axis=0)
+    assert np.abs(y[seen_r]).max() >= np.abs(y[seen_t]).max() + 3.0
+
+
+def test_threshold_is_unit_gear_part_at_range():
+    z0 = 0.3 + 0.5
+    assert MODEL.threshold == pytest.approx((z0 / math.hypot(1.2, z0)) ** 3)

@@ -1,0 +1,121 @@
+"""The combined answer on hand-made cases: the weight moves it from the classifier (within
+H_red) to the matching evidence; class distances are per-class minima of the score
+files."""
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from cavebank.identify import combination, evidence
+
+CLASSES = ["A320", "B738", "Unknown"]
+
+
+def test_weight_moves_from_classifier_to_matching():
+    proba = np.array([[0.6, 0.3, 0.1],      # classifier: A320
+                      [0.7, 0.2, 0.1],      # A320, but A320 is not in H_red
+                      [0.5, 0.4, 0.1]])     # H_red empty
+    with np.errstate(divide="ignore"):
+        log_ev = np.log(np.array([[0.01, 0.99, 0.0],
+                                  [0.0, 0.05, 0.95],
+                                  [0.0, 0.0, 0.0]]))
+    assert combination.combine(proba, log_ev, 0.0).tolist() == [0, 1, 0]
+    # mu 1: A320 log 0.6 + log 0.01 = -5.1, B738 log 0.3 + log 0.99 = -1.2; event 1:
+    # B738 log 0.2 + log 0.05 = -4.6, Unknown log 0.1 + log 0.95 = -2.4
+    assert combination.combine(proba, log_ev, 1.0).tolist() == [1, 2, 0]
+    # event 1: B738 log 0.2 + mu log 0.05 against Unknown log 0.1 + mu log 0.95:
+    # Unknown once mu > log 2 / log 19 = 0.235
+    assert combination.combine(proba, log_ev, 0.2)[1] == 1
+    assert combination.combine(proba, log_ev, 0.3)[1] == 2
+    assert combination.matching_alone(proba, log_ev, CLASSES).tolist() == [
+        "B738", "Unknown", "A320"]
+
+
+def test_class_distances_are_minima_over_the_score_files(tmp_path):
+    codes = combination.class_codes(np.array(["A320", "A321", "B738", "A320"]), CLASSES)
+    assert codes.tolist() == [0, 2, 1, 0]          # A321 is not a class: Unknown
+    for k, rows in enumerate([[("e1", 0, 9), ("e1", 1, 4), ("e2", 2, 7)],
+                              [("e1", 3, 5), ("e3", 0, 1), ("e2", 0, 8)]]):
+        e, h, d = zip(*rows, strict=True)
+        pq.write_table(pa.table({"event_id": list(e), "hypothesis": pa.array(h, pa.int32()),
+                                 "distance": pa.array(d, pa.int32())}), tmp_path / f"{k}.parquet")
+    got = combination.class_distances(sorted(tmp_path.glob("*.parquet")), ["e1", "e2"],
+                                 {"type": codes, "one": np.zeros(4, np.int64)},
+                                 {"type": 3, "one": 1})
+    np.testing.assert_array_equal(got["type"], [[5, np.inf, 4], [8, 7, np.inf]])
+    np.testing.assert_array_equal(got["one"], [[4], [7]])
+    assert combination.truth_index(np.array(["B738", "C172", "Unknown"]), CLASSES).tolist() \
+        == [1, -1, 2]
+
+
+def test_the_weight_is_the_best_on_the_labelled_events():
+    rng = np.random.default_rng(0)
+    truth = rng.integers(0, 3, 400)
+    proba = rng.dirichlet(np.ones(3), 400)                 # uninformative classifier
+    dist = 50 + rng.random((400, 3)) * 5
+    dist[np.arange(400), truth] -= 20                      # informative matching
+    dist[:, 2] -= 30                                       # ... biased towards class 2
+    names = np.array(CLASSES)
+    raw = evidence.fit(dist[:0], truth[:0], 3)             # no fit: the nearest class
+    assert (combination.matching_alone(proba, raw.log_proba(dist), CLASSES) == "Unknown").all()
+    model = evidence.fit(dist[:200], truth[:200], 3)       # the bias is learnt away
+    log_ev = model.log_proba(dist[200:])
+    mu, trials = combination.choose_weight(proba[200:], log_ev, names[truth[200:]], CLASSES)
+    assert mu > 0 and max(t["f1"] for t in trials) == next(t["f1"] for t in trials
+                                                          if t["mu"] == mu)
+    got = combination.predictions(proba[200:], log_ev, CLASSES, mu)
+    assert (got == pd.Series(names[truth[200:]])).mean() > 0.9
+
+
+def test_class_map_is_the_share_of_labelled_events():
+    types = np.array(["A320", "A320", "B738", "Unknown", "Unknown", "Unknown"])
+    arc = np.array(["C", "C", "C", "C", "B", "ZZ"])       # ZZ is no class: left out
+    got = combination.class_map(types, arc, ["A320", "B738", "E190", "Unknown"], ["B", "C"])
+    np.testing.assert_array_equal(got, [[0, 1], [0, 1], [0, 0], [0.5, 0.5]])
+
+
+def test_type_posterior_is_the_fused_type_answer_normalised():
+    proba = np.array([[0.5, 0.25, 0.25],
+                      [0.2, 0.2, 0.4]])
+    with np.errstate(divide="ignore"):
+        log_ev = np.log(np.array([[0.5, 0.5, 0.0],         # type 2 not in H_red
+                                  [0.0, 0.0, 0.0]]))       # H_red empty
+    q = combination.type_posterior(proba, log_ev, 1.0)
+    # event 0: scores log 0.25 and log 0.125 -> 2/3, 1/3; event 1: the classifier / 0.8
+    np.testing.assert_allclose(q, [[2 / 3, 1 / 3, 0], [0.25, 0.25, 0.5]])
+
+
+def test_the_type_answer_moves_a_coarse_class_within_hred():
+    arc = ["B", "C", "D"]
+    proba = np.array([[0.4, 0.5, 0.1]])                    # classifier: C
+    with np.errstate(divide="ignore"):
+        log_ev = np.log(np.array([[0.5, 0.5, 0.0]]))       # D not in H_red, B = C
+    q = np.array([[0.3, 0.1, 0.6]])                        # types CRJ2 (B), A320 (C), B763 (D)
+    log_t = combination.log_from_types(q, np.eye(3))
+    assert combination.combine(proba, log_ev, 1.0).tolist() == [1]
+    # B: log 0.4 + lam log 0.3 against C: log 0.5 + lam log 0.1: B once
+    # lam > log 1.25 / log 3 = 0.203; D never (ruled out by H_red)
+    assert combination.combine(proba, log_ev, 1.0, log_t, 0.2).tolist() == [1]
+    assert combination.combine(proba, log_ev, 1.0, log_t, 0.21).tolist() == [0]
+    assert combination.combine(proba, log_ev, 1.0, log_t, 50.0).tolist() == [0]
+    assert combination.predictions(proba, log_ev, arc, 1.0, log_t, 1.0).tolist() == ["B"]
+
+
+def test_lambda_is_the_best_on_the_labelled_events():
+    rng = np.random.default_rng(1)
+    n = 400
+    truth = rng.integers(0, 2, n)
+    proba = rng.dirichlet(np.ones(2), n)                   # uninformative classifier
+    log_ev = np.full((n, 2), np.log(0.5))                  # uninformative evidence
+    q = np.where(rng.random(n) < 0.85, truth, 1 - truth)   # a type answer right 85 %
+    log_t = combination.log_from_types(np.eye(2)[q] * 0.8 + 0.1, np.eye(2))
+    names = np.array(["B", "C"])
+    lam, trials = combination.choose_type_weight(proba, log_ev, 0.5, log_t, names[truth],
+                                                 ["B", "C"])
+    assert lam > 0 and max(t["f1"] for t in trials) == next(t["f1"] for t in trials
+                                                          if t["lambda"] == lam)
+    got = combination.predictions(proba, log_ev, ["B", "C"], 0.5, log_t, lam)
+    assert (got == pd.Series(names[truth])).mean() > 0.8
+    zero = next(t["f1"] for t in trials if t["lambda"] == 0.0)
+    assert zero < 0.65                                     # lambda 0: the coin of the classifier

@@ -1,0 +1,69 @@
+"""The matching-evidence model: its features by hand, maximum likelihood on data drawn
+from a known conditional logit, and its fallbacks."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cavebank.identify import evidence
+
+INF = np.inf
+
+
+def test_features_by_hand():
+    d = np.array([[10.0, 12.0, INF], [INF, INF, INF], [20.0, 5.0, 5.0]])
+    finite, x = evidence.features(d)
+    assert finite.tolist() == [[True, True, False], [False] * 3, [True, True, True]]
+    np.testing.assert_allclose(x[..., 0], [[0, 0.2, 0], [0, 0, 0], [3.0, 0, 0]])
+    np.testing.assert_allclose(x[..., 1], np.sqrt(x[..., 0]))
+    # ranks among the held classes, ties in class order: row 2 is (2, 0, 1)
+    np.testing.assert_allclose(x[..., 2], np.log1p([[0, 1, 0], [0, 0, 0], [2, 0, 1]]))
+
+
+def _loglik(model: evidence.MatchingEvidence, d: np.ndarray, y: np.ndarray) -> float:
+    return float(model.log_proba(d)[np.arange(len(y)), y].mean())
+
+
+def _draw(rng: np.random.Generator, n: int, bias: np.ndarray, w: np.ndarray):
+    k = bias.size
+    d = 100 + rng.random((n, k)) * 40
+    d[rng.random((n, k)) < 0.2] = INF                     # classes outside H_red
+    d[np.arange(n), rng.integers(0, k, n)] = 100 + rng.random(n) * 40   # one at least
+    truth = evidence.MatchingEvidence(bias, w, 0)
+    p = np.exp(truth.log_proba(d))
+    y = np.array([rng.choice(k, p=row) for row in p])
+    return d, y, truth
+
+
+def test_fit_recovers_a_known_model_and_beats_it_on_its_data():
+    rng = np.random.default_rng(1)
+    bias, w = np.array([0.0, 1.0, -1.0, 0.5]), np.array([4.0, 2.0, 0.5])
+    d, y, truth = _draw(rng, 20_000, bias, w)
+    fitted = evidence.fit(d, y, 4, l2=0.0)
+    assert fitted.n_fit == int((np.isfinite(d).sum(1) >= 2).sum())
+    # maximum likelihood: no worse than the generating model on the events it was fit on
+    keep = np.isfinite(d).sum(1) >= 2
+    assert _loglik(fitted, d[keep], y[keep]) >= _loglik(truth, d[keep], y[keep]) - 1e-9
+    np.testing.assert_allclose(fitted.bias - fitted.bias[0], bias - bias[0], atol=0.1)
+    # the excess and its square root are nearly collinear: compare what they predict
+    gap = np.abs(np.exp(fitted.log_proba(d)) - np.exp(truth.log_proba(d)))
+    assert gap.mean() < 0.01 and gap.max() < 0.1
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 6))
+def test_probabilities_are_a_distribution_over_h_red(seed, k):
+    rng = np.random.default_rng(seed)
+    d, y, _ = _draw(rng, 200, rng.normal(size=k), np.abs(rng.normal(size=3)))
+    m = evidence.fit(d, y, k)
+    p = np.exp(m.log_proba(d))
+    np.testing.assert_allclose(p.sum(axis=1), 1.0)
+    assert (p[~np.isfinite(d)] == 0).all()
+
+
+def test_without_usable_events_it_is_the_nearest_class():
+    d = np.array([[7.0, 3.0, INF], [INF, INF, INF]])
+    m = evidence.fit(d, np.array([-1, 0]), 3)     # no truth inside an H_red of 2 classes
+    assert m.n_fit == 0
+    lp = m.log_proba(d)
+    assert np.argmax(lp[0]) == 1 and np.isneginf(lp[1]).all()

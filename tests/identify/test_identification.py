@@ -1,0 +1,111 @@
+"""The identification stage's parts: the combination fitted once and applied unchanged, the
+store on any fsspec URL, the vocabulary and split rules of the labels."""
+
+import datetime as dt
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cavebank.classify import dataset
+from cavebank.identify import combination
+from cavebank.identify import identification as identify
+
+
+def _labelled(n, seed=0):
+    """Events whose matching tells the type (classifier uninformative), three splits."""
+    rng = np.random.default_rng(seed)
+    types = np.array(["A320", "B738", "E190"])
+    t = rng.integers(0, 3, n)
+    dist = 40 + rng.random((n, 3)) * 5
+    dist[np.arange(n), t] -= 15
+    arc = np.array(["C", "C", "C"])[t]
+    cat = np.array(["3", "3", "5"])[t]
+    labels = pd.DataFrame({"type": types[t], "cat17": cat, "arc": arc,
+                           "split": np.array(["train", "validation", "test"])[
+                               np.minimum(np.arange(n) * 3 // n, 2)]})
+    cd = np.column_stack([dist[:, :2].min(1), dist[:, 2]])      # cat17 3 = A320 | B738
+    proba = {"type": rng.dirichlet(np.ones(3), n), "cat17": rng.dirichlet(np.ones(2), n),
+             "arc": np.ones((n, 1))}
+    dists = {"type": dist, "cat17": cd, "arc": dist.min(1, keepdims=True)}
+    classes = {"type": list(types), "cat17": ["3", "5"], "arc": ["C"]}
+    return labels, proba, dists, classes
+
+
+def test_the_fusion_is_fitted_on_train_and_validation_and_applied_unchanged(tmp_path):
+    labels, proba, dists, classes = _labelled(600)
+    f = combination.fit_combination(proba, dists, classes, labels, {"models": "m", "matches": "x"})
+    assert f.tasks["type"].mu > 0                      # the matching carries the type
+    # nothing of the test split enters: changing its labels changes nothing
+    shuffled = labels.copy()
+    test = (labels["split"] == "test").to_numpy()
+    shuffled.loc[test, "type"] = shuffled.loc[test, "type"].to_numpy()[::-1]
+    g = combination.fit_combination(proba, dists, classes, shuffled, f.fingerprints)
+    assert g.tasks["type"].to_dict() == f.tasks["type"].to_dict()
+    back = combination.Combination.load(f.save(tmp_path / "combination" / "m.json"))
+    q, q2 = f.posteriors(proba, dists), back.posteriors(proba, dists)
+    for t in q:
+        np.testing.assert_allclose(q[t], q2[t])
+        np.testing.assert_allclose(q[t].sum(1), 1.0)
+    # the posterior's argmax is the combined answer of the chosen weights
+    tf = f.tasks["type"]
+    want = combination.combine(proba["type"], tf.evidence.log_proba(dists["type"]), tf.mu)
+    np.testing.assert_array_equal(np.argmax(q["type"], 1), want)
+    right = np.array(classes["type"])[np.argmax(q["type"][test], 1)] == labels["type"][test]
+    assert right.mean() > 0.9
+
+
+def test_top_classes_and_group_ranks_by_hand():
+    names, p = identify._top(np.array([[0.2, 0.5, 0.3]]), ["A", "B", "C"], 3)
+    assert names.tolist() == [["B", "C", "A"]] and p.tolist() == [[0.5, 0.3, 0.2]]
+    names, p = identify._top(np.array([[1.0]]), ["C"], 3)       # fewer classes than ranks
+    assert names.tolist() == [["C", "", ""]] and np.isnan(p[0, 1:]).all()
+    assert identify.group_ranks([3, 3, 5, 8, 8, 8]) == [1, 1, 2, 3, 3, 3]
+    assert identify.group_ranks([]) == []
+
+
+def test_the_store_round_trips_on_memory_and_file_urls(tmp_path):
+    day = [dt.date(2025, 1, 31), dt.date(2025, 2, 1), dt.date(2025, 2, 1)]
+    table = pd.DataFrame({"event_id": ["20250131-0000", "20250201-0000", "20250201-0001"],
+                          "day": day, "type": ["A320", "B738", "Unknown"],
+                          "type_p": [0.9, 0.5, 0.4],
+                          "top_distances": [[1, 1, 2], [4], []]})
+    for url in ("memory://ident-test", f"file://{tmp_path}/ident"):
+        assert identify.write_store(table, {"format": identify.FORMAT}, url) == 2
+        back = identify.read_identification(url)
+        pd.testing.assert_frame_equal(back.drop(columns="top_distances"),
+                                      table.drop(columns="top_distances"))
+        assert back["top_distances"].map(list).tolist() == [[1, 1, 2], [4], []]
+        assert identify.read_meta(url)["format"] == identify.FORMAT
+        # a month no longer held is removed
+        assert identify.write_store(table.iloc[1:], {"format": identify.FORMAT}, url) == 1
+        assert len(identify.read_identification(url)) == 2
+    assert sorted(p.name for p in (tmp_path / "ident" / "months").iterdir()) == \
+        ["2025-02.parquet"]
+
+
+def test_a_missing_fusion_is_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="cavebank combination fit"):
+        combination.Combination.load(identify.combination_path(tmp_path, "/data/matches"))
+
+
+def test_the_vocabulary_comes_from_the_training_split_only():
+    # days 1-3 train, 4 validation, 5 test (shares 0.6, 0.2); B738 is frequent only in test
+    days = [dt.date(2025, 1, d) for d in (1, 1, 2, 3, 3, 4, 5, 5, 5, 5)]
+    types = ["A320", "A320", "A320", "B738", "E190", "A320", "B738", "B738", "B738", "A320"]
+    t0 = pd.Timestamp("2025-01-01T00:00:00")
+    start = [pd.Timestamp(d) + pd.Timedelta(minutes=10 * i) for i, d in enumerate(days)]
+    events = pd.DataFrame({"day": days, "event_id": [f"e{i}" for i in range(10)],
+                           "t_start": [s.value for s in start],
+                           "t_end": [(s + pd.Timedelta(seconds=20)).value for s in start]})
+    log = pd.DataFrame({"t_enter": start, "t_exit": [s + pd.Timedelta(seconds=20)
+                                                      for s in start],
+                        "kind": "aircraft", "object": types, "cat17": 3, "arc": "C"})
+    assert t0 <= start[0]
+    _, labels = dataset.label_events(events, log, min_type_count=2, train_share=0.6,
+                                     val_share=0.2)
+    assert labels["split"].tolist() == ["train"] * 5 + ["validation"] + ["test"] * 4
+    # A320: 3 training events; B738 and E190: 1 each, so Unknown, whatever the test holds
+    assert labels["type"].tolist() == ["A320"] * 3 + ["Unknown"] * 2 + ["A320"] + \
+        ["Unknown"] * 3 + ["A320"]
+    assert dataset.vocabulary(np.array(["A", "A", "B"]), 2) == {"A"}

@@ -1,0 +1,228 @@
+"""Matching against independent expectations: H_red by the rule, sdist by its literal
+definition, the ranking recomputed; resumable; equal on Prefect + Dask, on a real
+``dask scheduler`` with two ``dask worker`` processes, and with a worker killed."""
+
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from cavebank.forward import bank
+from cavebank.inverse import eventstore
+from cavebank.match import matching
+from cavebank.match.ranking import rank_event
+from cavebank.match.reduction import Tolerances
+from cavebank.match.sdist import sdist
+from cavebank.settings import TASKS, match_settings
+from tests.conftest import demo_world_events, run_and_kill
+from tests.match.test_reduction import by_pandas
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def matched_inputs(tmp_path_factory, demo_bank):
+    """Three demo-world days, their events, and a classification written back for half
+    of them (the true ARC; the other half unclassified, i.e. wildcards)."""
+    tmp = tmp_path_factory.mktemp("match")
+    archive_url, events_url = demo_world_events(tmp, "matchworld", 3, (10, 14))
+    from cavebank.classify.dataset import truth
+    from cavebank.world import archive
+    events = eventstore.read_events(events_url)
+    known = truth(events, archive.read_movements(archive_url))
+    cls = np.where((known["arc"] != "") & (np.arange(len(events)) % 2 == 0), known["arc"],
+                   "unclassified").astype(object)
+    conf = np.where(cls == "unclassified", 0.3, 0.9)
+    names = np.array(["A", "B", "C", "D", "E", "F"])
+    proba = np.random.default_rng(1).dirichlet(np.ones(6) * 0.5, len(events)).astype(np.float32)
+    eventstore.write_classification(events_url, events["day"].to_numpy(),
+                                    {"arc": (cls, conf, (names, proba))}, "test")
+    return archive_url, events_url, demo_bank
+
+
+def test_probabilistic_reduction_takes_classes_up_to_the_mass(matched_inputs):
+    _, events_url, _ = matched_inputs
+    names, proba = eventstore.read_probabilities(events_url, "arc")
+    assert names == ["A", "B", "C", "D", "E", "F"]
+    plain = matching.hred_classes(events_url, "arc", None)
+    cls = eventstore.read_classification(events_url, ("arc",))["class_arc"]
+    assert list(plain) == ["" if c == "unclassified" else f"arc:{c}" for c in cls]
+    for mass in (0.3, 0.8, 1.0):
+        got = matching.hred_classes(events_url, "arc", mass)
+        for p, g in zip(proba, got, strict=True):
+            chosen = [c[4:] for c in g.split("|")]
+            # the most probable classes, in order, and no fewer than reach the mass
+            order = [names[k] for k in np.argsort(-p, kind="stable")]
+            assert chosen == order[:len(chosen)]
+            mass_taken = sum(p[names.index(c)] for c in chosen)
+            assert mass_taken >= min(mass, p.sum()) - 1e-6 or len(chosen) == 6
+            assert len(chosen) == 1 or mass_taken - p[names.index(chosen[-1])] < mass
+
+
+def small_settings(tmp_path, **over):
+    """The default settings in small work units, H_red cut by the ARC letter (the class
+    the fixture's events carry)."""
+    base = match_settings()
+    s = base.model_copy(update={"reduction": base.reduction.model_copy(update={"category": "arc"}),
+                                "days_per_batch": 1, "bank_block_chunks": 2, **over})
+    path = tmp_path / "match.yaml"
+    path.write_text(yaml.safe_dump(s.model_dump(mode="json")))
+    return s, str(path)
+
+
+@pytest.mark.parametrize("lines", [None, ["perpendicular"]])
+def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path, lines):
+    archive_url, events_url, bank_url = matched_inputs
+    s, _ = small_settings(tmp_path, lines=lines)
+    counted = np.isin(bank.read_layout(bank_url).line, lines or ["along", "perpendicular"])
+
+    def on_lines(matrix):                # the sensors off the counted lines read nothing
+        out = matrix.copy()
+        out[:, ~counted] = False
+        return out
+    plan = matching.plan_matching(events_url, bank_url, str(tmp_path / "m"), archive_url, s)
+    matching.run_local(plan)
+    scores = matching.read_scores(str(tmp_path / "m"))
+    ranked = matching.read_matches(str(tmp_path / "m"))
+    coords = bank.read_coordinates(bank_url)
+    events = plan.events
+    assert len(ranked) == len(events) and set(ranked["event_id"]) == set(events["event_id"])
+    assert sum(plan.unit_pairs.values()) == len(scores)      # the progress bar's total
+    assert (events["hred_class"] != "").any() and (events["hred_class"] == "").any()
+    rng = np.random.default_rng(0)
+    tol = Tolerances(s.reduction.speed_tolerance_mps, s.reduction.angle_tolerance_deg)
+    ds = bank.open_bank(bank_url)
+    labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
+              "cat17": coords["cat17"].astype(str).to_numpy()}
+    for row in events.itertuples(index=False):
+        expected = by_pandas(coords, plan.real(row), tol)
+        mine = scores[scores["event_id"] == row.event_id]
+        assert mine["hypothesis"].tolist() == expected.tolist(), row.event_id
+        e = eventstore.read_activation(events_url, row.event_id)
+        for k in rng.choice(len(mine), min(6, len(mine)), replace=False) if len(mine) else []:
+            h = int(mine["hypothesis"].iloc[k])
+            assert mine["distance"].iloc[k] == sdist(on_lines(e),
+                                                     on_lines(bank.activation(ds, h)))
+        r = ranked[ranked["event_id"] == row.event_id].iloc[0]
+        ref = rank_event(mine["hypothesis"].to_numpy(np.int64),
+                         mine["distance"].to_numpy(np.int64), labels,
+                         {t: getattr(row, f"true_{t}") for t in TASKS}, s.top_k)
+        assert r["n_hred"] == len(expected) and r["d_min"] == ref.d_min
+        assert list(r["htilde"]) == ref.htilde.tolist()
+        assert [r[f"rank_{t}"] for t in TASKS] == [ref.group_rank[t] for t in TASKS]
+        if len(mine):
+            assert r["d_min"] == mine["distance"].min()
+
+
+def test_other_settings_are_refused_then_replaced(matched_inputs, tmp_path):
+    archive_url, events_url, bank_url = matched_inputs
+    s, _ = small_settings(tmp_path)
+    out = str(tmp_path / "m")
+    matching.plan_matching(events_url, bank_url, out, archive_url, s)
+    other = s.model_copy(update={"top_k": 3})
+    with pytest.raises(matching.MatchMismatch, match="overwrite"):
+        matching.plan_matching(events_url, bank_url, out, archive_url, other)
+    plan = matching.plan_matching(events_url, bank_url, out, archive_url, other, overwrite=True)
+    assert len(plan.pending_units) == len(plan.units)
+
+
+def test_a_batch_is_read_once_and_the_bank_opened_once(matched_inputs, tmp_path,
+                                                       monkeypatch):
+    archive_url, events_url, bank_url = matched_inputs
+    s, _ = small_settings(tmp_path, bank_block_chunks=1)
+    opened, read = [], []
+    real_open, real_read = bank._open_group, eventstore.read_day_activations
+    monkeypatch.setattr(bank, "_open_group", lambda *a: opened.append(a[0]) or real_open(*a))
+    monkeypatch.setattr(eventstore, "read_day_activations",
+                        lambda url, day: read.append(day) or real_read(url, day))
+    plan = matching.plan_matching(events_url, bank_url, str(tmp_path / "m"), archive_url, s)
+    assert opened == [bank_url]
+    blocks_per_batch = pd.Series([b for b, _ in plan.units]).value_counts()
+    assert blocks_per_batch.max() > 1          # several units of one batch share its reads
+    matching._batch_matrices.cache_clear()
+    for b, k in plan.units:
+        matching.score_unit(plan, b, k)
+    days = {b: sorted(set(plan.events.loc[plan.events["batch"] == b, "day"]))
+            for b in blocks_per_batch.index}
+    assert sorted(read) == sorted(d for b in days for d in days[b])
+
+
+def reference(matched_inputs, tmp_path, settings):
+    archive_url, events_url, bank_url = matched_inputs
+    out = str(tmp_path / "reference")
+    matching.run_local(matching.plan_matching(events_url, bank_url, out, archive_url,
+                                              settings))
+    return out
+
+
+def assert_same_results(a, b):
+    pd.testing.assert_frame_equal(matching.read_scores(a), matching.read_scores(b))
+    pd.testing.assert_frame_equal(matching.read_matches(a), matching.read_matches(b))
+    names = lambda p: sorted(str(f.relative_to(p)) for f in p.rglob("*.parquet"))  # noqa: E731
+    from pathlib import Path
+    assert names(Path(a)) == names(Path(b))
+
+
+def test_flow_equals_single_process_and_resumes(prefect_api, matched_inputs, tmp_path):
+    from flows.match import run_matching
+
+    archive_url, events_url, bank_url = matched_inputs
+    s, path = small_settings(tmp_path)
+    ref = reference(matched_inputs, tmp_path, s)
+    out = str(tmp_path / "flow")
+    summary = run_matching(events=events_url, bank=bank_url, out=out, archive=archive_url,
+                           settings=path)
+    assert summary["events"] == len(matching.read_matches(ref))
+    assert_same_results(out, ref)
+    assert run_matching(events=events_url, bank=bank_url, out=out, archive=archive_url,
+                        settings=path)["scored_units"] == 0
+
+
+def _env(prefect_api):
+    return {**os.environ, "PREFECT_API_URL": prefect_api, "DO_NOT_TRACK": "1"}
+
+
+def test_killed_run_resumes_to_the_same_results(prefect_api, matched_inputs, tmp_path):
+    archive_url, events_url, bank_url = matched_inputs
+    s, path = small_settings(tmp_path, bank_block_chunks=1)
+    ref = reference(matched_inputs, tmp_path, s)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "cavebank.cli", "match", "run", "--events", events_url,
+           "--bank", bank_url, "--out", str(out), "--archive", archive_url, "--settings", path]
+    run_and_kill(cmd, _env(prefect_api), lambda: len(list(out.glob("scores/*/*.parquet"))), 4)
+    n_units = len(matching.plan_matching(events_url, bank_url, str(out), archive_url, s).units)
+    written = len(list(out.glob("scores/*/*.parquet")))
+    assert 4 <= written < n_units, "the run was not killed mid-run"
+    rerun = subprocess.run(cmd, env=_env(prefect_api), capture_output=True, text=True,
+                           timeout=300)
+    assert rerun.returncode == 0, rerun.stderr[-2000:]
+    assert_same_results(str(out), ref)
+
+
+def test_on_real_dask_processes_with_a_worker_killed(prefect_api, dask_worker_processes,
+                                                     matched_inputs, tmp_path):
+    address, workers = dask_worker_processes
+    archive_url, events_url, bank_url = matched_inputs
+    s, path = small_settings(tmp_path, bank_block_chunks=1)
+    ref = reference(matched_inputs, tmp_path, s)
+    out = tmp_path / "remote"
+    cmd = [sys.executable, "-m", "cavebank.cli", "match", "run", "--events", events_url,
+           "--bank", bank_url, "--out", str(out), "--archive", archive_url, "--settings",
+           path, "--scheduler", address]
+    proc = subprocess.Popen(cmd, env=_env(prefect_api), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 240
+    while len(list(out.glob("scores/*/*.parquet"))) < 3 and time.monotonic() < deadline \
+            and proc.poll() is None:
+        time.sleep(0.02)
+    workers[0].kill()                                     # SIGKILL, mid-run
+    n_units = len(matching.plan_matching(events_url, bank_url, str(out), archive_url, s).units)
+    assert len(list(out.glob("scores/*/*.parquet"))) < n_units, "killed too late"
+    stdout, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stdout[-3000:]
+    assert_same_results(str(out), ref)

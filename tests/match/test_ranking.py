@@ -1,0 +1,59 @@
+"""Dissimilarity groups, group ranks and the tie rule on hand-made cases."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cavebank.match.ranking import predict, rank_event
+
+LABELS = {"type": np.array(["A320", "A321", "B738", "A320", "B738", "E75L"]),
+          "cat17": np.array(["5", "5", "6", "5", "6", "2"]),
+          "arc": np.array(["C", "C", "C", "C", "C", "C"])}
+
+
+def test_groups_and_ranks_by_hand():
+    hyps = np.array([0, 1, 2, 3, 4, 5])
+    dist = np.array([7, 3, 3, 9, 5, 3])
+    r = rank_event(hyps, dist, LABELS, {"type": "A320", "cat17": "6", "arc": "D"}, top_k=4)
+    # groups: {1, 2, 5} at 3, {4} at 5, {0} at 7, {3} at 9
+    assert r.n_groups == 4 and r.d_min == 3
+    assert r.htilde.tolist() == [1, 2, 5]
+    assert r.top_hypotheses.tolist() == [1, 2, 5, 4] and r.top_distances.tolist() == [3, 3, 3, 5]
+    # A320's best hypothesis (0, at 7) lies in group 3; cat17 6 in group 1; ARC D nowhere
+    assert r.group_rank == {"type": 3, "cat17": 1, "arc": 0}
+    # H̃ holds A321, B738 and E75L once each: G_2 (hypothesis 4, B738) breaks the tie
+    assert r.predicted["type"] == "B738"
+    # cat17: 5 (A321), 6 (B738), 2 (E75L) once each in G_1; G_2 is B738's 6
+    assert r.predicted["cat17"] == "6"
+
+
+def test_unknown_truth_and_empty_hred():
+    r = rank_event(np.array([2]), np.array([4]), LABELS, {"type": "", "cat17": "", "arc": ""})
+    assert r.group_rank == {"type": -1, "cat17": -1, "arc": -1}
+    e = rank_event(np.zeros(0, np.int64), np.zeros(0, np.int64), LABELS,
+                   {"type": "A320", "cat17": "", "arc": "C"})
+    assert e.n_hred == 0 and e.d_min == -1 and e.group_rank == {"type": 0, "cat17": -1, "arc": 0}
+
+
+def test_a_tie_through_every_group_goes_to_the_smallest_label():
+    assert predict(np.array(["B", "A", "B", "A"]), np.array([1, 1, 2, 2])) == "A"
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from("ABCD"), st.integers(0, 6)), min_size=1,
+                max_size=30))
+def test_rank_and_prediction_against_a_literal_reading(items):
+    labels = np.array([c for c, _ in items])
+    dist = np.array([d for _, d in items])
+    values = sorted(set(dist.tolist()))
+    r = rank_event(np.arange(len(items)), dist,
+                   {"type": labels, "cat17": labels, "arc": labels},
+                   {"type": "A", "cat17": "A", "arc": "A"}, top_k=3)
+    a = [d for c, d in items if c == "A"]
+    assert r.group_rank["type"] == (values.index(min(a)) + 1 if a else 0)
+    assert set(r.htilde.tolist()) == {i for i, (_, d) in enumerate(items) if d == values[0]}
+
+    def key(c):      # counts in G_1, G_2, ... then the label, as the rule says
+        return [-sum(1 for x, d in items if x == c and d == v) for v in values] + [c]
+    present = sorted({c for c, d in items if d == values[0]})
+    assert r.predicted["type"] == min(present, key=key)

@@ -1,0 +1,102 @@
+"""The scoring path of Table 1 and the group ranks on small hand-made tables, with the
+expectations worked by hand."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cavebank.report import table as report
+
+CLASSES = {"type": ["A320", "B738", "Unknown"], "cat17": ["3", "5"], "arc": ["C", "D"]}
+
+
+def _table(**cols):
+    return pd.DataFrame(cols)
+
+
+def test_rows_are_weighted_precision_recall_f1_by_hand():
+    truth = _table(type=["A320", "A320", "B738", "Unknown"], cat17=["3", "3", "3", "5"],
+                   arc=["C", "C", "C", "D"])
+    answers = _table(type=["A320", "B738", "B738", "Unknown"], cat17=["3", "3", "5", "5"],
+                     arc=["C", "C", "C", "D"])
+    rows = {r["task"]: r for r in report.score("M", truth, answers, CLASSES)}
+    # type: A320 P 1/1 R 1/2 F 2/3 (support 2); B738 P 1/2 R 1 F 2/3 (1); Unknown 1 1 1 (1)
+    assert rows["type"]["precision"] == pytest.approx((2 * 1 + 0.5 + 1) / 4)
+    assert rows["type"]["recall"] == pytest.approx((2 * 0.5 + 1 + 1) / 4)
+    assert rows["type"]["f1"] == pytest.approx((2 * 2 / 3 + 2 / 3 + 1) / 4)
+    # cat17: "3" P 2/2 R 2/3 F 0.8 (support 3); "5" P 1/2 R 1 F 2/3 (1)
+    assert rows["cat17"]["f1"] == pytest.approx((3 * 0.8 + 2 / 3) / 4)
+    assert rows["arc"]["f1"] == 1.0 and rows["arc"]["scored"]
+
+
+def test_the_unknown_rule_uses_the_classifiers_classes_not_the_test_labels():
+    # C172 is not a type class: predicted, it is Unknown (and right on an Unknown event);
+    # an empty answer (H_red empty) is Unknown too
+    got = report.as_type_classes(np.array(["C172", "A320", "", "B738"]), CLASSES["type"])
+    assert got.tolist() == ["Unknown", "A320", "Unknown", "B738"]
+    truth = _table(type=["Unknown", "A320"], cat17=["3", "5"], arc=["C", "D"])
+    answers = _table(type=["C172", "A320"], cat17=["3", "5"], arc=["C", "D"])
+    rows = {r["task"]: r for r in report.score("M", truth, answers, CLASSES)}
+    assert rows["type"]["f1"] == 1.0
+    # a type class missing from the test split stays a wrong answer, never Unknown
+    answers = _table(type=["B738", "A320"], cat17=["3", "5"], arc=["C", "D"])
+    rows = {r["task"]: r for r in report.score("M", truth, answers, CLASSES)}
+    # Unknown: P 0 (nothing predicted Unknown) -> F 0; A320 F 1; B738 no support
+    assert rows["type"]["f1"] == pytest.approx(0.5)
+
+
+def test_a_task_with_one_class_is_not_scored():
+    truth = _table(type=["Unknown"] * 3, cat17=["3", "5", "5"], arc=["C", "C", "C"])
+    answers = _table(type=["Unknown"] * 3, cat17=["3", "3", "5"], arc=["C", "C", "D"])
+    rows = report.score("Random", truth, answers, {**CLASSES, "type": ["Unknown"]})
+    by = {r["task"]: r for r in rows}
+    assert not by["type"]["scored"] and math.isnan(by["type"]["f1"])
+    assert not by["arc"]["scored"]          # one class in the test split
+    assert by["cat17"]["scored"]
+    md = report.table1_markdown(report.table1(rows))
+    assert md.count(report.NOT_SCORED) == 2 and "1.000" not in md
+
+
+def test_only_the_best_value_of_a_column_is_bold():
+    rows = []
+    for name, f in (("A", 0.5), ("B", 0.7), ("C", 0.7001), ("D", 0.2)):
+        rows += [{"model": name, "task": t, "precision": f, "recall": f / 2, "f1": f}
+                 for t in ("arc", "cat17", "type")]
+    rows[0]["recall"] = 0.9                 # A's arc recall is that column's best
+    md = report.table1_markdown(report.table1(rows)).splitlines()
+    row = {line.split("|")[1].strip(): line for line in md[2:]}
+    # B and C show the same three decimals: both bold; A only for its arc recall
+    assert row["B"].count("**0.700**") == 6 and row["C"].count("**0.700**") == 6
+    assert row["B"].count("**0.350**") == 2          # not the arc recall: A's 0.900
+    assert row["A"].count("**") == 2 and "**0.900**" in row["A"]
+    assert "**" not in row["D"]
+
+
+def test_group_rank_histogram_and_share_by_hand():
+    ranks = np.array([1, 1, 2, 3, 4, 25, 0, 0, -1, -1])   # -1: truth unknown, left out
+    counts, share = report.rank_counts(ranks)
+    assert len(counts) == report.MAX_RANK + 2
+    assert counts[:4] == [2, 1, 1, 1] and sum(counts[4:report.MAX_RANK]) == 0
+    assert counts[-2] == 1 and counts[-1] == 2       # beyond 20; not in H_red
+    assert share == pytest.approx(4 / 8)
+    assert math.isnan(report.rank_counts(np.array([-1]))[1])
+
+
+def test_days_since_training_are_counted_apart():
+    import datetime as dt
+
+    d = [dt.date(2025, 1, k) for k in (1, 2, 3, 3)]
+    ident = _table(event_id=["a", "b", "c", "d"], day=d, type=["A320", "B738", "B738", "C172"],
+                   cat17=["3", "3", "3", "5"], arc=["C", "C", "C", "B"],
+                   phi_type=["A320", "B738", "A320", "C172"], phi_cat17=["3"] * 4,
+                   phi_arc=["C"] * 4)
+    ranked = _table(event_id=["a", "b", "c", "d"], true_type=["A320", "", "B738", "C172"],
+                    true_cat17=["3", "", "3", "5"], true_arc=["C", "", "C", "B"])
+    s = report.since_training(ident, ranked, dt.date(2025, 1, 2), CLASSES["type"])
+    assert s["events"] == 2 and s["days"] == 1 and s["labelled"] == 2
+    assert s["agreement_with_phi"] == {"type": 0.5, "cat17": 0.5, "arc": 0.5}
+    # the log's C172 is Unknown for the type classes, the answer C172 too: both wrong/right
+    # by the same rule as Table 1 (answer C172 is not Unknown here, so wrong)
+    assert s["f1"]["arc"] == 1.0 and s["arc_mix"] == {"C": 0.5, "B": 0.5}

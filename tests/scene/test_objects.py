@@ -1,0 +1,86 @@
+"""Objects as shapely parts, and the errors a bad catalog record gives."""
+
+import csv
+
+import pytest
+
+from cavebank.errors import CatalogError
+from cavebank.scene.objects import CATALOG, load_objects
+
+
+def test_every_catalog_type_loads(objects):
+    aircraft = [o for o in objects.values() if o.kind == "aircraft"]
+    vehicles = [o for o in objects.values() if o.kind == "vehicle"]
+    assert len(aircraft) >= 200
+    assert {v.type for v in vehicles} == {"TUG", "BUS", "CAR", "FUEL"}
+    for o in objects.values():
+        assert all(p.polygon.is_valid and p.polygon.area > 0 for p in o.parts)
+
+
+def test_a320_parts_follow_its_geometry(objects):
+    a320 = {p.name: p for p in objects["A320"].parts}
+    assert set(a320) == {"main_gear_l0", "main_gear_r0", "nose_gear", "engine_0", "engine_1"}
+    # outer tyre edges of the main gear are the FAA main gear width apart (8.96 m)
+    left, right = a320["main_gear_l0"].polygon.bounds, a320["main_gear_r0"].polygon.bounds
+    assert left[3] - right[1] == pytest.approx(8.96, abs=1e-6)
+    # the nose gear is one wheelbase (12.65 m) ahead of the main gear
+    assert a320["nose_gear"].polygon.centroid.x == pytest.approx(12.65)
+    assert a320["main_gear_l0"].moment == 2.0  # two wheels
+
+
+def test_a380_has_body_gears(objects):
+    names = [p.name for p in objects["A388"].parts]
+    assert sum(n.startswith("body_gear") for n in names) == 2
+    assert sum(n.startswith("engine") for n in names) == 4
+
+
+def _catalog_with(tmp_path, type_code, **changes):
+    src = CATALOG / "aircraft.csv"
+    with open(src, newline="") as fh:
+        reader = csv.DictReader(fh)
+        fields = list(reader.fieldnames)
+        rows = list(reader)
+    line = 2 + [r["type"] for r in rows].index(type_code)
+    for r in rows:
+        if r["type"] == type_code:
+            r.update(changes)
+    drop = [k for k, v in changes.items() if v is None]
+    fields = [f for f in fields if f not in drop]
+    out = tmp_path / "aircraft.csv"
+    with open(out, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    return out, f"line {line} ({type_code})"
+
+
+@pytest.mark.parametrize("changes,field,reason", [
+    ({"wheelbase_m": ""}, "wheelbase_m", "missing value"),
+    ({"length_m": "-3"}, "length_m", "must be positive"),
+    ({"nacelle_diameter_m": "abc"}, "nacelle_diameter_m", "not a number"),
+    ({"main_gear_width_m": "0.5"}, "main_gear_width_m", "narrower than two bogies"),
+    ({"main_gear_config": "7X"}, "main_gear_config", "unknown main gear"),
+    ({"engine_y_m": "1.0"}, "engine_y_m", "1 values for 2 engines"),
+    ({"engine_class": "Steam"}, "engine_class", "unknown engine class"),
+    ({"arc": "Z"}, "arc", "not a letter"),
+    ({"cat17": "18"}, "cat17", "not in 1..17"),
+])
+def test_bad_record_names_file_record_field(tmp_path, changes, field, reason):
+    path, record = _catalog_with(tmp_path, "A320", **changes)
+    with pytest.raises(CatalogError) as err:
+        load_objects(aircraft_csv=path)
+    assert (err.value.path, err.value.record, err.value.field) == (str(path), record, field)
+    assert reason in str(err.value)
+
+
+def test_missing_column_is_named(tmp_path):
+    path, _ = _catalog_with(tmp_path, "A320", tail_height_m=None)
+    with pytest.raises(CatalogError) as err:
+        load_objects(aircraft_csv=path)
+    assert err.value.record == "header" and err.value.field == "tail_height_m"
+
+
+def test_duplicate_type_is_refused(tmp_path):
+    path, _ = _catalog_with(tmp_path, "A320", type="A321")
+    with pytest.raises(CatalogError, match="duplicate type A321"):
+        load_objects(aircraft_csv=path)

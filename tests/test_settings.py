@@ -1,0 +1,122 @@
+"""Settings: one loader, schemas that refuse unknown keys naming the file and the key,
+and one ``base:`` inheritance, against hand-written files."""
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from cavebank.errors import CatalogError
+from cavebank.settings import (
+    CATALOG,
+    ROOT,
+    InverseSettings,
+    MatchSettings,
+    PipelineSettings,
+    TrainSettings,
+    WorldSettings,
+    inverse_settings,
+    load,
+    match_settings,
+    pipeline_settings,
+    read_yaml,
+)
+
+
+def write(path: Path, doc: dict | str) -> Path:
+    path.write_text(doc if isinstance(doc, str) else yaml.safe_dump(doc))
+    return path
+
+
+@pytest.mark.parametrize("pattern, schema", [
+    ("inverse.yaml", InverseSettings), ("match*.yaml", MatchSettings),
+    ("train.yaml", TrainSettings), ("worlds/*.yaml", WorldSettings),
+    ("pipelines/*.yaml", PipelineSettings)])
+def test_every_catalog_file_is_valid(pattern, schema):
+    files = sorted(CATALOG.glob(pattern))
+    assert files
+    for f in files:
+        load(f, schema)
+
+
+def test_base_merges_mappings_at_every_depth(tmp_path):
+    write(tmp_path / "a.yaml", {"x": 1, "m": {"p": 1, "q": {"r": 1, "s": 2}}, "l": [1, 2]})
+    write(tmp_path / "b.yaml", {"base": "a.yaml", "m": {"q": {"s": 3}}, "l": [9]})
+    write(tmp_path / "c.yaml", {"base": "b.yaml", "x": 2})
+    assert read_yaml(tmp_path / "c.yaml") == {"x": 2, "m": {"p": 1, "q": {"r": 1, "s": 3}},
+                                              "l": [9]}
+
+
+def test_probabilistic_matching_inherits_the_default():
+    base, prob = match_settings(), match_settings(CATALOG / "match-probabilistic.yaml")
+    assert prob.reduction.category == "arc" and prob.reduction.probability_mass == 0.9
+    assert prob.kernel == base.kernel and prob.lines == base.lines
+    assert prob.reduction.speed_tolerance_mps == base.reduction.speed_tolerance_mps
+
+
+def test_an_unknown_key_is_named_with_its_file(tmp_path):
+    doc = yaml.safe_load((CATALOG / "inverse.yaml").read_text())
+    doc["detection"]["lagg"] = 3
+    f = write(tmp_path / "inv.yaml", doc)
+    with pytest.raises(CatalogError) as e:
+        inverse_settings(f)
+    assert str(f) in str(e.value) and "detection.lagg" in str(e.value)
+    assert "unknown key" in str(e.value)
+
+
+def test_a_misspelt_key_in_a_based_file_is_refused_not_reported_missing(tmp_path):
+    f = write(tmp_path / "m.yaml", f"base: {CATALOG / 'match.yaml'}\n"
+                                   "reduction: {speedz_tolerance_mps: 2}\n")
+    with pytest.raises(CatalogError, match=r"reduction\.speedz_tolerance_mps.*unknown key"):
+        match_settings(f)
+
+
+@pytest.mark.parametrize("edit, key, words", [
+    ({"kernel": "fast"}, "kernel", "'runs', 'bits' or 'torch'"),
+    ({"lines": "perpendicular"}, "lines", "valid list"),
+    ({"top_k": 0}, "top_k", "greater than 0"),
+    ({"reduction": {"category": "wingspan"}}, "reduction.category", "'arc', 'cat17'"),
+    ({"reduction": {"probability_mass": 1.5}}, "reduction.probability_mass", "less than"),
+])
+def test_a_wrong_value_names_the_key_and_what_was_expected(tmp_path, edit, key, words):
+    f = write(tmp_path / "m.yaml", {"base": str(CATALOG / "match.yaml"), **edit})
+    with pytest.raises(CatalogError) as e:
+        match_settings(f)
+    assert f"record {key}," in str(e.value) and words in str(e.value)
+
+
+def test_a_missing_key_is_named(tmp_path):
+    doc = yaml.safe_load((CATALOG / "match.yaml").read_text())
+    del doc["top_k"]
+    with pytest.raises(CatalogError, match="record top_k, .*missing key"):
+        match_settings(write(tmp_path / "m.yaml", doc))
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(CatalogError, match="no such file"):
+        match_settings(tmp_path / "none.yaml")
+    with pytest.raises(CatalogError, match="must be a YAML mapping"):
+        match_settings(write(tmp_path / "list.yaml", "- 1\n- 2\n"))
+    with pytest.raises(CatalogError, match="not YAML"):
+        match_settings(write(tmp_path / "bad.yaml", "a: [1,\n"))
+    write(tmp_path / "self.yaml", "base: self.yaml\n")
+    with pytest.raises(CatalogError, match="bases itself"):
+        match_settings(tmp_path / "self.yaml")
+    f = write(tmp_path / "orphan.yaml", "base: gone.yaml\n")
+    with pytest.raises(CatalogError, match=f"{f}: record base.*no such file"):
+        match_settings(f)
+
+
+def test_pipeline_paths_are_absolute_and_bank_is_the_shared_bank():
+    c = pipeline_settings(CATALOG / "pipelines" / "check-seed.yaml")
+    assert c.shared_bank == str(ROOT / "data" / "default" / "bank.zarr") == c.bank
+    assert c.events == str(ROOT / "data" / "check-seed" / "events.zarr")
+    assert Path(c.space).is_absolute() and Path(c.space).is_file()
+    demo = pipeline_settings(CATALOG / "pipelines" / "demo.yaml")
+    assert demo.shared_bank is None and demo.bank == demo.store("bank.zarr")
+
+
+def test_settings_are_immutable():
+    s = match_settings()
+    with pytest.raises(ValueError):
+        s.top_k = 3
