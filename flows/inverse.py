@@ -12,7 +12,7 @@ from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 
 from cavebank.compute import dask_client, map_with_progress
-from cavebank.inverse import evaluation, eventstore
+from cavebank.inverse import evaluation
 from cavebank.inverse import run as inverse
 from cavebank.world import archive
 from flows.artifacts import summary_artifact
@@ -43,11 +43,11 @@ def _one_day(day, inverse_plan) -> int:
 
 @task(cache_policy=NO_CACHE)
 def evaluate(archive_url: str, events_url: str) -> dict:
-    events = eventstore.read_events(events_url)
-    log = archive.read_movements(archive_url)
-    log = log[log["t_enter"].dt.date.isin(set(events["day"]))] if len(events) else log
-    figures = evaluation.evaluate(events, log)
-    evaluation.save(figures, f"{events_url.rstrip('/')}/evaluation.json")
+    figures = evaluation.evaluate_store(events_url, archive_url)
+    if figures is None:
+        get_run_logger().info("%s holds no movement log (real readings): evaluation "
+                              "skipped", archive_url)
+        return {"evaluated": False}
     return figures
 
 

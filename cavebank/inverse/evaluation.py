@@ -11,10 +11,13 @@ movements (two objects in one event).
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
+import fsspec
 import numpy as np
 import pandas as pd
+
+from cavebank.inverse import eventstore
+from cavebank.world import archive
 
 
 def assign(events: pd.DataFrame, log: pd.DataFrame, slack_s: float = 2.0) -> pd.DataFrame:
@@ -117,11 +120,30 @@ def evaluate(events: pd.DataFrame, log: pd.DataFrame) -> dict:
     return out
 
 
-def save(figures: dict, path: str | Path) -> Path:
-    """Write the figures as JSON."""
-    p = Path(path)
-    p.write_text(json.dumps(figures, indent=2, sort_keys=True))
-    return p
+def save(figures: dict, url: str) -> str:
+    """Write the figures as JSON to a local path or any fsspec URL."""
+    with fsspec.open(url, "w") as f:
+        f.write(json.dumps(figures, indent=2, sort_keys=True))
+    return url
+
+
+def evaluate_store(events_url: str, archive_url: str) -> dict | None:
+    """Evaluate the events store against the archive's movement log, over the days the
+    events cover, and save the figures as ``EVENTS/evaluation.json``.
+
+    Returns
+    -------
+    The figures, or None when the archive holds no movement log (real readings: there is
+    nothing to evaluate against, and nothing is written).
+    """
+    log = archive.read_movements(archive_url)
+    if log.empty:
+        return None
+    events = eventstore.read_events(events_url)
+    log = log[pd.to_datetime(log["t_enter"]).dt.date.isin(set(events["day"]))]
+    figures = evaluate(events, log)
+    save(figures, f"{events_url.rstrip('/')}/evaluation.json")
+    return figures
 
 
 def text(figures: dict) -> str:

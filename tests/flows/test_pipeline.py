@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -88,6 +89,77 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space):
     assert new["events"] > 0 and new["days"] == 1
     assert len(identify.read_identification(c.identification)) == len(ident) + new["events"]
     assert "## Days since training" in Path(night["report"]).read_text()
+    real_readings_end_to_end(c, tmp_path)
+
+
+def hand_written_readings(path: Path) -> Path:
+    """One quiet quarter of an hour of the paper's field with one crossing, written here
+    in the import format from three point dipoles (a nose gear on the guiding line, two
+    main gears 3 m either side, 12 m behind) at 5 m/s, 0.8 m above the sensors, in an
+    Earth field of (19000, 1500, -44000) nT: no cavebank.world, no movement log."""
+    from cavebank.scene.field import load_layout
+
+    layout = load_layout("paper")
+    earth = np.array([19000.0, 1500.0, -44000.0])
+    m = 30.0 * earth / np.linalg.norm(earth)              # induced moments, A m^2
+    parts = np.array([[0.0, 0.0], [-12.0, 3.0], [-12.0, -3.0]])
+    t0 = pd.Timestamp("2025-07-01T10:00:00Z")
+    rows = []
+    rng = np.random.default_rng(5)
+    for j, sid in enumerate(layout.sensor_id):
+        heartbeats = np.arange(-300.0, 600.0, 60.0) + rng.uniform(0, 60)
+        near = np.arange(0.0, 60.0, 0.1)                   # 10 Hz while near
+        for t in np.sort(np.concatenate([heartbeats, near])):
+            b = earth + rng.normal(0, 3.0, 3)
+            x_nose = -120.0 + 5.0 * t                      # crosses x = 0 at t = 24 s
+            for px, py in parts:
+                r = np.array([x_nose + px - layout.xy[j, 0], py - layout.xy[j, 1], 0.8])
+                d = np.linalg.norm(r)
+                if d < 12.0:
+                    b += 100.0 * (3 * r * (m @ r) / d**2 - m) / d**3
+            rows.append((t0 + pd.Timedelta(seconds=float(t)), str(sid), *b))
+    df = pd.DataFrame(rows, columns=["time", "sensor_id", "x_nT", "y_nT", "z_nT"])
+    df = df.sort_values(["time", "sensor_id"])
+    df["time"] = df["time"].dt.strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+    df.to_csv(path, index=False)
+    return path
+
+
+def real_readings_end_to_end(c, tmp_path):
+    """Readings of a file, no movement log: import, inverse (evaluation skipped), classify
+    with the saved models, match, identify with the saved combination, report."""
+    from cavebank.inverse import eventstore
+    from cavebank.world import archive
+    from cavebank.world.ingest import import_readings
+    from flows.identify import identify_events
+    from flows.inverse import run_inverse
+    from flows.match import run_matching
+    from flows.report import write_report
+    from flows.train import classify_events
+
+    real = tmp_path / "real"
+    summary = import_readings(hand_written_readings(tmp_path / "readings.csv"),
+                              str(real / "archive"))
+    assert not summary.quarantined and summary.imported == summary.rows > 0
+    assert archive.read_movements(str(real / "archive")).empty
+    inv = run_inverse(archive=str(real / "archive"), events=str(real / "events.zarr"))
+    assert inv["evaluated"] is False
+    assert not (real / "events.zarr" / "evaluation.json").exists()
+    events = eventstore.read_events(str(real / "events.zarr"))
+    assert len(events) >= 1
+    classify_events(events=str(real / "events.zarr"), models=c.models)
+    # the results folder carries the name the combination was fitted for ("matches")
+    run_matching(events=str(real / "events.zarr"), bank=c.bank, out=str(real / "matches"),
+                 archive=str(real / "archive"), settings=c.match)
+    identify_events(events=str(real / "events.zarr"), models=c.models,
+                    matches=str(real / "matches"), out=str(real / "identification"))
+    ident = identify.read_identification(str(real / "identification"))
+    assert list(ident["event_id"]) == list(events["event_id"])
+    figures = write_report(models=c.models,
+                           identification={"CavePerception": str(real / "identification")},
+                           out=str(real / "report"))
+    since = figures["stores"]["CavePerception"]["since_training"]
+    assert since["events"] == len(events) and "f1" not in since      # nothing labels them
 
 
 def test_deployments_on_a_real_prefect_server(tmp_path, write_space):
