@@ -9,8 +9,14 @@ import os
 import sys
 from pathlib import Path
 
+from cavebank import __version__
 from cavebank.errors import CatalogError
 from cavebank.scene.objects import CATALOG
+
+
+class CommandError(RuntimeError):
+    """A command that cannot run as asked (a missing input, a bad combination of
+    arguments): one line on stderr, exit code 2."""
 
 
 def _catalog_build(args: argparse.Namespace) -> int:
@@ -49,6 +55,7 @@ def _bank_build(args: argparse.Namespace) -> int:
 def _bank_info(args: argparse.Namespace) -> int:
     from cavebank.forward.bank import open_bank
 
+    _require(args.url, "bank", "zarr.json")
     ds = open_bank(args.url, allow_partial=True)
     done = int(ds["chunk_done"].values.sum())
     print(ds)
@@ -63,13 +70,14 @@ def _bank_plot(args: argparse.Namespace) -> int:
     from cavebank.forward.bank import open_bank
     from cavebank.report.plots import plot_activations
 
+    _require(args.url, "bank", "zarr.json")
     ds = open_bank(args.url)
     indices = list(args.hypothesis)
     for t in args.type:
         match = np.flatnonzero((ds.type.values == t) & (ds.speed.values == args.speed)
                                & (ds.angle.values == 0) & (ds.direction.values == 1))
         if match.size == 0:
-            raise SystemExit(f"error: no hypothesis of type {t} at {args.speed} m/s, angle 0")
+            raise CommandError(f"no hypothesis of type {t} at {args.speed} m/s, angle 0")
         indices.append(int(match[len(match) // 2]))
     print(f"wrote {plot_activations(ds, indices, args.out)}")
     return 0
@@ -115,7 +123,7 @@ def _archive_plot(args: argparse.Namespace) -> int:
     rows = log[log.movement_id == args.movement] if args.movement else \
         log[(log.object == args.object)] if args.object else log
     if rows.empty:
-        raise SystemExit("error: no such movement in the log")
+        raise CommandError("no such movement in the log")
     print(f"wrote {plot_crossing(args.archive, rows.iloc[0].to_dict(), args.out)}")
     return 0
 
@@ -132,15 +140,11 @@ def _inverse_run(args: argparse.Namespace) -> int:
 
 
 def _inverse_evaluate(args: argparse.Namespace) -> int:
-    from cavebank.inverse import evaluation, eventstore
-    from cavebank.world import archive
+    from cavebank.inverse import evaluation
 
-    events = eventstore.read_events(args.events)
-    log = archive.read_movements(args.archive)
-    log = log[log["t_enter"].dt.date.isin(set(events["day"]))]
-    figures = evaluation.evaluate(events, log)
-    evaluation.save(figures, f"{args.events.rstrip('/')}/evaluation.json")
-    print(evaluation.text(figures))
+    figures = evaluation.evaluate_store(args.events, args.archive)
+    print(evaluation.text(figures) if figures is not None else
+          f"{args.archive} holds no movement log: nothing to evaluate against")
     return 0
 
 
@@ -154,10 +158,39 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _require(path: str | None, what: str, marker: str = "") -> None:
-    """Stop with a clear error when an input store or file is missing."""
-    if path is not None and not Path(path, marker).exists():
-        raise SystemExit(f"error: {what} {path} does not exist"
+    """Stop with a clear error when an input store or file (a path or fsspec URL) is
+    missing."""
+    if path is None:
+        return
+    import fsspec
+
+    fs, root = fsspec.core.url_to_fs(path)
+    if not fs.exists(f"{root}/{marker}" if marker else root):
+        raise CommandError(f"{what} {path} does not exist"
                          + (f" (no {marker})" if marker else ""))
+
+
+def _validate_pipeline(path: str) -> None:
+    """Read every settings file a pipeline names, before any Prefect API or Dask cluster
+    starts (a bad key stops the run here, naming the file and the key)."""
+    from cavebank.forward.hypotheses import load_space
+    from cavebank.scene.objects import load_objects
+    from cavebank.settings import (
+        inverse_settings,
+        match_settings,
+        pipeline_settings,
+        train_settings,
+    )
+    from cavebank.world.generation import load_world
+
+    c = pipeline_settings(path)
+    load_space(c.space, load_objects())
+    load_world(c.world)
+    for m in (c.match, c.probabilistic_match, c.motion_match):
+        if m is not None:
+            match_settings(m)
+    inverse_settings()
+    train_settings()
 
 
 def _match_run(args: argparse.Namespace) -> int:
@@ -167,6 +200,10 @@ def _match_run(args: argparse.Namespace) -> int:
     _require(args.bank, "bank", "zarr.json")
     _require(args.archive, "archive")
     _require(args.settings, "matching settings")
+    if args.settings:
+        from cavebank.settings import match_settings
+
+        match_settings(args.settings)
     summary = run_matching(events=args.events, bank=args.bank, out=args.out,
                            archive=args.archive, scheduler=args.scheduler,
                            overwrite=args.overwrite, settings=args.settings)
@@ -183,7 +220,7 @@ def _match_show(args: argparse.Namespace) -> int:
     if args.event:
         m = m[m["event_id"] == args.event]
         if m.empty:
-            raise SystemExit(f"error: no event {args.event} in {args.out}")
+            raise CommandError(f"no event {args.event} in {args.out}")
     cols = ["event_id", "scenario", "n_hred", "d_min", "n_htilde", "n_groups",
             "predicted_type", "true_type", "rank_type", "rank_cat17", "rank_arc"]
     print(m[cols].head(args.rows).to_string(index=False))
@@ -205,7 +242,7 @@ def _fidelity(args: argparse.Namespace) -> int:
     from cavebank.settings import match_settings
 
     if args.true_kinematics and not args.world:
-        raise SystemExit("error: --true-kinematics needs --world")
+        raise CommandError("--true-kinematics needs --world")
     _require(args.events, "events store", "zarr.json")
     _require(args.archive, "archive")
     for f in (args.space, args.geometry, args.settings, *([args.world] if args.world else [])):
@@ -238,7 +275,7 @@ def _pairs(items: list[str], option: str, what: str, marker: str) -> dict[str, s
     for item in items:
         name, sep, store = item.partition("=")
         if not sep:
-            raise SystemExit(f"error: {option} wants NAME=STORE, got {item!r}")
+            raise CommandError(f"{option} wants NAME=STORE, got {item!r}")
         if "://" not in store:
             _require(store, f"{what} of {name}", marker)
         out[name] = store
@@ -286,6 +323,7 @@ def _pipeline_run(args: argparse.Namespace) -> int:
     from flows.pipeline import pipeline
 
     _require(args.config, "pipeline configuration")
+    _validate_pipeline(args.config)
     figures = pipeline(config=args.config, scheduler=args.scheduler, overwrite=args.overwrite)
     print(Path(figures["report"]).read_text())
     print("A few identifications (CavePerception):")
@@ -305,8 +343,10 @@ def _scene_and_forward(stages: argparse._SubParsersAction) -> None:
     cat = stages.add_parser("catalog", help="object catalog: build from the FAA ACD, check")
     cat_cmd = cat.add_subparsers(dest="command", required=True)
     b = cat_cmd.add_parser("build", help="rebuild catalog/aircraft.csv from the FAA table")
-    b.add_argument("--config", default=str(CATALOG / "acd.yaml"))
-    b.add_argument("--out", default=str(CATALOG / "aircraft.csv"))
+    b.add_argument("--config", default=str(CATALOG / "acd.yaml"),
+                   help="what to take from the FAA table (default: catalog/acd.yaml)")
+    b.add_argument("--out", default=str(CATALOG / "aircraft.csv"),
+                   help="catalog CSV written (default: catalog/aircraft.csv)")
     b.set_defaults(fn=_catalog_build)
     c = cat_cmd.add_parser("check", help="validate objects, layouts and spaces")
     c.set_defaults(fn=_catalog_check)
@@ -322,14 +362,14 @@ def _scene_and_forward(stages: argparse._SubParsersAction) -> None:
                         "(a store of the same fingerprint is always resumed)")
     b.set_defaults(fn=_bank_build)
     i = bank_cmd.add_parser("info", help="summarise a bank")
-    i.add_argument("url")
+    i.add_argument("url", help="bank store (path or fsspec URL)")
     i.set_defaults(fn=_bank_info)
     g = bank_cmd.add_parser("plot", help="PNG of the field and some activation matrices")
-    g.add_argument("url")
+    g.add_argument("url", help="bank store (path or fsspec URL)")
     g.add_argument("--hypothesis", type=int, nargs="*", default=[], help="indices to show")
     g.add_argument("--type", nargs="*", default=[], help="types to show (angle 0, +x)")
     g.add_argument("--speed", type=float, default=5.0, help="speed of --type panels, m/s")
-    g.add_argument("--out", default="bank.png")
+    g.add_argument("--out", default="bank.png", help="PNG written (default: bank.png)")
     g.set_defaults(fn=_bank_plot)
 
 
@@ -348,19 +388,19 @@ def _world(stages: argparse._SubParsersAction) -> None:
     arch = stages.add_parser("archive", help="archive of readings: import, inspect")
     arch_cmd = arch.add_subparsers(dest="command", required=True)
     i = arch_cmd.add_parser("import", help="import real readings (CSV or Parquet, long format)")
-    i.add_argument("file")
-    i.add_argument("--archive", required=True)
+    i.add_argument("file", help="readings file: CSV or Parquet, time,sensor_id,x_nT,y_nT,z_nT")
+    i.add_argument("--archive", required=True, help="archive folder or fsspec URL")
     i.add_argument("--layout", default="paper", help="sensor layout of the readings")
     i.set_defaults(fn=_archive_import)
     i = arch_cmd.add_parser("info", help="days and movements of an archive")
-    i.add_argument("archive")
+    i.add_argument("archive", help="archive folder or fsspec URL")
     i.add_argument("--day", help="show the xarray view of one day (YYYY-MM-DD)")
     i.set_defaults(fn=_archive_info)
     i = arch_cmd.add_parser("plot", help="PNG of the reports during one logged movement")
-    i.add_argument("archive")
+    i.add_argument("archive", help="archive folder or fsspec URL")
     i.add_argument("--movement", help="movement id (default: the first)")
     i.add_argument("--object", help="the first movement of this type instead")
-    i.add_argument("--out", default="crossing.png")
+    i.add_argument("--out", default="crossing.png", help="PNG written (default: crossing.png)")
     i.set_defaults(fn=_archive_plot)
 
 
@@ -369,27 +409,27 @@ def _inverse_and_classify(stages: argparse._SubParsersAction) -> None:
     inv = stages.add_parser("inverse", help="inverse modeling: events of the archive")
     inv_cmd = inv.add_subparsers(dest="command", required=True)
     i = inv_cmd.add_parser("run", help="detect the events of every archive day, evaluate")
-    i.add_argument("--archive", required=True)
+    i.add_argument("--archive", required=True, help="archive of readings")
     i.add_argument("--events", required=True, help="events store (Zarr)")
     _scheduler_option(i)
     i.add_argument("--overwrite", action="store_true",
                    help="replace an events store made with other settings or an older version")
     i.set_defaults(fn=_inverse_run)
     i = inv_cmd.add_parser("evaluate", help="evaluate events against the movement log")
-    i.add_argument("--archive", required=True)
-    i.add_argument("--events", required=True)
+    i.add_argument("--archive", required=True, help="archive with its movement log")
+    i.add_argument("--events", required=True, help="events store (Zarr)")
     i.set_defaults(fn=_inverse_evaluate)
 
     tr = stages.add_parser("train", help="classifiers of events: Random, RF, XGBoost, "
                                          "Transformer; Table 1")
-    tr.add_argument("--events", required=True)
+    tr.add_argument("--events", required=True, help="events store (Zarr)")
     tr.add_argument("--archive", required=True, help="for the movement log (labels)")
     tr.add_argument("--out", required=True, help="folder for models and Table 1")
     tr.add_argument("--device", default="cpu", help="torch device of the Transformer")
     tr.set_defaults(fn=_train)
 
     cl = stages.add_parser("classify", help="classify events with saved models (new days)")
-    cl.add_argument("--events", required=True)
+    cl.add_argument("--events", required=True, help="events store (Zarr)")
     cl.add_argument("--models", required=True, help="folder written by cavebank train")
     cl.set_defaults(fn=_classify)
 
@@ -487,14 +527,23 @@ def _match(stages: argparse._SubParsersAction) -> None:
     i = ma_cmd.add_parser("show", help="print ranked events")
     i.add_argument("--out", required=True, help="results store (folder)")
     i.add_argument("--event", help="one event id")
-    i.add_argument("--rows", type=int, default=20)
+    i.add_argument("--rows", type=int, default=20, help="rows printed (default: 20)")
     i.set_defaults(fn=_match_show)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr, exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {self.prog}: {message}\n")
 
 
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cavebank`` command."""
-    p = argparse.ArgumentParser(prog="cavebank", description=__doc__)
-    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    p = _Parser(prog="cavebank", description=__doc__)
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="log at INFO level, and show the traceback of an error")
+    p.add_argument("--version", action="version", version=f"cavebank {__version__}")
     stages = p.add_subparsers(dest="stage", required=True, metavar="STAGE")
     _scene_and_forward(stages)
     _world(stages)
@@ -524,7 +573,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.fn(args)
     except (CatalogError, BankMismatch, BankIncomplete, ArchiveMismatch, ImportRefused,
             EventStoreMismatch, ModelMismatch, MatchMismatch, UnknownClass,
-            OutdatedStore) as err:
+            OutdatedStore, CommandError) as err:
+        if args.verbose:
+            raise
         print(f"error: {err}", file=sys.stderr)
         return 2
 

@@ -1,11 +1,17 @@
 """The cavebank command: every stage answers --help, missing inputs are named."""
 
+import argparse
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+import yaml
 
+import cavebank
 from cavebank.cli import main, parser
+from cavebank.settings import CATALOG
 
 STAGES = [["catalog", "build"], ["catalog", "check"], ["bank", "build"], ["bank", "info"],
           ["bank", "plot"], ["world", "generate"], ["archive", "import"], ["archive", "info"],
@@ -46,8 +52,68 @@ def test_the_parser_knows_every_stage():
      "models folder /no/models does not exist (no labels.parquet)"),
     (["pipeline", "run", "--config", "/no/pipeline.yaml"],
      "pipeline configuration /no/pipeline.yaml does not exist"),
+    (["bank", "info", "/no/bank.zarr"], "bank /no/bank.zarr does not exist"),
+    (["bank", "plot", "/no/bank.zarr"], "bank /no/bank.zarr does not exist"),
 ])
 def test_missing_inputs_are_named(argv, named, tmp_path):
-    r = subprocess.run([sys.executable, "-m", "cavebank.cli", *argv], capture_output=True,
-                       text=True, cwd=tmp_path, timeout=120)
-    assert r.returncode != 0 and named in r.stderr
+    r = run(argv, tmp_path)
+    assert r.returncode == 2 and named in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def run(argv, cwd, *options):
+    return subprocess.run([sys.executable, "-m", "cavebank.cli", *options, *argv],
+                          capture_output=True, text=True, cwd=cwd, timeout=120,
+                          env={**os.environ, "PREFECT_HOME": str(cwd / "prefect"),
+                               "DO_NOT_TRACK": "1"})
+
+
+def bad_pipeline(tmp_path, world_edit: str = "", match_edit: str = "") -> Path:
+    """A pipeline whose world or matching settings hold the given lines."""
+    world = tmp_path / "world.yaml"
+    world.write_text(f"base: {CATALOG / 'worlds' / 'demo.yaml'}\n{world_edit}")
+    match = tmp_path / "match.yaml"
+    match.write_text(f"base: {CATALOG / 'match.yaml'}\n{match_edit}")
+    cfg = tmp_path / "pipeline.yaml"
+    cfg.write_text(yaml.safe_dump({
+        "name": "bad", "space": str(CATALOG / "spaces" / "demo.yaml"), "world": str(world),
+        "data": str(tmp_path / "d"), "match": str(match),
+        "probabilistic_match": str(CATALOG / "match-probabilistic.yaml")}))
+    return cfg
+
+
+@pytest.mark.parametrize("world_edit, match_edit, named", [
+    ("traffic: {speedz_mps: 3}\n", "", "world.yaml: record traffic.speedz_mps, field "
+     "'speedz_mps': unknown key"),
+    ("days: many\n", "", "world.yaml: record days, field 'days': Input should be a valid "
+     "integer"),
+    ("", "kernel: fast\n", "match.yaml: record kernel, field 'kernel': Input should be "),
+    ("", "top_k: -1\n", "match.yaml: record top_k, field 'top_k': Input should be greater"),
+])
+def test_bad_settings_stop_the_pipeline_before_anything_starts(tmp_path, world_edit,
+                                                              match_edit, named):
+    r = run(["pipeline", "run", "--config", str(bad_pipeline(tmp_path, world_edit,
+                                                             match_edit))], tmp_path)
+    assert r.returncode == 2 and named in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and "prefect" not in r.stderr.lower()
+    assert not (tmp_path / "d").exists()                 # nothing was written
+
+
+def test_verbose_shows_the_traceback_and_version_is_printed(tmp_path):
+    r = run(["bank", "info", "/no/bank.zarr"], tmp_path, "-v")
+    assert r.returncode != 0 and "Traceback" in r.stderr
+    v = run([], tmp_path, "--version")
+    assert v.returncode == 0 and v.stdout.strip() == f"cavebank {cavebank.__version__}"
+
+
+def test_every_argument_has_help():
+    def walk(p):
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for sub in a.choices.values():
+                    yield from walk(sub)
+            elif a.dest not in ("help", "version"):
+                yield p.prog, a
+    missing = [f"{prog} {'/'.join(a.option_strings) or a.dest}" for prog, a in walk(parser())
+               if not a.help]
+    assert not missing, missing
