@@ -320,8 +320,10 @@ def _identify(args: argparse.Namespace) -> int:
 
 
 def _pipeline_run(args: argparse.Namespace) -> int:
+    from cavebank.settings import resolve
     from flows.pipeline import pipeline
 
+    args.config = str(resolve(args.config))
     _require(args.config, "pipeline configuration")
     _validate_pipeline(args.config)
     figures = pipeline(config=args.config, scheduler=args.scheduler, overwrite=args.overwrite)

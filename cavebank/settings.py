@@ -19,8 +19,21 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from cavebank.errors import CatalogError
 
-ROOT = Path(__file__).resolve().parent.parent
-CATALOG = ROOT / "catalog"
+_HERE = Path(__file__).resolve().parent
+
+
+def _find_catalog() -> Path:
+    """catalog/: the repository's (a checkout, an editable install), else the copy a
+    wheel installs inside the package (``cavebank/catalog``)."""
+    for folder in (_HERE.parent / "catalog", _HERE / "catalog"):
+        if (folder / "aircraft.csv").is_file():
+            return folder
+    raise RuntimeError(f"no catalog beside or inside {_HERE}: reinstall cavebank")
+
+
+CATALOG = _find_catalog()
+ROOT = CATALOG.parent          # the repository, or the installed package
+CHECKOUT = ROOT == _HERE.parent
 TASKS = ("arc", "cat17", "type")   # the paper's three classification tasks, in its order
 
 Positive = Annotated[float, Field(gt=0)]
@@ -262,8 +275,9 @@ class WorldSettings(Schema):
 
 class PipelineSettings(Schema):
     """``catalog/pipelines/NAME.yaml``: which space, world and matching settings, and the
-    folder of the run's stores. Paths are made absolute on load (relative ones from the
-    repository root).
+    folder of the run's stores. Paths are made absolute on load: ``catalog/...`` from the
+    catalog's folder, other relative paths from the repository root (an installed
+    package: from the working directory).
 
     Attributes
     ----------
@@ -294,7 +308,10 @@ class PipelineSettings(Schema):
                      "motion_match", "shared_bank")
     @classmethod
     def _absolute(cls, p: str | None) -> str | None:
-        return None if p is None else str(p if Path(p).is_absolute() else ROOT / p)
+        if p is None or Path(p).is_absolute():
+            return p
+        base = ROOT if CHECKOUT or Path(p).parts[0] == "catalog" else Path.cwd()
+        return str(base / p)
 
     def store(self, name: str) -> str:
         """Path of one store of the run."""
@@ -350,6 +367,17 @@ class PipelineSettings(Schema):
 S = TypeVar("S", bound=Schema)
 
 
+def resolve(path: str | Path) -> Path:
+    """A settings file as named (from the working directory), else, for a relative
+    ``catalog/...`` path that is not there, the catalog's own (an installed package run
+    from any directory)."""
+    p = Path(path)
+    if not p.exists() and not p.is_absolute() and p.parts and p.parts[0] == "catalog" \
+            and (ROOT / p).exists():
+        return ROOT / p
+    return p
+
+
 def _merge(base: dict, over: dict) -> dict:
     out = dict(base)
     for k, v in over.items():
@@ -367,7 +395,7 @@ def read_yaml(path: str | Path) -> dict:
     CatalogError
         If a file of the chain is missing, not YAML, not a mapping, or bases itself.
     """
-    path = Path(path)
+    path = resolve(path)
     chain: list[Path] = []
     raw: dict = {}
     while True:

@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from cavebank import settings
 from cavebank.errors import CatalogError
 from cavebank.settings import (
     CATALOG,
@@ -20,6 +21,7 @@ from cavebank.settings import (
     match_settings,
     pipeline_settings,
     read_yaml,
+    resolve,
 )
 
 
@@ -120,3 +122,28 @@ def test_settings_are_immutable():
     s = match_settings()
     with pytest.raises(ValueError):
         s.top_k = 3
+
+
+def test_catalog_paths_resolve_from_any_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert resolve("catalog/match.yaml") == CATALOG / "match.yaml"
+    assert resolve("mine.yaml") == Path("mine.yaml")          # others as named
+    assert match_settings("catalog/match.yaml") == match_settings()
+    # an installed package (no checkout): the data folder is the working directory's
+    monkeypatch.setattr(settings, "CHECKOUT", False)
+    c = pipeline_settings("catalog/pipelines/demo.yaml")
+    assert c.data == str(tmp_path / "data" / "demo")
+    assert c.space == str(ROOT / "catalog" / "spaces" / "demo.yaml")
+
+
+def test_the_wheel_carries_every_package_and_the_catalog():
+    import tomllib
+
+    doc = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    packages = {str(p.parent.relative_to(ROOT)).replace("/", ".")
+                for p in (ROOT / "cavebank").rglob("__init__.py")} | {"flows"}
+    assert set(doc["packages"]) == packages | {"cavebank.catalog"}
+    assert doc["package-dir"]["cavebank.catalog"] == "catalog"
+    patterns = doc["package-data"]["cavebank.catalog"]
+    files = [f.relative_to(CATALOG) for f in CATALOG.rglob("*") if f.is_file()]
+    assert all(any(f.match(p) for p in patterns) for f in files), files

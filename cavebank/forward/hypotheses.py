@@ -18,6 +18,7 @@ import yaml
 
 from cavebank.errors import CatalogError
 from cavebank.scene.objects import ObjectType
+from cavebank.settings import resolve
 
 _REQUIRED = ("name", "layout", "objects", "directions", "speeds_mps", "angles_deg",
              "offsets_m", "start_position_m", "detection_range_m", "dt_s")
@@ -184,7 +185,7 @@ def load_space(path: str | Path, objects: dict[str, ObjectType]) -> HypothesisSp
     """
     p = str(path)
     try:
-        raw = yaml.safe_load(Path(path).read_text())
+        raw = yaml.safe_load(resolve(path).read_text())
     except yaml.YAMLError as err:
         raise CatalogError(p, "-", "-", f"not valid YAML: {err}") from None
     if not isinstance(raw, dict):

@@ -10,8 +10,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from cavebank.errors import CatalogError
+from cavebank.settings import CATALOG
 
-LAYOUTS = Path(__file__).resolve().parents[2] / "catalog" / "layouts"
+LAYOUTS = CATALOG / "layouts"
 _COLUMNS = ("sensor_id", "x_m", "y_m", "line")
 
 

@@ -19,8 +19,8 @@ from shapely import Polygon, box
 
 from cavebank.errors import CatalogError
 from cavebank.scene.acd import AIRCRAFT_COLUMNS, parse_gear_config
+from cavebank.settings import CATALOG
 
-CATALOG = Path(__file__).resolve().parents[2] / "catalog"
 VEHICLE_ARC = "-"   # ground vehicles have no Aerodrome Reference Code
 VEHICLE_CAT17 = 0   # and sit outside the 17 aircraft categories
 
