@@ -565,6 +565,7 @@ def main(argv: list[str] | None = None) -> int:
     from cavebank.classify.models import ModelMismatch
     from cavebank.forward.bank import BankIncomplete, BankMismatch
     from cavebank.inverse.eventstore import EventStoreMismatch
+    from cavebank.lock import FolderBusy
     from cavebank.match.matching import MatchMismatch
     from cavebank.match.reduction import UnknownClass
     from cavebank.versioning import OutdatedStore
@@ -575,7 +576,7 @@ def main(argv: list[str] | None = None) -> int:
         return args.fn(args)
     except (CatalogError, BankMismatch, BankIncomplete, ArchiveMismatch, ImportRefused,
             EventStoreMismatch, ModelMismatch, MatchMismatch, UnknownClass,
-            OutdatedStore, CommandError) as err:
+            OutdatedStore, CommandError, FolderBusy) as err:
         if args.verbose:
             raise
         print(f"error: {err}", file=sys.stderr)

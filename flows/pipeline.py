@@ -9,6 +9,7 @@ import time
 
 from prefect import flow, get_run_logger
 
+from cavebank.lock import data_lock
 from cavebank.settings import PipelineSettings, pipeline_settings
 from flows.bank import build_bank
 from flows.history import generate_history
@@ -71,12 +72,14 @@ def pipeline(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None 
     logger = get_run_logger()
     t0 = time.perf_counter()
     c = pipeline_settings(config)
-    build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=overwrite)
-    generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
-                     overwrite=overwrite)
-    run_inverse(archive=c.archive, events=c.events, scheduler=scheduler, overwrite=overwrite)
-    train_models(events=c.events, archive=c.archive, out=c.models)
-    figures = match_identify_report(c, scheduler, overwrite, refit=True)
+    with data_lock(c.data, "pipeline"):
+        build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=overwrite)
+        generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
+                         overwrite=overwrite)
+        run_inverse(archive=c.archive, events=c.events, scheduler=scheduler,
+                    overwrite=overwrite)
+        train_models(events=c.events, archive=c.archive, out=c.models)
+        figures = match_identify_report(c, scheduler, overwrite, refit=True)
     figures["wall_s"] = round(time.perf_counter() - t0, 1)
     logger.info("pipeline %s done in %.0f s; report: %s", c.name, figures["wall_s"],
                 figures["report"])

@@ -21,6 +21,7 @@ from prefect import flow, get_run_logger, serve
 
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import load_space
+from cavebank.lock import data_lock
 from cavebank.prefect_server import prefect_server
 from cavebank.scene.objects import load_objects
 from cavebank.settings import pipeline_settings
@@ -47,19 +48,20 @@ def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None =
     own)."""
     c = pipeline_settings(config)
     logger = get_run_logger()
-    if c.inbox:
-        for f in sorted(Path(c.inbox).glob("*")):
-            if f.suffix.lower() in (".csv", ".parquet"):
-                logger.info("%s", import_readings(f, c.archive).text())
-    else:
-        last = max(archive.days(c.archive), default=None) if archive.exists(c.archive) \
-            else None
-        through = last + dt.timedelta(days=1) if last else None
-        generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
-                         through=through)
-    run_inverse(archive=c.archive, events=c.events, scheduler=scheduler)
-    classify_events(events=c.events, models=c.models)
-    return match_identify_report(c, scheduler, overwrite=False, refit=False)
+    with data_lock(c.data, "nightly"):
+        if c.inbox:
+            for f in sorted(Path(c.inbox).glob("*")):
+                if f.suffix.lower() in (".csv", ".parquet"):
+                    logger.info("%s", import_readings(f, c.archive).text())
+        else:
+            last = max(archive.days(c.archive), default=None) if archive.exists(c.archive) \
+                else None
+            through = last + dt.timedelta(days=1) if last else None
+            generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
+                             through=through)
+        run_inverse(archive=c.archive, events=c.events, scheduler=scheduler)
+        classify_events(events=c.events, models=c.models)
+        return match_identify_report(c, scheduler, overwrite=False, refit=False)
 
 
 @flow(name="weekly")
@@ -68,30 +70,33 @@ def weekly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = 
     whose classes changed are redone), refit the combination, identify and update the
     reports."""
     c = pipeline_settings(config)
-    train_models(events=c.events, archive=c.archive, out=c.models)
-    return match_identify_report(c, scheduler, overwrite=False, refit=True)
+    with data_lock(c.data, "weekly"):
+        train_models(events=c.events, archive=c.archive, out=c.models)
+        return match_identify_report(c, scheduler, overwrite=False, refit=True)
 
 
 @flow(name="bank-refresh")
 def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
                  scheduler: str | None = None) -> dict:
-    """Rebuild the bank when its catalog, space or forward version changed (its fingerprint differs
-    from the one the catalog gives now); then rematch and report when there is something
-    to match. Returns whether it rebuilt."""
+    """Rebuild the bank when its catalog, space or forward version changed (its
+    fingerprint differs from the one the catalog gives now); then rematch and report when
+    there is something to match. Returns whether it rebuilt. Each of the three flows holds
+    the data folder's lock for its run (:mod:`cavebank.lock`)."""
     c = pipeline_settings(config)
-    objects = load_objects()
-    wanted = bank.plan_bank(load_space(c.space, objects), objects, space_file=c.space)
-    try:
-        current = bank.read_fingerprint(c.bank)
-    except (FileNotFoundError, zarr.errors.GroupNotFoundError, KeyError):
-        current = None
-    if current == wanted.fingerprint and not bank.pending_chunks(c.bank):
-        get_run_logger().info("bank %s is up to date", c.bank)
-        return {"rebuilt": False}
-    build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=True)
-    if Path(c.models).exists() and Path(c.events).exists():
-        match_identify_report(c, scheduler, overwrite=True, refit=True)
-    return {"rebuilt": True}
+    with data_lock(c.data, "bank-refresh"):
+        objects = load_objects()
+        wanted = bank.plan_bank(load_space(c.space, objects), objects, space_file=c.space)
+        try:
+            current = bank.read_fingerprint(c.bank)
+        except (FileNotFoundError, zarr.errors.GroupNotFoundError, KeyError):
+            current = None
+        if current == wanted.fingerprint and not bank.pending_chunks(c.bank):
+            get_run_logger().info("bank %s is up to date", c.bank)
+            return {"rebuilt": False}
+        build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=True)
+        if Path(c.models).exists() and Path(c.events).exists():
+            match_identify_report(c, scheduler, overwrite=True, refit=True)
+        return {"rebuilt": True}
 
 
 def deployments(config: str) -> list:

@@ -1,0 +1,79 @@
+"""The data-folder lock: one pipeline run writes a data folder at a time.
+
+Two runs of the flows that write a pipeline's stores (the pipeline, the nightly, the
+weekly, the bank refresh) on one data folder would interleave their writes: a bank
+refresh replaces a results store that a nightly is matching into. Each takes the folder's
+lock file (``DATA/.cavebank.lock``, created exclusively, holding the process id, host,
+flow and start time) for its whole run; a second run refuses, naming the holder. A lock
+whose process is gone (a killed run, on this host) is taken over, so a killed run never
+blocks the rerun that resumes it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import json
+import os
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+
+LOCK = ".cavebank.lock"
+
+
+class FolderBusy(RuntimeError):
+    """The data folder is being written by another run."""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def data_lock(folder: str | Path, flow: str) -> Iterator[Path]:
+    """Hold ``folder``'s lock while the block runs.
+
+    Raises
+    ------
+    FolderBusy
+        If a live process (or one on another host) holds it, naming it.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK
+    me = {"pid": os.getpid(), "host": socket.gethostname(), "flow": flow,
+          "since": dt.datetime.now(dt.UTC).isoformat(timespec="seconds")}
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                held = json.loads(path.read_text() or "{}")
+            except (OSError, ValueError):
+                held = {}
+            if held.get("host") == me["host"] and not _alive(int(held.get("pid", -1))):
+                path.unlink(missing_ok=True)            # its run was killed: take over
+                continue
+            raise FolderBusy(
+                f"{folder} is being written by {held.get('flow', 'another run')} (pid "
+                f"{held.get('pid', '?')} on {held.get('host', '?')}, since "
+                f"{held.get('since', '?')}); wait for it, or remove {path} if that run "
+                "is gone") from None
+        with os.fdopen(fd, "w") as f:
+            f.write(json.dumps(me))
+        break
+    else:
+        raise FolderBusy(f"{path}: could not take the lock")
+    try:
+        yield path
+    finally:
+        with contextlib.suppress(OSError, ValueError):
+            if json.loads(path.read_text()).get("pid") == me["pid"]:
+                path.unlink()
