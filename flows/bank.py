@@ -17,22 +17,23 @@ from cavebank.compute import dask_client, map_with_progress
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import load_space
 from cavebank.scene.objects import load_objects
+from flows.retries import RETRIES
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def plan(space_file: str) -> bank.BankPlan:
     objects = load_objects()
     space = load_space(space_file, objects)
     return bank.plan_bank(space, objects, space_file=space_file)
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def prepare_store(out: str, bank_plan: bank.BankPlan, overwrite: bool) -> list[int]:
     bank.create_store(out, bank_plan, overwrite=overwrite)
     return bank.pending_chunks(out)
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def simulate_chunks(out: str, bank_plan: bank.BankPlan, pending: list[int],
                     scheduler: str | None) -> int:
     if not pending:

@@ -16,15 +16,16 @@ from prefect.cache_policies import NO_CACHE
 
 from cavebank.compute import dask_client, map_with_progress
 from cavebank.world import history
+from flows.retries import RETRIES
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def plan(world_file: str, archive: str, overwrite: bool,
          through: dt.date | None) -> history.HistoryPlan:
     return history.plan_history(world_file, archive, overwrite, through)
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def generate_days(history_plan: history.HistoryPlan, scheduler: str | None) -> int:
     if not history_plan.pending:
         return 0

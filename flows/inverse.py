@@ -16,14 +16,15 @@ from cavebank.inverse import evaluation
 from cavebank.inverse import run as inverse
 from cavebank.world import archive
 from flows.artifacts import summary_artifact
+from flows.retries import RETRIES
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def plan(archive_url: str, events_url: str, overwrite: bool) -> inverse.InversePlan:
     return inverse.plan_inverse(archive_url, events_url, overwrite)
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def detect_days(inverse_plan: inverse.InversePlan, scheduler: str | None) -> int:
     if not inverse_plan.pending:
         return 0
@@ -41,7 +42,7 @@ def _one_day(day, inverse_plan) -> int:
     return 1
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def evaluate(archive_url: str, events_url: str) -> dict:
     figures = evaluation.evaluate_store(events_url, archive_url)
     if figures is None:

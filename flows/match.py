@@ -17,9 +17,10 @@ from cavebank.compute import dask_client, map_with_progress
 from cavebank.match import matching
 from cavebank.settings import TASKS, match_settings
 from flows.artifacts import summary_artifact
+from flows.retries import RETRIES
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def plan(events: str, bank: str, out: str, archive: str | None, settings: str | None,
          overwrite: bool) -> matching.MatchPlan:
     return matching.plan_matching(events, bank, out, archive,
@@ -35,7 +36,7 @@ def _batch(batch: str, match_plan: matching.MatchPlan) -> int:
     return matching.rank_batch(match_plan, batch)
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def score_and_rank(match_plan: matching.MatchPlan, scheduler: str | None) -> int:
     if not match_plan.pending_units and not match_plan.pending_batches:
         return 0
@@ -52,7 +53,7 @@ def score_and_rank(match_plan: matching.MatchPlan, scheduler: str | None) -> int
     return len(match_plan.pending_units)
 
 
-@task(cache_policy=NO_CACHE)
+@task(cache_policy=NO_CACHE, **RETRIES)
 def summarise(out: str) -> dict:
     m = matching.read_matches(out)
     summary = {"events": len(m), "mean_hred": float(m["n_hred"].mean()) if len(m) else 0.0}
