@@ -74,7 +74,7 @@ def _trim(held: np.ndarray, level: np.ndarray, signalled: np.ndarray,
     if rows.size == 0:
         return np.zeros((0, held.shape[1] * (1 + len(levels_nT))), dtype=bool)
     span = slice(rows[0], rows[-1] + 1)
-    return thermometer(held[span], level[span], levels_nT)
+    return thermometer(held[span], level[span], levels_nT) if levels_nT else held[span]
 
 
 def _deviation(a: float, n: np.ndarray) -> float:
@@ -154,7 +154,9 @@ def _activations(signal, eps, a, deadband, sd, lag, threshold, influence, held, 
                 signalled[k0] = True
                 for k in range(k0, k1):
                     held[k, j] = True
-                    level[k, j] = y[i]
+                if level.shape[0]:                  # only when levels are asked for
+                    for k in range(k0, k1):
+                        level[k, j] = y[i]
 
 
 def emulate(signal: np.ndarray, eps: np.ndarray, m: ReportingModel,
@@ -163,7 +165,8 @@ def emulate(signal: np.ndarray, eps: np.ndarray, m: ReportingModel,
     :func:`emulate_literal`)."""
     n_steps, n_sensors = signal.shape
     held = np.zeros((n_steps, n_sensors), dtype=bool)
-    level = np.zeros((n_steps, n_sensors))
+    # the held deviations cost a float per cell: only for a thermometer-coded matrix
+    level = np.zeros((n_steps, n_sensors) if levels_nT else (0, n_sensors))
     signalled = np.zeros(n_steps, dtype=bool)
     _activations(np.ascontiguousarray(signal, dtype=np.float64), eps, float(m.nT_per_unit),
                  float(m.deadband_nT), float(m.noise_nT), int(m.lag), float(m.threshold),
