@@ -14,9 +14,17 @@ def deviation(xyz: np.ndarray, baseline: np.ndarray) -> np.ndarray:
     return np.linalg.norm(xyz - baseline, axis=1)
 
 
-def day_deviation(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sensors: int
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """|s^t| of every reading of a day against its sensor's baseline reading.
+def _by_sensor(sensor: np.ndarray, n_sensors: int) -> list[np.ndarray]:
+    """Each sensor's reading indices, in time order (the day's order kept)."""
+    order = np.argsort(sensor, kind="stable")
+    bounds = np.searchsorted(sensor[order], np.arange(n_sensors + 1))
+    return [order[bounds[j]:bounds[j + 1]] for j in range(n_sensors)]
+
+
+def day_deviation(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sensors: int,
+                  groups: list[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """|s^t| of every reading of a day against its sensor's baseline reading
+    (``groups``: the readings of each sensor, if already found).
 
     Returns
     -------
@@ -27,10 +35,7 @@ def day_deviation(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_se
     """
     dev = np.zeros(time_ns.size)
     baseline = np.zeros((n_sensors, 3))
-    order = np.argsort(sensor, kind="stable")
-    bounds = np.searchsorted(sensor[order], np.arange(n_sensors + 1))
-    for j in range(n_sensors):
-        idx = order[bounds[j]:bounds[j + 1]]
+    for j, idx in enumerate(groups if groups is not None else _by_sensor(sensor, n_sensors)):
         if idx.size:
             baseline[j] = np.median(xyz[idx], axis=0)
             dev[idx] = deviation(xyz[idx], baseline[j])
@@ -54,12 +59,10 @@ def activated_readings(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray,
     deviation, baseline : np.ndarray
         :func:`day_deviation`.
     """
-    dev, baseline = day_deviation(time_ns, sensor, xyz, n_sensors)
+    groups = _by_sensor(sensor, n_sensors)
+    dev, baseline = day_deviation(time_ns, sensor, xyz, n_sensors, groups)
     active = np.zeros(time_ns.size, dtype=bool)
-    order = np.argsort(sensor, kind="stable")           # time order kept within a sensor
-    bounds = np.searchsorted(sensor[order], np.arange(n_sensors + 1))
-    for j in range(n_sensors):
-        idx = order[bounds[j]:bounds[j + 1]]
+    for idx in groups:
         if idx.size:
             # |s^t| >= tau(s^t): only deviations above the band activate
             active[idx] = smoothed_zscore(dev[idx], s.lag, s.threshold, s.influence) > 0
