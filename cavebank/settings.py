@@ -212,33 +212,72 @@ class Traffic(Schema):
     unknown_label_share: Share
 
 
-class TyreWidth(Schema):
-    intercept: Positive
-    per_gear_width: NonNegative
-
-
 class Magnetics(Schema):
     """The world's magnetic objects (:mod:`cavebank.world.generation`), nT and A m^2."""
 
     earth_field_nT: tuple[float, float, float]
     wheel_moment_Am2: NonNegative
-    nose_wheel_moment_Am2: NonNegative
+    reference_tyre_diameter_m: Positive
     engine_moment_Am2_2m: NonNegative
     fuselage_moment_Am2_per_m: NonNegative
     fuselage_height_m: Positive
     vehicle_chassis_Am2_per_m: NonNegative
-    wheel_height_m: Positive
     airframe_variation_sd: NonNegative
     permanent_share: NonNegative
+
+
+class TyreWidth(Schema):
+    intercept: Positive
+    per_gear_width: NonNegative
+
+
+class GeometryRules(Schema):
+    """``model: rules``: every type's gear from fixed rules of its gear width."""
+
     tyre_width_m: TyreWidth
     dual_spacing_per_tyre_width: Positive
     axle_spacing_per_tyre_width: Positive
+    bogie_length_per_tyre_width: Positive
+    body_gear_lateral_per_gear_width: NonNegative
+    nose_tyre_width_fraction: Positive
+    nose_wheel_share: NonNegative
+    wheel_height_m: Positive
+
+
+class GeometryDrawn(Schema):
+    """``model: drawn``: each type's gear and engines drawn once per (seed, type) about
+    its catalog record (:mod:`cavebank.world.geometry`)."""
+
+    main_gear_load_share: Range
+    nose_load_share: Range
+    deflection_of_section_height: Range
+    dual_spacing_per_diameter: Range
+    axle_spacing_per_diameter: Range
+    leg_gap_m: Range
+    body_gear_lateral_per_gear_width: Range
+    body_gear_aft_per_bogie_length: Range
+    unbraked_wheel_share: Range
+    table_rounding_ft: NonNegative
+    engine_shift_sd_m: NonNegative
+    engine_lateral_sd: NonNegative
+    engine_height_sd: NonNegative
+    min_nacelle_clearance_m: NonNegative
+    type_moment_sd: NonNegative
+
+
+class Geometry(Schema):
+    """The world's geometry of each type: drawn about the catalog, or by rules."""
+
+    model: Literal["drawn", "rules"]
+    drawn: GeometryDrawn
+    rules: GeometryRules
 
 
 class Sensors(Schema):
     """The world's sensors: burial, sampling, reporting, errors and radio."""
 
     burial_depth_m: Positive
+    burial_depth_sd_m: NonNegative
     sample_hz: Positive
     quiet_step_s: Positive
     near_m: Positive
@@ -268,6 +307,7 @@ class WorldSettings(Schema):
     seed: int
     traffic: Traffic
     magnetics: Magnetics
+    geometry: Geometry
     sensors: Sensors
 
 

@@ -8,8 +8,11 @@ and record its digest::
 
     .venv/bin/python -m tests.test_golden --record
 
-The fixed input: day 0 of the demo world, the demo space's bank, the inverse settings
-of ``catalog/inverse.yaml`` and small classifiers fitted on that day's events. Floats
+The fixed input: day 0 of the demo world (for the stages after the world, with the rule
+geometry of the world's ``geometry.rules`` and every sensor at the nominal depth, so
+that a change of the world's geometry is the world's alone), the demo space's bank, the
+inverse settings of ``catalog/inverse.yaml`` and small classifiers fitted on that day's
+events. Floats
 are rounded before they are hashed (the order of floating-point sums is the code's own,
 so equal code gives equal bits; the rounding keeps a digest from hanging on the last
 bit of a library's BLAS).
@@ -17,6 +20,7 @@ bit of a library's BLAS).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import sys
@@ -76,6 +80,9 @@ def outputs() -> dict[str, str]:
     readings, log = generate_day(world, objects, layout, 0)
     out = {"world": digest(readings.time, readings.sensor.astype(np.int64), readings.xyz,
                            log.to_csv(index=False, float_format="%.6g"))}
+    fixed = dataclasses.replace(world, geometry={**world.geometry, "model": "rules"},
+                                sensors={**world.sensors, "burial_depth_sd_m": 0.0})
+    readings, _ = generate_day(fixed, objects, layout, 0)
 
     plan = plan_bank(load_space(CATALOG / "spaces" / "demo.yaml", objects), objects)
     chunks = [simulate_chunk(plan, c) for c in range(plan.n_chunks)]

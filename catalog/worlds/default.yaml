@@ -38,21 +38,51 @@ magnetics:
   # Earth's field at the sensors, nT: x along the guiding line, y left, z up
   # (about 48 µT total, 66 deg inclination: central Europe, IGRF-13 at 50 N).
   earth_field_nT: [19000, 1500, -44000]
-  wheel_moment_Am2: 6.0      # induced moment of a main wheel with brake and axle
-  nose_wheel_moment_Am2: 3.0
+  # induced moment of a braked main wheel (brake, axle and wheel steel) with a tyre of
+  # the reference diameter (an A320's 46 in); scales with (D / D_ref)^3
+  wheel_moment_Am2: 6.0
+  reference_tyre_diameter_m: 1.17
   engine_moment_Am2_2m: 60.0 # an engine 2 m in diameter; scales with (D / 2 m)^3
   fuselage_moment_Am2_per_m: 0.4   # seat rails, fittings: small, along the belly
   fuselage_height_m: 1.5
   vehicle_chassis_Am2_per_m: 6.0   # a steel chassis is strongly magnetic
-  wheel_height_m: 0.5
   airframe_variation_sd: 0.25      # log-normal spread of each airframe's moments
   permanent_share: 0.3             # permanent moment, random direction, vs induced
-  tyre_width_m: {intercept: 0.18, per_gear_width: 0.025}
-  dual_spacing_per_tyre_width: 2.2
-  axle_spacing_per_tyre_width: 3.2
+
+geometry:
+  # The world's own geometry of each type (cavebank.world.geometry, which cites every
+  # range): drawn once per (seed, type) about the catalog record, or by fixed rules.
+  model: drawn
+  drawn:
+    main_gear_load_share: [0.88, 0.95]     # of the maximum take-off mass
+    nose_load_share: [0.06, 0.12]
+    deflection_of_section_height: [0.30, 0.35]
+    dual_spacing_per_diameter: [0.75, 1.10]
+    axle_spacing_per_diameter: [1.05, 1.45]
+    leg_gap_m: [0.3, 1.0]                  # between the bogies of two wing legs
+    body_gear_lateral_per_gear_width: [0.12, 0.25]
+    body_gear_aft_per_bogie_length: [0.6, 1.4]
+    unbraked_wheel_share: [0.3, 0.6]       # a nose wheel's moment vs a braked wheel's
+    table_rounding_ft: 0.1                 # the FAA table's resolution
+    engine_shift_sd_m: 0.5
+    engine_lateral_sd: 0.05
+    engine_height_sd: 0.12
+    min_nacelle_clearance_m: 0.3
+    type_moment_sd: 0.3                    # brakes, axles, engine steel of a type
+  # model: rules (the geometry of the forward model's kind, for the sweep's "off")
+  rules:
+    tyre_width_m: {intercept: 0.18, per_gear_width: 0.025}
+    dual_spacing_per_tyre_width: 2.2
+    axle_spacing_per_tyre_width: 3.2
+    bogie_length_per_tyre_width: 2.6
+    body_gear_lateral_per_gear_width: 0.2
+    nose_tyre_width_fraction: 0.75
+    nose_wheel_share: 0.5
+    wheel_height_m: 0.5
 
 sensors:
   burial_depth_m: 0.3
+  burial_depth_sd_m: 0.02    # each sensor's own depth: a core-drilled hole's tolerance
   sample_hz: 10              # internal sampling while something is near
   quiet_step_s: 5.0          # internal sampling when nothing is near
   near_m: 12.0               # an object is near within this distance of a sensor

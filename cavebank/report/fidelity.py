@@ -67,11 +67,13 @@ def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
     return ev.iloc[pick].reset_index(drop=True), mv.iloc[pick].reset_index(drop=True)
 
 
-def _ideal_sensors(n_sensors: int) -> world.SensorErrors:
-    """Sensors without errors: unit gain, no offset, rotation or drift, phase 0."""
+def _ideal_sensors(n_sensors: int, depth_m: float) -> world.SensorErrors:
+    """Sensors without errors: unit gain, no offset, rotation or drift, phase 0, all at
+    the nominal burial depth ``depth_m``."""
     return world.SensorErrors(np.ones((n_sensors, 3)), np.zeros((n_sensors, 3)),
                               np.broadcast_to(np.eye(3), (n_sensors, 3, 3)).copy(),
-                              np.zeros((n_sensors, 3)), np.zeros(n_sensors))
+                              np.zeros((n_sensors, 3)), np.zeros(n_sensors),
+                              np.full(n_sensors, depth_m))
 
 
 def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Motion,
@@ -101,12 +103,13 @@ def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Mo
                          f"sensor model's time step {model.dt} s")
     mag = {**w.magnetics, "airframe_variation_sd": 0.0, "permanent_share": 0.0}
     mean_world = dataclasses.replace(w, magnetics=mag)
-    pos, induced, permanent = world.dipoles(obj, mag, np.random.default_rng(0))
+    pos, induced, permanent = world.dipoles(obj, mean_world, np.random.default_rng(0))
     m = Movement("reference", 1000.0, obj.type, None, motion.direction, motion.speed, 0.0,
                  None, 0.0, motion.angle, motion.offset, True) if movement is None \
         else dataclasses.replace(movement, object_type=obj.type, towed_by=None)
     _, field, _, _ = world.movement_field(m, pos, induced, permanent, layout, mean_world,
-                                           _ideal_sensors(layout.n_sensors))
+                                           _ideal_sensors(layout.n_sensors,
+                                                          w.sensors["burial_depth_m"]))
     rm = dataclasses.replace(model.reporting, nT_per_unit=1.0, noise_nT=0.0)
     sig = np.linalg.norm(field, axis=2)
     return emulation.emulate(sig, emulation.noise(np.random.default_rng(0), *sig.shape, rm),

@@ -26,13 +26,14 @@ from cavebank.errors import CatalogError
 log = logging.getLogger(__name__)
 
 FT = 0.3048  # metres per international foot
+LB = 0.45359237  # kilograms per avoirdupois pound
 
 #: The columns of ``catalog/aircraft.csv``, in order.
 AIRCRAFT_COLUMNS = [
     "type", "manufacturer", "model", "engine_class", "n_engines", "engine_mount",
     "wingspan_m", "length_m", "tail_height_m", "wheelbase_m", "cockpit_to_main_gear_m",
     "main_gear_width_m", "main_gear_config", "engine_x_m", "engine_y_m", "engine_z_m",
-    "nacelle_diameter_m", "nacelle_length_m", "ifr_operations", "arc", "cat17",
+    "nacelle_diameter_m", "nacelle_length_m", "mtow_kg", "ifr_operations", "arc", "cat17",
 ]
 
 _REQUIRED_FT = {
@@ -255,7 +256,8 @@ def build_aircraft_catalog(config_path: Path) -> list[dict]:
             record = f"line {lineno} ({code})"
             spans = [float(v) for v in (row["Wingspan_ft_without_winglets_sharklets"],
                                         row["Wingspan_ft_with_winglets_sharklets"]) if v.strip()]
-            if not spans or not (row["Main_Gear_Config"].strip() and row["Num_Engines"].strip()):
+            if not spans or not (row["Main_Gear_Config"].strip() and row["Num_Engines"].strip()
+                                 and row["MTOW_lb"].strip()):
                 log.info("skip %s: incomplete geometry", record)
                 continue
             try:
@@ -268,6 +270,7 @@ def build_aircraft_catalog(config_path: Path) -> list[dict]:
                 model=row["Model_FAA"].strip(), engine_class=row["Physical_Class_Engine"],
                 n_engines=int(row["Num_Engines"]), wingspan_m=max(spans) * FT,
                 main_gear_config=row["Main_Gear_Config"].strip(),
+                mtow_kg=round(float(row["MTOW_lb"]) * LB),
                 ifr_operations=int(float(row["Total_IFR_Operations_2021_2022"] or 0)),
             )
             parse_gear_config(rec["main_gear_config"])

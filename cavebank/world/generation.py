@@ -24,15 +24,15 @@ import numpy as np
 import pandas as pd
 
 from cavebank import versioning
-from cavebank.scene.acd import parse_gear_config
 from cavebank.scene.field import Layout
 from cavebank.scene.objects import CATALOG, ObjectType
 from cavebank.settings import WorldSettings, load
 from cavebank.world import VERSION
+from cavebank.world.geometry import TYRES, type_geometry
 from cavebank.world.traffic import UNKNOWN_TYPE, Movement, schedule_day
 
 MU0_4PI_NT = 100.0  # mu0 / 4 pi in nT m^3 / (A m^2)
-_SECTIONS = ("traffic", "magnetics", "sensors")
+_SECTIONS = ("traffic", "magnetics", "geometry", "sensors")
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class World:
     start_date : datetime.date
     days : int
     seed : int
-    traffic, magnetics, sensors : dict
+    traffic, magnetics, geometry, sensors : dict
         The knobs of each model.
     path : str
         The file it was read from.
@@ -58,6 +58,7 @@ class World:
     seed: int
     traffic: dict
     magnetics: dict
+    geometry: dict
     sensors: dict
     path: str
 
@@ -72,7 +73,7 @@ class World:
         doc = {k: getattr(self, k) for k in ("name", "layout", "seed", *_SECTIONS)}
         doc["start_date"] = self.start_date.isoformat()
         catalog = hashlib.sha256(b"".join(f.read_bytes() for f in (
-            CATALOG / "aircraft.csv", CATALOG / "vehicles.csv"))).hexdigest()
+            CATALOG / "aircraft.csv", CATALOG / "vehicles.csv", TYRES))).hexdigest()
         return versioning.fingerprint("world", VERSION, doc, {"catalog": catalog})
 
 
@@ -88,7 +89,8 @@ def load_world(path: str | Path) -> World:
     """
     w = load(path, WorldSettings)
     return World(w.name, w.layout, w.start_date, w.days, w.seed, w.traffic.model_dump(),
-                 w.magnetics.model_dump(), w.sensors.model_dump(), str(path))
+                 w.magnetics.model_dump(), w.geometry.model_dump(), w.sensors.model_dump(),
+                 str(path))
 
 
 # --- sensors ---------------------------------------------------------------------------
@@ -104,6 +106,7 @@ class SensorErrors:
     rotation : (S, 3, 3) field frame to sensor frame
     drift : (S, 3) nT per kelvin
     phase : (S,) s, the sensor's sampling phase
+    depth : (S,) m, the sensor's own burial depth
     """
 
     gain: np.ndarray
@@ -111,6 +114,7 @@ class SensorErrors:
     rotation: np.ndarray
     drift: np.ndarray
     phase: np.ndarray
+    depth: np.ndarray
 
 
 def _rotation(angles: np.ndarray) -> np.ndarray:
@@ -125,7 +129,9 @@ def _rotation(angles: np.ndarray) -> np.ndarray:
 
 
 def sensor_errors(world: World, n_sensors: int) -> SensorErrors:
-    """Draw every sensor's gain, offset, orientation, drift and phase from the world seed."""
+    """Draw every sensor's gain, offset, orientation, drift, phase and burial depth from
+    the world seed (the depth is the nominal one plus a construction tolerance, at least
+    5 cm)."""
     c = world.sensors
     rng = np.random.default_rng([world.seed, 0])
     lo, hi = c["drift_nT_per_K"]
@@ -136,7 +142,9 @@ def sensor_errors(world: World, n_sensors: int) -> SensorErrors:
         offset=rng.normal(0.0, c["offset_sd_nT"], (n_sensors, 3)),
         rotation=_rotation(np.radians(rng.normal(0.0, c["orientation_sd_deg"], (n_sensors, 3)))),
         drift=direction * rng.uniform(lo, hi, (n_sensors, 1)),
-        phase=rng.uniform(0.0, 1.0 / c["sample_hz"], n_sensors))
+        phase=rng.uniform(0.0, 1.0 / c["sample_hz"], n_sensors),
+        depth=np.maximum(c["burial_depth_m"] + rng.normal(0.0, c["burial_depth_sd_m"], n_sensors),
+                         0.05))
 
 
 def to_sensor_frame(field_nT: np.ndarray, errors: SensorErrors) -> np.ndarray:
@@ -174,13 +182,11 @@ def dipole_field(r: np.ndarray, m: np.ndarray) -> np.ndarray:
     return MU0_4PI_NT * (3.0 * np.sum(m * rhat, axis=-1, keepdims=True) * rhat - m) / d ** 3
 
 
-def _f(rec: dict, key: str) -> float:
-    return float(rec[key])
-
-
-def dipoles(obj: ObjectType, mag: dict, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray,
-                                                                             np.ndarray]:
-    """One airframe's dipoles in the body frame (x forward of the main gear, y left, z up).
+def dipoles(obj: ObjectType, world: World, rng: np.random.Generator
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One airframe's dipoles in the body frame (x forward of the main gear, y left, z up):
+    the wheels and engines of its type's world geometry (:mod:`.geometry`), the fuselage
+    (or a vehicle's chassis) as a line of dipoles, and this airframe's own spread.
 
     Returns
     -------
@@ -188,59 +194,22 @@ def dipoles(obj: ObjectType, mag: dict, rng: np.random.Generator) -> tuple[np.nd
     induced : (D,) A m^2, magnitude of the moment induced along the Earth's field
     permanent : (D, 3) A m^2, body-frame permanent moment (turns with the heading)
     """
-    rec = obj.record
-    w = _f(rec, "main_gear_width_m")
-    tw = mag["tyre_width_m"]["intercept"] + mag["tyre_width_m"]["per_gear_width"] * w
-    ds, axs = mag["dual_spacing_per_tyre_width"] * tw, mag["axle_spacing_per_tyre_width"] * tw
-    zw = mag["wheel_height_m"]
-    pos: list[tuple[float, float, float]] = []
-    mom: list[float] = []
-    groups = parse_gear_config(rec["main_gear_config"])
-    wing = groups[0]
-
-    def bogie(x0: float, y_outer: float, side: int, g, moment: float) -> None:
-        for a in range(g.n_axles):
-            for j in range(g.wheels_per_axle):
-                x = x0 + (a - (g.n_axles - 1) / 2) * axs
-                pos.append((x, side * (y_outer - tw / 2 - j * ds), zw))
-                mom.append(moment)
-
-    bl = (wing.n_axles - 1) * axs + 2.6 * tw
-    for leg in range(wing.count):
-        for side in (1, -1):
-            bogie((leg - (wing.count - 1) / 2) * (bl + tw), w / 2, side, wing,
-                  mag["wheel_moment_Am2"])
-    for g in groups[1:]:
-        width = (g.wheels_per_axle - 1) * ds + tw
-        sides = [(0.0 + width / 2, 1)] if g.count == 1 else [(0.2 * w + width / 2, 1),
-                                                              (0.2 * w + width / 2, -1)]
-        for y_outer, side in sides:
-            bogie(-bl, y_outer, side, g, mag["wheel_moment_Am2"])
-    x_nose = _f(rec, "wheelbase_m")
+    mag, rec = world.magnetics, obj.record
+    g = type_geometry(obj, world.geometry, mag, world.seed)
+    z_wheel = float(g.wheels[:, 2].max())
     if obj.kind == "vehicle":
-        for side in (1, -1):
-            pos.append((x_nose, side * (w / 2 - tw / 2), zw))
-            mom.append(mag["wheel_moment_Am2"])
-        per_m, z_body = mag["vehicle_chassis_Am2_per_m"], zw + 0.3
+        per_m, z_body = mag["vehicle_chassis_Am2_per_m"], z_wheel + 0.3
     else:
-        n_nose = 2 if 2 * wing.count * wing.n_axles * wing.wheels_per_axle > 2 else 1
-        for j in range(n_nose):
-            pos.append((x_nose, (j - (n_nose - 1) / 2) * ds * 0.75, zw))
-            mom.append(mag["nose_wheel_moment_Am2"])
         per_m, z_body = mag["fuselage_moment_Am2_per_m"], mag["fuselage_height_m"]
-    front = _f(rec, "cockpit_to_main_gear_m")
-    rear = front - _f(rec, "length_m")
+    front = float(rec["cockpit_to_main_gear_m"])
+    rear = front - float(rec["length_m"])
     n_body = max(2, int(round((front - rear) / 2.0)))
-    for x in np.linspace(rear, front, n_body):
-        pos.append((float(x), 0.0, z_body))
-        mom.append(per_m * (front - rear) / n_body)
-    eng_m = mag["engine_moment_Am2_2m"] * (_f(rec, "nacelle_diameter_m") / 2.0) ** 3
-    for x, y, z in zip(*(map(float, rec[k].split(";")) for k in ("engine_x_m", "engine_y_m",
-                                                                  "engine_z_m")), strict=True):
-        pos.append((x, y, z))
-        mom.append(eng_m)
-    position = np.array(pos)
-    induced = np.array(mom) * math.exp(rng.normal(0.0, mag["airframe_variation_sd"]))
+    body = np.column_stack([np.linspace(rear, front, n_body), np.zeros(n_body),
+                            np.full(n_body, z_body)])
+    position = np.vstack([g.wheels, body, g.engines])
+    moment = np.concatenate([g.wheel_moment, np.full(n_body, per_m * (front - rear) / n_body),
+                             g.engine_moment])
+    induced = moment * math.exp(rng.normal(0.0, mag["airframe_variation_sd"]))
     induced *= np.exp(rng.normal(0.0, mag["airframe_variation_sd"] / 2, len(induced)))
     perm_dir = rng.normal(size=(len(induced), 3))
     perm_dir /= np.linalg.norm(perm_dir, axis=1, keepdims=True)
@@ -321,9 +290,9 @@ class DayReadings:
 
 def _object_dipoles(m: Movement, objects: dict[str, ObjectType], world: World,
                     rng: np.random.Generator) -> tuple[np.ndarray, ...]:
-    pos, ind, perm = dipoles(objects[m.object_type], world.magnetics, rng)
+    pos, ind, perm = dipoles(objects[m.object_type], world, rng)
     if m.towed_by:
-        tug_pos, tug_ind, tug_perm = dipoles(objects[m.towed_by], world.magnetics, rng)
+        tug_pos, tug_ind, tug_perm = dipoles(objects[m.towed_by], world, rng)
         ahead = float(objects[m.object_type].record["wheelbase_m"]) + world.traffic["tow_bar_m"]
         pos = np.vstack([pos, tug_pos + np.array([ahead, 0.0, 0.0])])
         ind, perm = np.concatenate([ind, tug_ind]), np.vstack([perm, tug_perm])
@@ -366,7 +335,6 @@ def movement_field(m: Movement, pos: np.ndarray, induced: np.ndarray, permanent:
     b_hat = b_earth / np.linalg.norm(b_earth)
     rot = np.array([[e[0], n[0], 0.0], [e[1], n[1], 0.0], [0.0, 0.0, 1.0]])
     moments = induced[:, None] * b_hat[None, :] + permanent @ rot.T           # (D, 3)
-    depth = c["burial_depth_m"]
     ks, ss, ds = [], [], []
     for s in range(layout.n_sensors):
         near = np.abs(w_s[s] - pos[:, 1]) <= reach
@@ -390,7 +358,7 @@ def movement_field(m: Movement, pos: np.ndarray, induced: np.ndarray, permanent:
     k, s, d = np.concatenate(ks), np.concatenate(ss), np.concatenate(ds)
     along = s_at[k, s] + pos[d, 0]
     dipole_xy = np.array([0.0, m.offset]) + along[:, None] * e + pos[d, 1][:, None] * n
-    r = np.column_stack([layout.xy[s] - dipole_xy, -depth - pos[d, 2]])
+    r = np.column_stack([layout.xy[s] - dipole_xy, -errors.depth[s] - pos[d, 2]])
     b = dipole_field(r, moments[d])
     flat = k * layout.n_sensors + s
     for axis in range(3):

@@ -102,7 +102,8 @@ def test_world_simulation_is_the_world_physics_literally(objects, type_, motion)
     got = world_simulation(w, objects[type_], layout,
                            Motion(direction, speed, angle, offset, space.start_position), model)
     mag = {**w.magnetics, "airframe_variation_sd": 0.0, "permanent_share": 0.0}
-    pos, induced, _ = world.dipoles(objects[type_], mag, np.random.default_rng(5))
+    pos, induced, _ = world.dipoles(objects[type_], dataclasses.replace(w, magnetics=mag),
+                                    np.random.default_rng(5))
     b = np.asarray(mag["earth_field_nT"], float)
     moments = induced[:, None] * (b / np.linalg.norm(b))[None, :]
     reach = np.cbrt(2 * world.MU0_4PI_NT * induced / 5.0)       # the world's 5 nT cutoff
