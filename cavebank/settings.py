@@ -198,6 +198,9 @@ class Traffic(Schema):
     towed_share: Share
     tow_bar_m: Positive
     rare_type_floor_operations: NonNegative
+    aircraft_engine_classes: Annotated[list[Literal["Jet", "Turboprop"]], Field(min_length=1)]
+    arc_share: dict[Literal["A", "B", "C", "D", "E", "F"], Share] | None
+    type_share: dict[str, Share]
     speed_mps: SpeedLaw
     towed_speed_mps: Range
     vehicle_speed_mps: Range

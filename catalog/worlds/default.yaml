@@ -21,6 +21,9 @@ traffic:
   # Type frequencies follow the catalog's US IFR operations (heavily skewed); every
   # type weighs at least this many operations, so rare types do occur.
   rare_type_floor_operations: 300
+  aircraft_engine_classes: [Jet, Turboprop]
+  arc_share: null            # letter -> share; null: as the prior has them
+  type_share: {}             # type -> share (a hub carrier's fleet); {}: none fixed
   speed_mps: {median: 5.0, sigma: 0.35, min: 1.5, max: 12.0}   # lognormal, at the field
   towed_speed_mps: [1.0, 3.0]
   vehicle_speed_mps: [3.0, 10.0]

@@ -24,12 +24,13 @@ import numpy as np
 import pandas as pd
 
 from cavebank import versioning
+from cavebank.errors import CatalogError
 from cavebank.scene.field import Layout
-from cavebank.scene.objects import CATALOG, ObjectType
+from cavebank.scene.objects import CATALOG, ObjectType, load_objects
 from cavebank.settings import WorldSettings, load
 from cavebank.world import VERSION
 from cavebank.world.geometry import TYRES, type_geometry
-from cavebank.world.traffic import UNKNOWN_TYPE, Movement, schedule_day
+from cavebank.world.traffic import UNKNOWN_TYPE, Movement, schedule_day, type_weights
 
 MU0_4PI_NT = 100.0  # mu0 / 4 pi in nT m^3 / (A m^2)
 _SECTIONS = ("traffic", "magnetics", "geometry", "sensors")
@@ -88,6 +89,11 @@ def load_world(path: str | Path) -> World:
         Naming the file and the key that is unknown, missing or wrong.
     """
     w = load(path, WorldSettings)
+    try:
+        type_weights(load_objects(), w.traffic.model_dump())
+    except ValueError as err:
+        key, _, reason = str(err).partition(": ")
+        raise CatalogError(str(path), "traffic", key, reason) from None
     return World(w.name, w.layout, w.start_date, w.days, w.seed, w.traffic.model_dump(),
                  w.magnetics.model_dump(), w.geometry.model_dump(), w.sensors.model_dump(),
                  str(path))

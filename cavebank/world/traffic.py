@@ -61,11 +61,55 @@ class Movement:
     label_known: bool
 
 
-def type_weights(objects: dict[str, ObjectType], floor: float) -> tuple[list[str], np.ndarray]:
-    """Aircraft types and their sampling probabilities from the IFR-operations prior."""
-    types = [t for t, o in objects.items() if o.kind == "aircraft"]
-    w = np.array([max(objects[t].ifr_operations, floor) for t in types], dtype=float)
-    return types, w / w.sum()
+def type_weights(objects: dict[str, ObjectType], cfg: dict) -> tuple[list[str], np.ndarray]:
+    """Aircraft types and their sampling probabilities.
+
+    The prior is each type's US IFR operations, at least ``rare_type_floor_operations``,
+    over the types of ``aircraft_engine_classes``. ``arc_share`` (letter -> share) fixes
+    the share of each ARC letter; types of other letters do not occur. ``type_share``
+    (type -> share) fixes the share of single types, such as a hub carrier's fleet. Both
+    take their mass from the prior of their letter; the rest of a letter's share is
+    spread by the prior.
+
+    Raises
+    ------
+    ValueError
+        Naming the key: shares that do not sum to 1, an unknown or excluded type, or
+        fixed types that take more than their letter's share.
+    """
+    types = [t for t, o in objects.items() if o.kind == "aircraft"
+             and o.record["engine_class"] in cfg["aircraft_engine_classes"]]
+    prior = {t: float(max(objects[t].ifr_operations, cfg["rare_type_floor_operations"]))
+             for t in types}
+    fixed = cfg["type_share"]
+    for t in fixed:
+        if t not in prior:
+            raise ValueError(f"type_share: {t} is not an aircraft of aircraft_engine_classes")
+    letters = cfg["arc_share"]
+    if letters is None:
+        total = sum(prior.values())
+        letters = {}
+        for t, w in prior.items():
+            letters[objects[t].arc] = letters.get(objects[t].arc, 0.0) + w / total
+    elif abs(sum(letters.values()) - 1.0) > 1e-6:
+        raise ValueError(f"arc_share: the shares sum to {sum(letters.values()):g}, not 1")
+    probs: dict[str, float] = {}
+    for letter, share in letters.items():
+        own = [t for t in types if objects[t].arc == letter]
+        free = [t for t in own if t not in fixed]
+        rest = share - sum(fixed.get(t, 0.0) for t in own)
+        if rest < -1e-9 or (rest > 1e-9 and not free):
+            raise ValueError(f"type_share: the fixed types of ARC {letter} take "
+                             f"{share - rest:g}, its share is {share:g}")
+        mass = sum(prior[t] for t in free)
+        probs.update({t: fixed[t] for t in own if t in fixed})
+        probs.update({t: rest * prior[t] / mass for t in free})
+    for t in fixed:
+        if t not in probs:
+            raise ValueError(f"type_share: {t} is of ARC {objects[t].arc}, not in arc_share")
+    kept = [t for t in types if probs.get(t, 0.0) > 0]
+    w = np.array([probs[t] for t in kept])
+    return kept, w / w.sum()
 
 
 def _clipped_normal(rng: np.random.Generator, sd: float, limit: float) -> float:
@@ -102,7 +146,7 @@ def schedule_day(cfg: dict, objects: dict[str, ObjectType], day_index: int, week
     which = rng.choice(len(banks), size=n, p=banks[:, 1] / banks[:, 1].sum())
     hours = np.clip(rng.normal(banks[which, 0], banks[which, 2]), 0.05, 23.9)
     times = np.sort(hours * 3600.0)
-    types, probs = type_weights(objects, cfg["rare_type_floor_operations"])
+    types, probs = type_weights(objects, cfg)
     vehicles = list(cfg["vehicles"])
     vprobs = np.array([cfg["vehicles"][v] for v in vehicles], dtype=float)
     sp = cfg["speed_mps"]
