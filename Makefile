@@ -9,7 +9,8 @@ export PREFECT_SERVER_ANALYTICS_ENABLED := false
 # second pipeline beside it) that is too short
 export PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS ?= 120
 
-.PHONY: run serve test bank bench bench-world two-year check-worlds catalog lint clean
+.PHONY: run serve test bank bench bench-world two-year check-worlds paper-apron sweep catalog \
+	lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -64,6 +65,16 @@ two-year: $(STAMP)
 check-worlds: $(STAMP)
 	for w in seed noisy mix; do $(BIN)/cavebank pipeline run \
 	    --config catalog/pipelines/check-$$w.yaml || exit 1; done
+
+## paper-apron: the whole pipeline on the paper's traffic condition (two years, ARC C-E
+## jets, the paper's majority shares), on the default bank of make two-year
+paper-apron: $(STAMP)
+	$(BIN)/cavebank pipeline run --config catalog/pipelines/paper-apron.yaml
+
+## sweep: robustness curves, one knob at a time around the default world (90-day worlds
+## on the default bank of make two-year); sweep.csv and PNGs in data/sweeps/default
+sweep: $(STAMP)
+	$(BIN)/cavebank sweep --config catalog/sweeps/default.yaml
 
 ## catalog: rebuild catalog/aircraft.csv from the FAA Aircraft Characteristics Database
 catalog: $(STAMP)

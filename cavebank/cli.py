@@ -334,6 +334,23 @@ def _pipeline_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep_run(args: argparse.Namespace) -> int:
+    from cavebank.report.sweep import points, write_point
+    from cavebank.settings import resolve, sweep_settings
+    from flows.sweep import sweep
+
+    args.config = str(resolve(args.config))
+    _require(args.config, "sweep configuration")
+    s = sweep_settings(args.config)
+    for p in points(s):     # every point's settings validated before any flow starts
+        _validate_pipeline(str(write_point(s, p, args.config)))
+    out = sweep(config=args.config, scheduler=args.scheduler, overwrite=args.overwrite)
+    print(f"sweep of {len(out['points'])} points done in {out['wall_s']:.0f} s: {out['csv']}")
+    for png in out["pngs"]:
+        print(f"  {png}")
+    return 0
+
+
 def _scheduler_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", default=os.environ.get("CAVEBANK_DASK_SCHEDULER"),
                    help="Dask scheduler address (default: $CAVEBANK_DASK_SCHEDULER, "
@@ -472,14 +489,25 @@ def _pipeline(stages: argparse._SubParsersAction) -> None:
     """Subcommands of the whole pipeline."""
     pl = stages.add_parser("pipeline", help="every stage, end to end (Algorithm 1)")
     pl_cmd = pl.add_subparsers(dest="command", required=True)
-    i = pl_cmd.add_parser("run", help="bank, history, inverse, train, match, combination, "
-                          "identify, report")
-    i.add_argument("--config", default="catalog/pipelines/demo.yaml",
-                   help="pipeline YAML (default: catalog/pipelines/demo.yaml)")
-    _scheduler_option(i)
-    i.add_argument("--overwrite", action="store_true",
+    _run_options(pl_cmd.add_parser("run", help="bank, history, inverse, train, match, "
+                                   "combination, identify, report"),
+                 "pipeline", "catalog/pipelines/demo.yaml", _pipeline_run)
+
+
+def _sweep(stages: argparse._SubParsersAction) -> None:
+    """The robustness sweep."""
+    _run_options(stages.add_parser("sweep", help="the whole pipeline over a grid of world "
+                                   "difficulty knobs: a CSV and PNG curves"),
+                 "sweep", "catalog/sweeps/default.yaml", _sweep_run)
+
+
+def _run_options(p: argparse.ArgumentParser, what: str, config: str, fn) -> None:
+    """--config, --scheduler and --overwrite of a command that runs a flow."""
+    p.add_argument("--config", default=config, help=f"{what} YAML (default: %(default)s)")
+    _scheduler_option(p)
+    p.add_argument("--overwrite", action="store_true",
                    help="replace stores made with other settings or an older version")
-    i.set_defaults(fn=_pipeline_run)
+    p.set_defaults(fn=fn)
 
 
 def _fidelity_command(stages: argparse._SubParsersAction) -> None:
@@ -552,6 +580,7 @@ def parser() -> argparse.ArgumentParser:
     _inverse_and_classify(stages)
     _identify_and_report(stages)
     _pipeline(stages)
+    _sweep(stages)
     _fidelity_command(stages)
     _match(stages)
     return p

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Annotated, Literal, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from cavebank.errors import CatalogError
 
@@ -284,7 +284,7 @@ class Sensors(Schema):
     sample_hz: Positive
     quiet_step_s: Positive
     near_m: Positive
-    deadband_nT: Positive
+    deadband_nT: NonNegative
     heartbeat_s: Positive
     noise_nT: NonNegative
     gain_sd: NonNegative
@@ -316,6 +316,16 @@ class WorldSettings(Schema):
 
 # --- pipelines (catalog/pipelines/*.yaml) ----------------------------------------------
 
+def _absolute(p: str | None) -> str | None:
+    """A settings path made absolute: ``catalog/...`` from the catalog's folder, other
+    relative paths from the repository root (an installed package: from the working
+    directory)."""
+    if p is None or Path(p).is_absolute():
+        return p
+    base = ROOT if CHECKOUT or Path(p).parts[0] == "catalog" else Path.cwd()
+    return str(base / p)
+
+
 class PipelineSettings(Schema):
     """``catalog/pipelines/NAME.yaml``: which space, world and matching settings, and the
     folder of the run's stores. Paths are made absolute on load: ``catalog/...`` from the
@@ -324,8 +334,9 @@ class PipelineSettings(Schema):
 
     Attributes
     ----------
-    space, world, match, probabilistic_match : hypothesis space, world and matching
-        settings files
+    space, world, match : hypothesis space, world and matching settings files
+    probabilistic_match : matching settings of the probabilistic H_red (a CavePerception
+        row of its own); None: not run
     data : the stores' folder: ``bank.zarr``, ``archive``, ``events.zarr``, ``models``,
         ``matches``, ``matches-probabilistic``, ``matches-motion``, ``identification``,
         ``identification-probabilistic``, ``identification-motion``, ``report``
@@ -342,19 +353,13 @@ class PipelineSettings(Schema):
     world: str
     data: str
     match: str
-    probabilistic_match: str
+    probabilistic_match: str | None = None
     inbox: str | None = None
     motion_match: str | None = None
     shared_bank: str | None = Field(None, alias="bank")
 
-    @field_validator("space", "world", "data", "match", "probabilistic_match", "inbox",
-                     "motion_match", "shared_bank")
-    @classmethod
-    def _absolute(cls, p: str | None) -> str | None:
-        if p is None or Path(p).is_absolute():
-            return p
-        base = ROOT if CHECKOUT or Path(p).parts[0] == "catalog" else Path.cwd()
-        return str(base / p)
+    _paths = field_validator("space", "world", "data", "match", "probabilistic_match",
+                             "inbox", "motion_match", "shared_bank")(_absolute)
 
     def store(self, name: str) -> str:
         """Path of one store of the run."""
@@ -495,6 +500,57 @@ def match_settings(path: str | Path = CATALOG / "match.yaml") -> MatchSettings:
 def train_settings(path: str | Path = CATALOG / "train.yaml") -> TrainSettings:
     """``catalog/train.yaml`` (or another file) validated."""
     return load(path, TrainSettings)
+
+
+class Knob(Schema):
+    """One difficulty knob of a sweep: named values, each a set of world overrides (a
+    mapping merged into the world's sections), and the value of the base world."""
+
+    default: str
+    values: Annotated[dict[str, dict], Field(min_length=2)]
+
+    @model_validator(mode="after")
+    def _default_is_a_value(self) -> Knob:
+        if self.default not in self.values:
+            raise ValueError(f"default {self.default!r} is not one of the values "
+                             f"{sorted(self.values)}")
+        return self
+
+
+class SweepSettings(Schema):
+    """``catalog/sweeps/NAME.yaml``: whole pipelines on short worlds over a grid of
+    difficulty knobs (:mod:`cavebank.report.sweep`), sharing one bank.
+
+    Attributes
+    ----------
+    world : the base world; each point overrides its span (``start_date``, ``days``),
+        ``seed`` and the sections its knob values name
+    grid : ``one-at-a-time`` (the base, then each other value of one knob) or ``full``
+        (every combination: a cluster's grid)
+    space, bank, match, motion_match : as in a pipeline file; ``bank`` is shared
+    data : the sweep's folder: one folder per point, ``sweep.csv`` and the PNG curves
+    """
+
+    name: str
+    world: str
+    start_date: dt.date
+    days: Count
+    seed: int
+    grid: Literal["one-at-a-time", "full"]
+    space: str
+    bank: str
+    match: str
+    motion_match: str | None = None
+    data: str
+    knobs: Annotated[dict[str, Knob], Field(min_length=1)]
+
+    _paths = field_validator("world", "space", "bank", "match", "motion_match",
+                             "data")(_absolute)
+
+
+def sweep_settings(path: str | Path) -> SweepSettings:
+    """A sweep file validated."""
+    return load(path, SweepSettings)
 
 
 def pipeline_settings(path: str | Path) -> PipelineSettings:

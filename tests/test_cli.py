@@ -17,7 +17,7 @@ STAGES = [["catalog", "build"], ["catalog", "check"], ["bank", "build"], ["bank"
           ["bank", "plot"], ["world", "generate"], ["archive", "import"], ["archive", "info"],
           ["archive", "plot"], ["inverse", "run"], ["inverse", "evaluate"], ["train"],
           ["classify"], ["combination", "fit"], ["identify"], ["report"], ["pipeline", "run"],
-          ["match", "run"], ["match", "show"], ["fidelity"]]
+          ["match", "run"], ["match", "show"], ["fidelity"], ["sweep"]]
 
 
 @pytest.mark.parametrize("argv", STAGES, ids=" ".join)
@@ -37,6 +37,7 @@ def test_the_parser_knows_every_stage():
     (["match", "run", "--events", "/no/events.zarr", "--bank", "/no/bank.zarr", "--out", "x"],
      "events store /no/events.zarr does not exist"),
     (["classify", "--events", "/no/e.zarr", "--models", "m"], "events store /no/e.zarr"),
+    (["sweep", "--config", "/no/sweep.yaml"], "sweep configuration /no/sweep.yaml"),
     (["fidelity", "--events", "/no/e.zarr", "--archive", "a"], "events store /no/e.zarr"),
     (["fidelity", "--events", "e", "--archive", "a", "--true-kinematics"],
      "--true-kinematics needs --world"),
