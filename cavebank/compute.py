@@ -43,12 +43,38 @@ def dask_client(address: str | None = None, n_workers: int | None = None) -> Ite
         with Client(address) as client:
             yield client
         return
+    with _local_cluster(n_workers) as cluster, Client(cluster) as client:
+        yield client
+
+
+@contextmanager
+def _local_cluster(n_workers: int | None) -> Iterator[LocalCluster]:
     n = n_workers or os.cpu_count() or 1
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0", env=SINGLE_THREAD_ENV) as cluster, \
-            Client(cluster) as client:
-        log.info("started LocalCluster with %d workers", n)
-        yield client
+                      dashboard_address="127.0.0.1:0", env=SINGLE_THREAD_ENV) as cluster:
+        log.info("started LocalCluster with %d workers at %s", n, cluster.scheduler_address)
+        yield cluster
+
+
+@contextmanager
+def flow_cluster(address: str | None = None, n_workers: int | None = None) -> Iterator[str]:
+    """One Dask cluster for a whole flow run; yields the scheduler address that every
+    stage of the run connects to.
+
+    Parameters
+    ----------
+    address : str, optional
+        A running scheduler (or ``$CAVEBANK_DASK_SCHEDULER``): yielded as it is.
+        Otherwise a LocalCluster on 127.0.0.1 starts for the block.
+    n_workers : int, optional
+        Workers of the LocalCluster (default: the number of cores).
+    """
+    address = address or os.environ.get(SCHEDULER_ENV) or None
+    if address:
+        yield address
+        return
+    with _local_cluster(n_workers) as cluster:
+        yield cluster.scheduler_address
 
 
 def map_with_progress(client: Client, fn: Callable[..., int], items: Sequence[Any],
@@ -67,6 +93,7 @@ def map_with_progress(client: Client, fn: Callable[..., int], items: Sequence[An
     futures = [client.submit(fn, item, *args, pure=False) for item in items]
     done = 0
     t0 = time.perf_counter()
+    prefect = PrefectProgress(desc)
     with tqdm(total=total, initial=initial, desc=desc, unit=unit, unit_scale=True,
               smoothing=0.1, mininterval=1.0) as bar:
         for fut in as_completed(futures):
@@ -74,5 +101,50 @@ def map_with_progress(client: Client, fn: Callable[..., int], items: Sequence[An
             done += n
             bar.update(n)
             fut.release()
+            prefect.update(initial + done, total, done / max(time.perf_counter() - t0, 1e-9),
+                           unit)
+    prefect.update(initial + done, total, 0.0, unit, final=True)
     log.info("%s: %d %s in %.1f s", desc, done, unit, time.perf_counter() - t0)
     return done
+
+
+class PrefectProgress:
+    """The progress of a long stage in Prefect as well as on the terminal: a progress
+    artifact of the flow run (percent done, updated at most every ``every_s`` seconds)
+    and a log line with the running count, rate and ETA every ``log_every_s`` seconds
+    (the library's logs reach the flow-run logs). Nothing outside a flow run; a failing
+    API call is logged and the work goes on."""
+
+    def __init__(self, desc: str, every_s: float = 5.0, log_every_s: float = 60.0) -> None:
+        self.desc, self.every_s, self.log_every_s = desc, every_s, log_every_s
+        self.artifact = None
+        self.last = self.last_log = time.perf_counter()
+        try:
+            from prefect.context import FlowRunContext
+            if FlowRunContext.get() is None:
+                return
+            from prefect.artifacts import create_progress_artifact
+            self.artifact = create_progress_artifact(0.0, description=desc)
+        except Exception as err:  # noqa: BLE001 - progress never stops the work
+            log.warning("%s: no progress artifact (%s)", desc, err)
+
+    def update(self, done: int, total: int, rate: float, unit: str,
+               final: bool = False) -> None:
+        """Report ``done`` of ``total`` units at ``rate`` units per second."""
+        if self.artifact is None:
+            return
+        now = time.perf_counter()
+        if now - self.last_log >= self.log_every_s and not final:
+            eta = (total - done) / rate if rate > 0 else float("nan")
+            log.info("%s: %d/%d %s (%.1f %s/s, ETA %.0f s)", self.desc, done, total, unit,
+                     rate, unit, eta)
+            self.last_log = now
+        if now - self.last < self.every_s and not final:
+            return
+        self.last = now
+        try:
+            from prefect.artifacts import update_progress_artifact
+            update_progress_artifact(self.artifact, 100.0 * done / max(total, 1))
+        except Exception as err:  # noqa: BLE001
+            log.warning("%s: progress not updated (%s)", self.desc, err)
+            self.artifact = None

@@ -24,3 +24,22 @@ class CatalogError(ValueError):
         self.field = field
         self.reason = reason
         super().__init__(f"{self.path}: record {record}, field '{field}': {reason}")
+
+
+class CorruptChunk(ValueError):
+    """A chunk of a Zarr store does not decode: truncated, corrupted or its checksum
+    wrong (:mod:`cavebank.integrity`).
+
+    Parameters
+    ----------
+    store, array, chunk : str
+        The store's URL, the array's path in it and the chunk's key.
+    reason : str
+        What the decoder said.
+    """
+
+    def __init__(self, store: str, array: str, chunk: str, reason: str) -> None:
+        self.store, self.array, self.chunk = store, array, chunk
+        super().__init__(f"{store}: array {array}, chunk {chunk} is corrupt ({reason}); "
+                         "it was not read. Rebuild the store, or remove the chunk's day or "
+                         "bank chunk and rerun the stage that writes it")

@@ -7,12 +7,19 @@ lock file (``DATA/.cavebank.lock``, created exclusively, holding the process id,
 flow and start time) for its whole run; a second run refuses, naming the holder. A lock
 whose process is gone (a killed run, on this host) is taken over, so a killed run never
 blocks the rerun that resumes it.
+
+Inside Prefect, :func:`data_slot` first takes a slot of a global concurrency limit of
+one, named after the folder, on the Prefect API: two deployments of one server triggered
+together then run one after the other instead of one refusing. Runs under different
+Prefect APIs (two CLI runs, each with its temporary API) meet at the lock file. Every
+run that held the folder appends its interval to ``DATA/.cavebank-runs.jsonl``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime as dt
+import hashlib
 import json
 import os
 import socket
@@ -20,6 +27,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 LOCK = ".cavebank.lock"
+JOURNAL = ".cavebank-runs.jsonl"
 
 
 class FolderBusy(RuntimeError):
@@ -77,3 +85,32 @@ def data_lock(folder: str | Path, flow: str) -> Iterator[Path]:
         with contextlib.suppress(OSError, ValueError):
             if json.loads(path.read_text()).get("pid") == me["pid"]:
                 path.unlink()
+        with open(folder / JOURNAL, "a") as f:
+            f.write(json.dumps({**me, "until": dt.datetime.now(dt.UTC).isoformat(
+                timespec="milliseconds")}) + "\n")
+
+
+def slot_name(folder: str | Path) -> str:
+    """The Prefect global concurrency limit of a data folder (from its absolute path)."""
+    digest = hashlib.sha256(str(Path(folder).resolve()).encode()).hexdigest()[:16]
+    return f"cavebank-data-{digest}"
+
+
+@contextlib.contextmanager
+def data_slot(folder: str | Path, flow: str) -> Iterator[Path]:
+    """Hold ``folder`` for a flow run: its Prefect concurrency slot (waiting for it), then
+    its lock file (:func:`data_lock`).
+
+    The limit (one slot, :func:`slot_name`) is created on the run's Prefect API when
+    missing. Its lease is renewed while the block runs, and a crashed run's slot is freed
+    when the lease ends.
+    """
+    from prefect.client.orchestration import get_client
+    from prefect.concurrency.sync import concurrency
+    from prefect.exceptions import ObjectAlreadyExists
+
+    name = slot_name(folder)
+    with get_client(sync_client=True) as client, contextlib.suppress(ObjectAlreadyExists):
+        client.upsert_global_concurrency_limit_by_name(name, 1)   # two runs may race here
+    with concurrency(name, occupy=1, strict=True), data_lock(folder, flow) as path:
+        yield path

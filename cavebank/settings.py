@@ -316,6 +316,25 @@ class WorldSettings(Schema):
 
 # --- pipelines (catalog/pipelines/*.yaml) ----------------------------------------------
 
+def local_folder(url: str, what: str) -> str:
+    """A folder store's local path: a path as it is, a ``file://`` URL as its path.
+
+    The results, models and report stores are folders of files written whole and renamed
+    (pathlib); the bank, archive, events and identification stores take any fsspec URL.
+
+    Raises
+    ------
+    ValueError
+        For another scheme, naming the store.
+    """
+    if url.startswith("file://"):
+        return url.removeprefix("file://")
+    if "://" in url:
+        raise ValueError(f"{what} {url}: a local folder or file:// URL is needed (the bank, "
+                         "archive, events and identification stores take any fsspec URL)")
+    return url
+
+
 def _absolute(p: str | None) -> str | None:
     """A settings path made absolute: ``catalog/...`` from the catalog's folder, other
     relative paths from the repository root (an installed package: from the working

@@ -6,6 +6,7 @@ from __future__ import annotations
 from prefect import flow, get_run_logger
 
 from cavebank.identify import identification as identify
+from cavebank.settings import local_folder
 from flows.artifacts import summary_artifact
 
 
@@ -13,6 +14,8 @@ from flows.artifacts import summary_artifact
 def identify_events(events: str, models: str, matches: str, out: str) -> dict:
     """Write the identification of every event of ``events`` (phi(E) from ``models``, the
     matching of ``matches`` and its fitted combination) to the store ``out``; logs a few."""
+    models = local_folder(models, "models folder")
+    matches = local_folder(matches, "results store")
     summary = identify.identify(events, models, matches, out)
     logger = get_run_logger()
     logger.info("identified %d events into %s (%d months)", summary["events"], out,

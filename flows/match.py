@@ -15,7 +15,7 @@ from prefect.cache_policies import NO_CACHE
 
 from cavebank.compute import dask_client, map_with_progress
 from cavebank.match import matching
-from cavebank.settings import TASKS, match_settings
+from cavebank.settings import TASKS, local_folder, match_settings
 from flows.artifacts import summary_artifact
 from flows.retries import RETRIES
 
@@ -86,6 +86,7 @@ def run_matching(events: str, bank: str, out: str, archive: str | None = None,
     """
     logger = get_run_logger()
     t0 = time.perf_counter()
+    out = local_folder(out, "results store")
     match_plan = plan(events, bank, out, archive, settings, overwrite)
     logger.info("%d events in %d batches, %d units (%d to score), %d batches to rank",
                 len(match_plan.events), len(match_plan.batches), len(match_plan.units),

@@ -8,8 +8,10 @@ from __future__ import annotations
 import time
 
 from prefect import flow, get_run_logger
+from prefect.runtime import flow_run
 
-from cavebank.lock import data_lock
+from cavebank.compute import flow_cluster
+from cavebank.lock import data_slot
 from cavebank.settings import PipelineSettings, pipeline_settings
 from flows.bank import build_bank
 from flows.history import generate_history
@@ -65,14 +67,15 @@ def pipeline(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None 
     Parameters
     ----------
     scheduler : str, optional
-        Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else a LocalCluster).
+        Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else one LocalCluster for
+        the whole run, every stage on it).
     overwrite : bool
         Replace stores made with other settings or an older version.
     """
     logger = get_run_logger()
     t0 = time.perf_counter()
     c = pipeline_settings(config)
-    with data_lock(c.data, "pipeline"):
+    with data_slot(c.data, "pipeline"), flow_cluster(scheduler) as scheduler:
         build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=overwrite)
         generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
                          overwrite=overwrite)
@@ -81,6 +84,7 @@ def pipeline(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None 
         train_models(events=c.events, archive=c.archive, out=c.models)
         figures = match_identify_report(c, scheduler, overwrite, refit=True)
     figures["wall_s"] = round(time.perf_counter() - t0, 1)
+    figures["flow_run_id"] = flow_run.id
     logger.info("pipeline %s done in %.0f s; report: %s", c.name, figures["wall_s"],
                 figures["report"])
     return figures

@@ -11,6 +11,7 @@ from prefect import flow, get_run_logger
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 
 from cavebank.report import table as report
+from cavebank.settings import local_folder
 
 
 @flow(name="report")
@@ -22,6 +23,7 @@ def write_report(models: str, identification: dict[str, str], out: str) -> dict:
     identification : dict
         Table 1 row name -> identification store (e.g. ``CavePerception``).
     """
+    models, out = local_folder(models, "models folder"), local_folder(out, "report folder")
     figures = report.write_report(models, identification, out)
     page = Path(figures["report"])
     create_markdown_artifact(key="cave-perception-report", markdown=page.read_text(),

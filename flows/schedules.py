@@ -19,9 +19,10 @@ from pathlib import Path
 import zarr
 from prefect import flow, get_run_logger, serve
 
+from cavebank.compute import flow_cluster
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import load_space
-from cavebank.lock import data_lock
+from cavebank.lock import data_slot
 from cavebank.prefect_server import prefect_server
 from cavebank.scene.objects import load_objects
 from cavebank.settings import pipeline_settings
@@ -48,7 +49,7 @@ def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None =
     own)."""
     c = pipeline_settings(config)
     logger = get_run_logger()
-    with data_lock(c.data, "nightly"):
+    with data_slot(c.data, "nightly"), flow_cluster(scheduler) as scheduler:
         if c.inbox:
             for f in sorted(Path(c.inbox).glob("*")):
                 if f.suffix.lower() in (".csv", ".parquet"):
@@ -70,7 +71,7 @@ def weekly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = 
     whose classes changed are redone), refit the combination, identify and update the
     reports."""
     c = pipeline_settings(config)
-    with data_lock(c.data, "weekly"):
+    with data_slot(c.data, "weekly"), flow_cluster(scheduler) as scheduler:
         train_models(events=c.events, archive=c.archive, out=c.models)
         return match_identify_report(c, scheduler, overwrite=False, refit=True)
 
@@ -81,9 +82,10 @@ def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
     """Rebuild the bank when its catalog, space or forward version changed (its
     fingerprint differs from the one the catalog gives now); then rematch and report when
     there is something to match. Returns whether it rebuilt. Each of the three flows holds
-    the data folder's lock for its run (:mod:`cavebank.lock`)."""
+    the data folder's slot for its run (:func:`cavebank.lock.data_slot`) and one Dask
+    cluster (:func:`cavebank.compute.flow_cluster`)."""
     c = pipeline_settings(config)
-    with data_lock(c.data, "bank-refresh"):
+    with data_slot(c.data, "bank-refresh"), flow_cluster(scheduler) as scheduler:
         objects = load_objects()
         wanted = bank.plan_bank(load_space(c.space, objects), objects, space_file=c.space)
         try:

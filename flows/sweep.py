@@ -11,7 +11,8 @@ from pathlib import Path
 
 from prefect import flow, get_run_logger
 
-from cavebank.lock import data_lock
+from cavebank.compute import flow_cluster
+from cavebank.lock import data_slot
 from cavebank.report.sweep import collect, plot_knob, points, write_point
 from cavebank.settings import sweep_settings
 from flows.pipeline import pipeline
@@ -31,7 +32,8 @@ def sweep(config: str = "catalog/sweeps/default.yaml", scheduler: str | None = N
     Parameters
     ----------
     scheduler : str, optional
-        Dask scheduler address for every point's pipeline (else a LocalCluster each).
+        Dask scheduler address for every point's pipeline (else one LocalCluster for the
+        whole sweep).
     overwrite : bool
         Replace a point's stores made with other settings.
     """
@@ -39,7 +41,7 @@ def sweep(config: str = "catalog/sweeps/default.yaml", scheduler: str | None = N
     t0 = time.perf_counter()
     s = sweep_settings(config)
     pts = points(s)
-    with data_lock(s.data, "sweep"):
+    with data_slot(s.data, "sweep"), flow_cluster(scheduler) as scheduler:
         for i, p in enumerate(pts, start=1):
             cfg = write_point(s, p, config)
             if _done(cfg):

@@ -12,6 +12,7 @@ from prefect.cache_policies import NO_CACHE
 
 from cavebank.classify import training
 from cavebank.identify import identification as identify
+from cavebank.settings import local_folder
 
 
 @task(cache_policy=NO_CACHE)
@@ -26,6 +27,7 @@ def train_models(events: str, archive: str, out: str, device: str = "cpu") -> li
     with Table 1 and the split, and write phi(E)'s classification into the events
     store."""
     logger = get_run_logger()
+    out = local_folder(out, "models folder")
     rows = train(events, archive, out, device)
     md = (Path(out) / "table1.md").read_text()
     create_markdown_artifact(key="table1", markdown="# Table 1\n\n" + md,
@@ -42,7 +44,7 @@ def train_models(events: str, archive: str, out: str, device: str = "cpu") -> li
 def classify_events(events: str, models: str) -> int:
     """Classify every event of ``events`` with the saved phi(E) (new days of the nightly
     schedule) and write classes and probabilities back."""
-    n = training.classify(events, models)
+    n = training.classify(events, local_folder(models, "models folder"))
     get_run_logger().info("classified %d events with %s", n, models)
     return n
 
@@ -51,6 +53,7 @@ def classify_events(events: str, models: str) -> int:
 def fit_combination(events: str, models: str, matches: str) -> str:
     """Fit CavePerception's combination on the matches of ``matches`` (training and validation
     events of the saved split) and save it beside the classifiers."""
-    path = identify.fit(events, models, matches)
+    path = identify.fit(events, local_folder(models, "models folder"),
+                        local_folder(matches, "results store"))
     get_run_logger().info("combination of %s fitted: %s", matches, path)
     return str(path)

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from cavebank.lock import LOCK, FolderBusy, data_lock
+from cavebank.lock import JOURNAL, LOCK, FolderBusy, data_lock, data_slot, slot_name
 
 
 def test_a_live_holder_refuses_a_second_run(tmp_path):
@@ -45,3 +45,38 @@ def test_a_holder_on_another_host_is_never_taken_over(tmp_path):
     with pytest.raises(FolderBusy, match="weekly .pid 1 on elsewhere"):
         with data_lock(tmp_path, "pipeline"):
             pass
+
+
+def _intervals(folder):
+    import datetime as dt
+    rows = [json.loads(line) for line in (folder / JOURNAL).read_text().splitlines()]
+    return [(r["flow"], dt.datetime.fromisoformat(r["since"]),
+             dt.datetime.fromisoformat(r["until"])) for r in rows]
+
+
+def test_two_runs_of_one_folder_take_its_prefect_slot_in_turn(prefect_api, tmp_path):
+    import threading
+    import time
+
+    errors = []
+
+    def run(flow):
+        try:
+            with data_slot(tmp_path, flow):
+                time.sleep(1.5)
+        except Exception as err:  # noqa: BLE001 - reported below
+            errors.append(err)
+
+    threads = [threading.Thread(target=run, args=(f,)) for f in ("nightly", "weekly")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    # the second waited for the slot instead of meeting the lock file and refusing
+    assert not errors, errors
+    (a, a0, a1), (b, b0, b1) = sorted(_intervals(tmp_path), key=lambda r: r[1])
+    assert {a, b} == {"nightly", "weekly"} and a1 <= b0
+    assert not (tmp_path / LOCK).exists()
+    # another folder has a slot of its own
+    assert slot_name(tmp_path) != slot_name(tmp_path / "other")
+    assert slot_name(tmp_path) == slot_name(tmp_path / "x" / "..")

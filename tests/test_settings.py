@@ -147,3 +147,12 @@ def test_the_wheel_carries_every_package_and_the_catalog():
     patterns = doc["package-data"]["cavebank.catalog"]
     files = [f.relative_to(CATALOG) for f in CATALOG.rglob("*") if f.is_file()]
     assert all(any(f.match(p) for p in patterns) for f in files), files
+
+
+def test_folder_stores_take_paths_and_file_urls_only():
+    from cavebank.settings import local_folder
+
+    assert local_folder("/data/matches", "results store") == "/data/matches"
+    assert local_folder("file:///data/matches", "results store") == "/data/matches"
+    with pytest.raises(ValueError, match=r"results store s3://b/m: a local folder"):
+        local_folder("s3://b/m", "results store")

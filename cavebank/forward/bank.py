@@ -31,7 +31,7 @@ import yaml
 import zarr
 
 import cavebank
-from cavebank import versioning
+from cavebank import integrity, versioning
 from cavebank.bits import pack, unpack
 from cavebank.errors import CatalogError
 from cavebank.forward import VERSION
@@ -241,7 +241,8 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
 
     def coord(name: str, values: np.ndarray, dim: str, chunk: int, attrs: dict) -> None:
         a = root.create_array(name, shape=values.shape, chunks=(chunk,), dtype=values.dtype,
-                              dimension_names=[dim], attributes=attrs)
+                              dimension_names=[dim], attributes=attrs,
+                              compressors=integrity.COMPRESSORS)
         a[:] = values
 
     strings = np.dtypes.StringDType()
@@ -257,7 +258,8 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
     coord("angle", h["angle"].to_numpy(), "hypothesis", cs, {"units": "degrees"})
     coord("offset", h["offset"].to_numpy(), "hypothesis", cs, {"units": "m"})
     root.create_array("n_rows", shape=(n,), chunks=(cs,), dtype=np.int32, fill_value=0,
-                      dimension_names=["hypothesis"], attributes={"long_name": "rows of B"})
+                      dimension_names=["hypothesis"], attributes={"long_name": "rows of B"},
+                      compressors=integrity.COMPRESSORS)
     lay = plan.layout
     ns = lay.n_sensors
     coord("sensor", lay.sensor_id.astype(strings), "sensor", ns, {})
@@ -267,16 +269,18 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
     root.create_array("bits", shape=(n, plan.max_rows, plan.n_bytes),
                       chunks=(cs, plan.max_rows, plan.n_bytes), dtype=np.uint8, fill_value=0,
                       dimension_names=["hypothesis", "row", "byte"],
+                      compressors=integrity.COMPRESSORS,
                       attributes={"coordinates": " ".join(COORDS),
                                   "long_name": "bit-packed activation matrix B(D_S)"})
     root.create_array("chunk_done", shape=(plan.n_chunks,), chunks=(1,), dtype=np.uint8,
                       fill_value=0, dimension_names=["bank_chunk"],
+                      compressors=integrity.COMPRESSORS,
                       attributes={"long_name": "1 when the chunk is written"})
 
 
 def pending_chunks(url: str, storage_options: dict | None = None) -> list[int]:
     """Chunks of a store that are not yet written."""
-    done = _open_group(url, "r", storage_options)["chunk_done"][:]
+    done = integrity.read(_open_group(url, "r", storage_options)["chunk_done"], store=url)
     return [int(c) for c in np.flatnonzero(done == 0)]
 
 
@@ -313,7 +317,7 @@ def open_bank(url: str, allow_partial: bool = False,
     if root.attrs.get("format") != FORMAT:
         raise ValueError(f"{url} is not a cavebank bank (format {root.attrs.get('format')!r})")
     versioning.check_scheme(root.attrs, url, REBUILD)
-    done = root["chunk_done"][:]
+    done = integrity.read(root["chunk_done"], store=url)
     missing = int((done == 0).sum())
     if missing and not allow_partial:
         raise BankIncomplete(f"{url}: {missing} of {done.size} chunks not built; "
@@ -321,7 +325,7 @@ def open_bank(url: str, allow_partial: bool = False,
     ds = xr.open_zarr(url, consolidated=False, chunks={}, storage_options=storage_options)
     loaded = {}
     for c in (*COORDS, "hypothesis", "sensor", "sensor_x", "sensor_y", "sensor_line"):
-        v = root[c][:]                 # small: read with zarr, no Dask computation
+        v = integrity.read(root[c], store=url)     # small: with zarr, no Dask computation
         if v.dtype.kind in "OT":      # zarr's variable-length strings as fixed-width numpy
             v = np.array(v.tolist(), dtype=str)
         loaded[c] = (ds[c].dims, v, ds[c].attrs)
@@ -400,8 +404,8 @@ def read_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = N
         mine = np.flatnonzero(chunk_of == c)
         lo = int(c) * cs
         hi = min(lo + cs, bits.shape[0])
-        out[mine] = bits[lo:hi][hypotheses[mine] - lo]
-        rows[mine] = n_rows[lo:hi][hypotheses[mine] - lo]
+        out[mine] = integrity.read(bits, slice(lo, hi), url)[hypotheses[mine] - lo]
+        rows[mine] = integrity.read(n_rows, slice(lo, hi), url)[hypotheses[mine] - lo]
     return out, rows
 
 

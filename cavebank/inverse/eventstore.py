@@ -35,7 +35,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import zarr
 
-from cavebank import versioning
+from cavebank import integrity, versioning
 from cavebank.bits import pack, unpack
 
 FORMAT = "cavebank-events/1"
@@ -127,7 +127,7 @@ def write_day(url: str, day: dt.date, t_start: np.ndarray, t_end: np.ndarray,
     def put(key: str, values: np.ndarray, dims: list[str]) -> None:
         chunks = tuple(max(s, 1) for s in values.shape)
         a = g.create_array(key, shape=values.shape, chunks=chunks, dtype=values.dtype,
-                           dimension_names=dims)
+                           dimension_names=dims, compressors=integrity.COMPRESSORS)
         if values.size:
             a[...] = values
 
@@ -172,7 +172,7 @@ def _scan(root: zarr.Group, day_list: list[dt.date]) -> pd.DataFrame:
     for d in day_list:
         g = root[f"days/{d.isoformat()}"]
         if g.attrs["n"]:
-            cols = {c: g[c][:] for c in _COLUMNS}
+            cols = {c: integrity.read(g[c]) for c in _COLUMNS}
             cols["event_id"] = np.array(cols["event_id"].tolist(), dtype=str)
             frames.append(pd.DataFrame({"day": d, **cols}))
     if not frames:
@@ -234,7 +234,8 @@ def read_features(url: str) -> tuple[np.ndarray, list[str]]:
     """The feature matrix of all complete events (rows as in :func:`read_events`)."""
     root = _root(url, "r")
     names = list(root.attrs["feature_names"])
-    parts = [root[f"days/{d.isoformat()}"]["features"][...] for d in days(url)
+    parts = [integrity.read(root[f"days/{d.isoformat()}"]["features"], store=url)
+             for d in days(url)
              if root[f"days/{d.isoformat()}"].attrs["n"]]
     return (np.concatenate(parts) if parts else np.zeros((0, len(names)), np.float32)), names
 
@@ -246,7 +247,8 @@ def read_tokens(url: str) -> list[np.ndarray]:
     for d in days(url):
         g = root[f"days/{d.isoformat()}"]
         if g.attrs["n"]:
-            tok, off, n = g["tokens"][...], g["token_offset"][:], g["n_tokens"][:]
+            tok, off, n = (integrity.read(g[k], store=url) for k in ("tokens", "token_offset",
+                                                                     "n_tokens"))
             out.extend(tok[o:o + k] for o, k in zip(off, n, strict=True))
     return out
 
@@ -257,8 +259,8 @@ def read_activation(url: str, event_id: str) -> np.ndarray:
     day = dt.datetime.strptime(event_id.split("-")[0], "%Y%m%d").date()
     g = root[f"days/{day.isoformat()}"]
     i = int(event_id.split("-")[1])
-    lo, n = int(g["row_offset"][i]), int(g["n_rows"][i])
-    return unpack(g["bits"][lo:lo + n], len(root.attrs["sensor_ids"]))
+    lo, n = int(integrity.read(g["row_offset"], i, url)), int(integrity.read(g["n_rows"], i, url))
+    return unpack(integrity.read(g["bits"], slice(lo, lo + n), url), len(root.attrs["sensor_ids"]))
 
 
 def write_classification(url: str, event_days: np.ndarray, results: dict, model: str) -> None:
@@ -295,7 +297,8 @@ def write_classification(url: str, event_days: np.ndarray, results: dict, model:
                 dims = ["event", f"class_{task}"][:values.ndim]
                 a = g.create_array(key, shape=values.shape,
                                    chunks=tuple(max(s, 1) for s in values.shape),
-                                   dtype=values.dtype, dimension_names=dims, attributes=attrs)
+                                   dtype=values.dtype, dimension_names=dims, attributes=attrs,
+                                   compressors=integrity.COMPRESSORS)
                 if len(mine):
                     a[...] = values
         g.attrs["classified_by"] = model
@@ -342,7 +345,7 @@ def read_probabilities(url: str, task: str) -> tuple[list[str], np.ndarray]:
         if a is None or list(a.attrs["classes"]) != names:
             parts.append(np.full((g.attrs["n"], len(names)), np.nan, np.float32))
         else:
-            parts.append(a[...])
+            parts.append(integrity.read(a))
     return names, np.concatenate(parts)
 
 
@@ -353,6 +356,7 @@ def read_day_activations(url: str, day: dt.date) -> tuple[list[str], list[np.nda
     if not g.attrs["n"]:
         return [], []
     n_sensors = len(root.attrs["sensor_ids"])
-    bits, off, n = g["bits"][...], g["row_offset"][:], g["n_rows"][:]
-    ids = [str(x) for x in g["event_id"][:].tolist()]
+    bits, off, n, ids = (integrity.read(g[k], store=url) for k in ("bits", "row_offset",
+                                                                    "n_rows", "event_id"))
+    ids = [str(x) for x in ids.tolist()]
     return ids, [unpack(bits[o:o + k], n_sensors) for o, k in zip(off, n, strict=True)]

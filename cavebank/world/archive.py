@@ -28,13 +28,12 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 import zarr
-from zarr.codecs import BloscCodec
 
+from cavebank import integrity
 from cavebank.scene.field import Layout
 
 FORMAT = "cavebank-archive/1"
 CHUNK = 1 << 20                      # readings per storage chunk
-_COMPRESSOR = BloscCodec(cname="zstd", clevel=3, shuffle="shuffle")
 MOVEMENT_COLUMNS = ["movement_id", "t_enter", "t_exit", "object", "kind", "towed_by", "arc",
                     "cat17", "direction", "speed", "angle", "offset", "stopped"]
 
@@ -139,7 +138,7 @@ def write_batch(url: str, day: dt.date, batch: str, time_ns: np.ndarray, sensor:
     for name, values in (("time", time_ns.astype(np.int64)), ("sensor", sensor.astype(np.int16)),
                          ("x", xyz[:, 0]), ("y", xyz[:, 1]), ("z", xyz[:, 2])):
         a = g.create_array(name, shape=(n,), chunks=(max(min(n, CHUNK), 1),), dtype=values.dtype,
-                           compressors=_COMPRESSOR, dimension_names=["reading"])
+                           compressors=integrity.COMPRESSORS, dimension_names=["reading"])
         if n:
             a[:] = values
     if movements is not None:
@@ -169,8 +168,10 @@ def read_day(url: str, day: dt.date) -> tuple[np.ndarray, np.ndarray, np.ndarray
     if key in root:
         for _, b in sorted(root[key].groups()):
             if b.attrs.get("complete", False):
-                parts.append((b["time"][:], b["sensor"][:],
-                              np.column_stack([b["x"][:], b["y"][:], b["z"][:]])))
+                col = {k: integrity.read(b[k], store=url) for k in ("time", "sensor", "x",
+                                                                         "y", "z")}
+                parts.append((col["time"], col["sensor"],
+                              np.column_stack([col["x"], col["y"], col["z"]])))
     if not parts:
         return np.zeros(0, np.int64), np.zeros(0, np.int16), np.zeros((0, 3))
     t = np.concatenate([p[0] for p in parts])

@@ -40,11 +40,22 @@ def tiny_pipeline(tmp_path, write_space, days=4):
     return str(cfg)
 
 
-def test_pipeline_end_to_end(prefect_api, tmp_path, write_space):
+def test_pipeline_end_to_end(prefect_api, tmp_path, write_space, monkeypatch):
+    import cavebank.compute
     from flows.pipeline import pipeline
 
     cfg = tiny_pipeline(tmp_path, write_space)
+    clusters = []
+    local_cluster = cavebank.compute.LocalCluster
+    monkeypatch.setattr(cavebank.compute, "LocalCluster",
+                        lambda *a, **k: clusters.append(k) or local_cluster(*a, **k))
     figures = pipeline(config=cfg)
+    # one Dask cluster for the whole run: every stage on it, on 127.0.0.1
+    assert len(clusters) == 1 and clusters[0]["host"] == "127.0.0.1"
+    # the long stages reported their progress to Prefect, each to its end
+    assert {"simulating", "world days", "inverse days", "matching"} <= set(
+        progress_artifacts(figures["flow_run_id"]))
+    assert all(v == 100.0 for v in progress_artifacts(figures["flow_run_id"]).values())
     c = pipeline_settings(cfg)
     page = Path(figures["report"])
     assert page.exists() and "CavePerception (probabilistic H_red)" in page.read_text()
@@ -89,7 +100,64 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space):
     assert new["events"] > 0 and new["days"] == 1
     assert len(identify.read_identification(c.identification)) == len(ident) + new["events"]
     assert "## Days since training" in Path(night["report"]).read_text()
+    killed_identification_resumes(c, tmp_path, prefect_api)
+    stores_at_file_urls(c, tmp_path)
     real_readings_end_to_end(c, tmp_path)
+
+
+def stores_at_file_urls(c, tmp_path):
+    """The results, identification and report stores written at file:// URLs, the models
+    read from one: the same stores as at plain paths."""
+    from flows.identify import identify_events
+    from flows.match import run_matching
+    from flows.report import write_report
+
+    url = f"file://{tmp_path}/at-urls"
+    run_matching(events=c.events, bank=c.bank, out=f"{url}/matches", archive=c.archive,
+                 settings=c.match)
+    pd.testing.assert_frame_equal(matching.read_matches(f"{tmp_path}/at-urls/matches"),
+                                  matching.read_matches(c.matches))
+    identify_events(events=c.events, models=f"file://{c.models}", matches=f"{url}/matches",
+                    out=f"{url}/identification")
+    pd.testing.assert_frame_equal(identify.read_identification(f"{url}/identification"),
+                                  identify.read_identification(c.identification))
+    write_report(models=f"file://{c.models}",
+                 identification={"CavePerception": f"{url}/identification"},
+                 out=f"{url}/report")
+    got = pd.read_csv(tmp_path / "at-urls" / "report" / "table1.csv", index_col=0)
+    want = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
+    pd.testing.assert_series_equal(got.loc["CavePerception"], want.loc["CavePerception"])
+
+
+def killed_identification_resumes(c, tmp_path, prefect_api):
+    """SIGKILL of `cavebank identify` once it writes, then a rerun: the store of the
+    uninterrupted run (the nightly's, from the same events, models and results)."""
+    from tests.conftest import run_and_kill
+
+    out = tmp_path / "identification-killed"
+    cmd = [sys.executable, "-m", "cavebank.cli", "identify", "--events", c.events,
+           "--models", c.models, "--matches", c.matches, "--out", str(out)]
+    env = {**os.environ, "PREFECT_API_URL": prefect_api, "DO_NOT_TRACK": "1"}
+    run_and_kill(cmd, env, lambda: int((out / "months").exists()), 1)
+    rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr[-2000:]
+    pd.testing.assert_frame_equal(identify.read_identification(str(out)),
+                                  identify.read_identification(c.identification))
+
+
+def progress_artifacts(flow_run_id: str) -> dict[str, float]:
+    """Description -> last percentage of the progress artifacts of a flow run and of its
+    subflow runs."""
+    from prefect.client.orchestration import get_client
+    from prefect.client.schemas.filters import FlowRunFilter, FlowRunFilterParentFlowRunId
+
+    with get_client(sync_client=True) as client:
+        runs = [flow_run_id] + [str(r.id) for r in client.read_flow_runs(
+            flow_run_filter=FlowRunFilter(parent_flow_run_id=FlowRunFilterParentFlowRunId(
+                any_=[flow_run_id])))]
+        arts = [a for a in client.read_artifacts() if a.type == "progress"
+                and str(a.flow_run_id) in runs]
+    return {a.description.split(":")[0]: float(a.data) for a in arts}
 
 
 def hand_written_readings(path: Path) -> Path:
@@ -188,9 +256,40 @@ def test_deployments_on_a_real_prefect_server(tmp_path, write_space):
                 again = run_deployment("bank-refresh/bank-refresh", timeout=300)
                 assert again.state.is_completed()
                 assert Path(c.bank, "zarr.json").stat().st_mtime == built   # up to date
+                # the pipeline's first run, then a nightly and a weekly triggered together:
+                # the data folder's concurrency slot runs them one after the other
+                from flows.pipeline import pipeline
+                pipeline(config=cfg)
+                runs = [run_deployment(d, timeout=0) for d in ("nightly/nightly",
+                                                               "weekly/weekly")]
+                states = wait_for_runs([r.id for r in runs], timeout_s=900)
+                assert all(st.is_completed() for st in states), states
+                journal = [json.loads(line) for line in
+                           Path(c.data, ".cavebank-runs.jsonl").read_text().splitlines()]
+                last = sorted(journal[-2:], key=lambda r: r["since"])
+                assert {r["flow"] for r in last} == {"nightly", "weekly"}
+                assert last[0]["until"] <= last[1]["since"]
+                # and the stores are whole: one identification per matched event
+                m = matching.read_matches(c.matches)
+                ident = identify.read_identification(c.identification)
+                assert list(ident["event_id"]) == list(m["event_id"]) and len(m) > 0
         finally:
             os.killpg(served.pid, 15)
             served.wait(timeout=60)
+
+
+def wait_for_runs(ids, timeout_s):
+    """The final states of flow runs, waiting for them."""
+    from prefect.client.orchestration import get_client
+
+    deadline = time.monotonic() + timeout_s
+    with get_client(sync_client=True) as client:
+        while time.monotonic() < deadline:
+            states = [client.read_flow_run(i).state for i in ids]
+            if all(st.is_final() for st in states):
+                return states
+            time.sleep(2)
+    raise AssertionError(f"flow runs {ids} not finished in {timeout_s} s")
 
 
 def wait_for_deployments(url, n, served, timeout_s=180):

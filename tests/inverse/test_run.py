@@ -57,7 +57,10 @@ def test_stored_matrices_are_exact(small_archive, tmp_path):
         b = event_rows(e, t, s, plan.layout.n_sensors, plan.settings.detection.dt_s)
         got = eventstore.read_activation(out, stored.event_id[i])
         assert np.array_equal(got, b) and stored.n_rows[i] == b.shape[0]
-        assert stored.t_start[i] == e.t_start and b[0].any() and b[-1].any()
+        # the first row samples the first activation; the last row lies within dt of the
+        # last activation (which it need not hold: a sensor active only at tk is not)
+        assert stored.t_start[i] == e.t_start and b[0].any()
+        assert b.shape[0] == (e.t_end - e.t_start) // int(plan.settings.detection.dt_s * 1e9) + 1
 
 
 def test_incomplete_day_is_redone_to_the_same_store(small_archive, tmp_path):
@@ -155,3 +158,30 @@ def test_evaluation_carries_the_zero_baseline():
     assert f["angle_zero_mae_deg"] == pytest.approx(1.5)          # |2| and |-1|
     assert f["angle_zero_mae_all_deg"] == pytest.approx(7.0 / 3)  # and |4|
     assert "angle_zero_mae_deg" in evaluation.text(f)
+
+
+def test_killed_run_resumes_to_the_same_store(prefect_api, tmp_path):
+    """SIGKILL of `cavebank inverse run` mid-run, then a rerun: the store an
+    uninterrupted run writes."""
+    import os
+    import subprocess
+    import sys
+
+    import pandas as pd
+
+    from tests.conftest import run_and_kill
+
+    archive_url, _ = demo_world_archive(tmp_path, "killed", 5, (10, 14))
+    ref = str(tmp_path / "ref.zarr")
+    run_all(archive_url, ref)
+    out = str(tmp_path / "killed.zarr")
+    cmd = [sys.executable, "-m", "cavebank.cli", "inverse", "run", "--archive", archive_url,
+           "--events", out]
+    env = {**os.environ, "PREFECT_API_URL": prefect_api, "DO_NOT_TRACK": "1"}
+    run_and_kill(cmd, env, lambda: len(eventstore.days(out)), 1)
+    done = len(eventstore.days(out))
+    assert 1 <= done < 5, "the run was not killed mid-run"
+    rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr[-2000:]
+    assert_same_store(out, ref)
+    pd.testing.assert_frame_equal(eventstore.read_events(out), eventstore.read_events(ref))
