@@ -25,14 +25,14 @@ body_gear:
 magnetics:
   # Relative magnetic moments: one main-gear wheel with its axle and brake = 1.
   moment_per_wheel: 1.0
-  # A nose wheel: lighter than a main wheel with its brake. Calibrated with the detection
-  # emulation (catalog/spaces/*.yaml reporting; before its dipole factor, at 1000 nT per
-  # unit) by `cavebank fidelity` on 100 labelled events of the default world's training
-  # days (--before 2025-03-14 --seed 1), true classes in group ranks 1-3 at the true
-  # motion, type / cat17 / ARC: 0.3 28 / 71 / 75 %, 0.5 29 / 73 / 78 %, 0.8 25 / 69 / 73 %.
-  # The threshold model (no reporting) wanted 1.6: with its hard range cutoff the nose set
-  # only its footprint on the along line.
-  nose_moment_per_wheel: 0.5
+  # A nose wheel: smaller than a main wheel and without a brake. Calibrated by
+  # `cavebank fidelity` on 100 labelled events of the training days of the default world
+  # with its own geometry (world version 2; -n 100 --seed 1 --before 2025-03-14), true
+  # classes in group ranks 1-3 at the true motion, type / cat17 / ARC (median type rank):
+  # 0.5 25 / 55 / 66 % (14), 0.3 25 / 60 / 63 % (13), 0.15 27 / 64 / 68 % (10),
+  # 0.1 24 / 61 / 64 % (10.5); with the gear height below, 0.15 gives 28 / 64 / 69 % (10).
+  # (On world version 1, whose geometry was these rules, 0.5 was best.)
+  nose_moment_per_wheel: 0.15
   # An engine's moment grows with its steel, i.e. with the cube of its size: the value
   # here is for a nacelle (or engine block) 2 m in diameter, scaled by (D / 2 m)^3.
   # With 1400 nT per unit (the default space's reporting) a 2 m engine 2 m up moves the
@@ -42,7 +42,9 @@ magnetics:
   # 29 / 73 / 78 %, 14 gave 27 / 74 / 77 % (median type rank 7, 9, 12); 10 keeps cat17
   # and ARC, the tasks the bank is reduced by.
   engine_moment_2m: {Jet: 10.0, Turboprop: 10.0, Diesel: 15.0, Petrol: 10.0}
-  gear_height_m: 0.5             # axle and brake steel above the ground
+  # axle and brake steel above the ground; calibrated with the nose wheel (same events):
+  # 0.4 gave 20 / 60 / 77 % at nose 0.5, 0.45 the figures above, 0.5 those at nose 0.15
+  gear_height_m: 0.45
 
 sensor:
   burial_depth_m: 0.3            # magnetometers sit 0.3 m under the apron surface

@@ -57,7 +57,7 @@ def data_lock(folder: str | Path, flow: str) -> Iterator[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / LOCK
     me = {"pid": os.getpid(), "host": socket.gethostname(), "flow": flow,
-          "since": dt.datetime.now(dt.UTC).isoformat(timespec="seconds")}
+          "since": dt.datetime.now(dt.UTC).isoformat(timespec="milliseconds")}
     for _ in range(2):
         try:
             fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)

@@ -10,7 +10,9 @@ and record its digest::
 
 The fixed input: day 0 of the demo world (for the stages after the world, with the rule
 geometry of the world's ``geometry.rules`` and every sensor at the nominal depth, so
-that a change of the world's geometry is the world's alone), the demo space's bank, the
+that a change of the world's geometry is the world's alone), the demo space's bank (at
+the forward calibration of ``tests/golden-geometry.yaml``, so that a recalibration of
+``catalog/geometry.yaml`` is data, not a change of the forward stage), the
 inverse settings of ``catalog/inverse.yaml`` and small classifiers fitted on that day's
 events. Floats
 are rounded before they are hashed (the order of floating-point sums is the code's own,
@@ -84,7 +86,10 @@ def outputs() -> dict[str, str]:
                                 sensors={**world.sensors, "burial_depth_sd_m": 0.0})
     readings, _ = generate_day(fixed, objects, layout, 0)
 
-    plan = plan_bank(load_space(CATALOG / "spaces" / "demo.yaml", objects), objects)
+    fixed_geometry = Path(__file__).with_name("golden-geometry.yaml")
+    calibrated = load_objects(geometry_yaml=fixed_geometry)
+    plan = plan_bank(load_space(CATALOG / "spaces" / "demo.yaml", calibrated), calibrated,
+                     geometry_yaml=fixed_geometry)
     chunks = [simulate_chunk(plan, c) for c in range(plan.n_chunks)]
     bits = np.concatenate([b for b, _ in chunks])
     n_rows = np.concatenate([n for _, n in chunks])

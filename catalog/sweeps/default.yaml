@@ -49,7 +49,7 @@ knobs:
       default: {}
       paper-apron:
         traffic: {aircraft_engine_classes: [Jet], arc_share: {C: 0.70, D: 0.10, E: 0.20},
-                  type_share: {A320: 0.21}}
+                  type_share: {A320: 0.21}, rare_type_floor_operations: 100000}
   # off: every type at the rule geometry of the forward model's own constants
   # (catalog/worlds/default.yaml geometry.rules) and every sensor at 0.3 m
   geometry_deviations:

@@ -5,12 +5,17 @@
 # Here: jets only, ARC C 70 % (the majority letter), D and E the rest (the paper gives
 # no split; a hub's long-haul fleet is mostly ARC E: B777, B787, A330, A350), and a hub
 # carrier flying the A320 on 21 % of the movements. Within each letter the types follow
-# the default prior. Expected majority shares of the movements (cavebank.world.traffic
-# .type_weights): ARC 0.700, cat17 0.601, type 0.210; the pipeline's events measure them
-# (docs/measurements.md). Everything else is the default world.
+# the default prior, with every type at least 100,000 US IFR operations (a hub's other
+# carriers fly a more even mix than the US totals). Expected majority shares of the
+# movements (cavebank.world.traffic.type_weights): ARC 0.700, cat17 0.568, type 0.210.
+# The labelled events measure them (docs/measurements.md): with the US prior's floor
+# (300) cat17 came out at 0.622 on 540 events of 14 days, against 0.601 expected. Single
+# movements of the large category are labelled events more often. Everything else is the
+# default world.
 base: default.yaml
 name: paper-apron
 traffic:
   aircraft_engine_classes: [Jet]
   arc_share: {C: 0.70, D: 0.10, E: 0.20}
   type_share: {A320: 0.21}
+  rare_type_floor_operations: 100000

@@ -127,7 +127,8 @@ def catalog_files(layout: Layout) -> list[Path]:
 
 
 def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
-              files: list[Path] | None = None, space_file: str = "space") -> BankPlan:
+              files: list[Path] | None = None, space_file: str = "space",
+              geometry_yaml: Path = CATALOG / "geometry.yaml") -> BankPlan:
     """Fix the grid, the padding and the fingerprint of a bank.
 
     Parameters
@@ -139,6 +140,9 @@ def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
         Files whose content the bank depends on; :func:`catalog_files` by default.
     space_file : str
         Name of the space file, for errors.
+    geometry_yaml : Path
+        The forward model's geometry and magnetics (the sensor model's part of it; the
+        objects carry the rest).
 
     Raises
     ------
@@ -146,7 +150,7 @@ def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
         If the start position puts some type in range at t = 0.
     """
     layout = load_layout(space.layout)
-    model = sensor_model(space)
+    model = sensor_model(space, geometry_yaml)
     used = {t: objects[t] for t in space.types}
     extent = 0.0
     for t, obj in used.items():

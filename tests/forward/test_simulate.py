@@ -95,10 +95,12 @@ def test_faster_motion_gives_fewer_rows(objects, paper):
     rows = [simulate(objects["B738"], paper, Motion(1, v, 0.0, 0.0, 120.0), MODEL, rng()).shape[0]
             for v in (2.0, 3.0, 5.0, 8.0, 12.0)]
     assert all(a > b for a, b in zip(rows, rows[1:], strict=False))
-    # the span from first to last activation is a distance: rows x speed x dt is constant
-    # within one time step of travel
+    # the span from first to last activation is a distance D: each end is sampled on the
+    # time grid (one step of travel, v dt, late at most), and the rows floor the span by
+    # up to one more step, so (rows - 1) v dt lies in (D - 2 v dt, D + v dt]: within three
+    # steps of the fastest travel of each other
     dist = [(n - 1) * v * 0.1 for n, v in zip(rows, (2.0, 3.0, 5.0, 8.0, 12.0), strict=True)]
-    assert max(dist) - min(dist) <= 12.0 * 0.1 + 1e-9
+    assert max(dist) - min(dist) < 3 * 12.0 * 0.1
 
 
 def _gear_only(width: float) -> ObjectType:
