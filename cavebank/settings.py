@@ -445,10 +445,11 @@ def resolve(path: str | Path) -> Path:
     return p
 
 
-def _merge(base: dict, over: dict) -> dict:
+def merge(base: dict, over: dict) -> dict:
+    """``over`` merged into ``base`` at every depth of nested mappings (a new dict)."""
     out = dict(base)
     for k, v in over.items():
-        out[k] = _merge(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) \
+        out[k] = merge(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) \
             else v
     return out
 
@@ -479,7 +480,7 @@ def read_yaml(path: str | Path) -> dict:
             raise CatalogError(str(path), "-", "-", f"not YAML: {e}") from None
         if not isinstance(doc, dict):
             raise CatalogError(str(path), "-", "-", "must be a YAML mapping")
-        raw = _merge(doc, raw)
+        raw = merge(doc, raw)
         base = raw.pop("base", None)
         if base is None:
             return raw

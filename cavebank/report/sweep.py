@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
 
-from cavebank.settings import TASKS, SweepSettings  # noqa: E402
+from cavebank.settings import TASKS, SweepSettings, merge  # noqa: E402
 
 #: the classifiers a CavePerception row is set beside (phi(E) mixes them)
 CLASSIFIERS = ("RF", "XGBoost", "Transformer")
@@ -82,14 +82,6 @@ def _name(values: dict[str, str], base: dict[str, str]) -> str:
     return ",".join(off) or "base"
 
 
-def _deep_merge(a: dict, b: dict) -> dict:
-    out = dict(a)
-    for k, v in b.items():
-        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(
-            out.get(k), dict) else v
-    return out
-
-
 def write_point(s: SweepSettings, point: Point, sweep_path: str) -> Path:
     """Write a point's world and pipeline files into its folder and return the pipeline
     file. The files only change when the sweep's settings do."""
@@ -97,7 +89,7 @@ def write_point(s: SweepSettings, point: Point, sweep_path: str) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     over: dict = {}
     for k, v in point.values.items():
-        over = _deep_merge(over, s.knobs[k].values[v])
+        over = merge(over, s.knobs[k].values[v])
     world = {"base": s.world, "name": f"{s.name}-{point.folder}",
              "start_date": s.start_date.isoformat(), "days": s.days, "seed": s.seed, **over}
     pipe = {"name": f"{s.name}-{point.folder}", "space": s.space, "world": str(
