@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from cavebank import versioning
@@ -45,9 +46,9 @@ from cavebank.forward import bank
 from cavebank.forward.hypotheses import RealHypothesis
 from cavebank.inverse import eventstore
 from cavebank.match import VERSION
-from cavebank.match.ranking import rank_event
+from cavebank.match.ranking import Ranker
 from cavebank.match.reduction import BankIndex, Tolerances
-from cavebank.match.sdist import SimulationSet, sdist_many
+from cavebank.match.sdist import SimulationSet, packed_mask, sdist_many
 from cavebank.scene.field import Layout
 from cavebank.settings import TASKS, MatchSettings, match_settings
 from cavebank.world import archive
@@ -100,9 +101,7 @@ def masked_bits(bits: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
     sensors outside ``columns`` cleared."""
     if columns is None:
         return bits
-    mask = np.packbits(np.pad(columns, (0, bits.shape[2] * 8 - columns.size)),
-                       bitorder="little")
-    return bits & mask[None, None, :]
+    return bits & packed_mask(columns, bits.shape[2])[None, None, :]
 
 
 @dataclass(frozen=True, eq=False)
@@ -343,31 +342,65 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
     lo, hi = plan.blocks[block]
     hred = [h[(h >= lo) & (h < hi)] for h in plan.hred(events)]
     need = np.unique(np.concatenate(hred)) if hred else np.zeros(0, np.int64)
+    names = events["event_id"].to_numpy().astype(str)
     ids, hyps, dists = [], [], []
     if need.size:
         bits, n_rows = bank.read_rows(plan.bank_url, need)
-        sims = SimulationSet.from_padded(masked_bits(bits, plan.columns), n_rows,
-                                         plan.n_sensors)
+        sims = SimulationSet.from_padded(bits, n_rows, plan.n_sensors, plan.columns)
         matrices = _batch_matrices(plan.events_url, plan.fingerprint, batch,
                                    tuple(sorted(set(events["day"]))))
         m = plan.settings.min_overlap_rows
-        for event_id, h in zip(events["event_id"], hred, strict=True):
+        for i, (event_id, h) in enumerate(zip(names, hred, strict=True)):
             if not h.size:
                 continue
             d = sdist_many(masked(matrices[event_id], plan.columns), sims,
                            plan.settings.kernel, m,
                            which=np.searchsorted(need, h))
-            ids.append(np.full(h.size, event_id, dtype=object))
+            ids.append(np.full(h.size, i, dtype=np.int32))
             hyps.append(h)
             dists.append(d)
+
     def cat(xs: list[np.ndarray], dtype) -> np.ndarray:
         return np.concatenate(xs).astype(dtype) if xs else np.zeros(0, dtype)
 
-    table = pa.table({"event_id": pa.array(cat(ids, object), pa.string()),
+    # rows in event order, each event's id written out (the dictionary decoded)
+    event_id = pa.DictionaryArray.from_arrays(pa.array(cat(ids, np.int32)),
+                                              pa.array(names, pa.string()))
+    table = pa.table({"event_id": event_id.dictionary_decode(),
                       "hypothesis": pa.array(cat(hyps, np.int32)),
                       "distance": pa.array(cat(dists, np.int32))})
     _atomic_write_table(path, table)
     return table.num_rows
+
+
+def _grouped_scores(files: list[Path], event_ids: np.ndarray
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The scores of a batch's unit files grouped by event: (hypotheses, distances) of
+    ``event_ids[i]`` at position i.
+
+    Raises
+    ------
+    ValueError
+        A scores file naming an event outside ``event_ids``.
+    """
+    keys = pa.array(event_ids.astype(str), pa.string())
+    n = len(keys)
+    parts = []
+    for f in files:
+        t = pq.read_table(f, read_dictionary=["event_id"])
+        ids = t.column("event_id").combine_chunks()
+        where = pc.index_in(ids.dictionary, value_set=keys)
+        if where.null_count:
+            raise ValueError(f"{f}: event_id names events outside its batch")
+        pos = where.to_numpy()[ids.indices.to_numpy()]
+        hyps, dist = t.column("hypothesis").to_numpy(), t.column("distance").to_numpy()
+        if pos.size and (np.diff(pos) < 0).any():     # score_unit writes in event order
+            order = np.argsort(pos, kind="stable")
+            pos, hyps, dist = pos[order], hyps[order], dist[order]
+        parts.append((hyps, dist, np.searchsorted(pos, np.arange(n + 1))))
+    return [(np.concatenate([h[b[i]:b[i + 1]] for h, _, b in parts] or [np.zeros(0, int)]),
+             np.concatenate([d[b[i]:b[i + 1]] for _, d, b in parts] or [np.zeros(0, int)]))
+            for i in range(n)]
 
 
 def rank_batch(plan: MatchPlan, batch: str) -> int:
@@ -378,17 +411,12 @@ def rank_batch(plan: MatchPlan, batch: str) -> int:
     missing = [str(f) for f in files if not f.exists()]
     if missing:
         raise FileNotFoundError(f"batch {batch}: units not scored: {', '.join(missing)}")
-    scores = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) if files else \
-        pd.DataFrame({"event_id": [], "hypothesis": [], "distance": []})
-    groups = {k: g for k, g in scores.groupby("event_id", sort=False)}
+    scores = _grouped_scores(files, events["event_id"].to_numpy())
+    ranker = Ranker(plan.index.labels)
     top_k = plan.settings.top_k
     rows = []
-    for row in events.itertuples(index=False):
-        g = groups.get(row.event_id)
-        hyps = g["hypothesis"].to_numpy(np.int64) if g is not None else np.zeros(0, np.int64)
-        dist = g["distance"].to_numpy(np.int64) if g is not None else np.zeros(0, np.int64)
-        r = rank_event(hyps, dist, plan.index.labels,
-                       {t: getattr(row, f"true_{t}") for t in TASKS}, top_k)
+    for (hyps, dist), row in zip(scores, events.itertuples(index=False), strict=True):
+        r = ranker.rank(hyps, dist, {t: getattr(row, f"true_{t}") for t in TASKS}, top_k)
         rows.append({
             "event_id": row.event_id, "day": row.day, "scenario": plan.real(row).scenario,
             "hred_class": row.hred_class, "n_hred": r.n_hred, "d_min": r.d_min,

@@ -51,33 +51,99 @@ class EventRanking:
     group_rank: dict[str, int]
 
 
-def predict(labels: np.ndarray, group: np.ndarray) -> str:
+class Ranker:
+    """Ranks events against one bank's class labels, coded once.
+
+    Every task's labels become integer codes into their sorted distinct classes, so an
+    event's ranking counts and compares integers (a bank-wide string sort per event was
+    the matching's slowest step).
+
+    Parameters
+    ----------
+    labels : task -> str array, the class of every hypothesis of the bank (type, cat17,
+        arc)
+    """
+
+    def __init__(self, labels: dict[str, np.ndarray]) -> None:
+        self.classes: dict[str, np.ndarray] = {}
+        self.codes: dict[str, np.ndarray] = {}
+        for task in TASKS:
+            classes, codes = np.unique(np.asarray(labels[task]).astype(str),
+                                       return_inverse=True)
+            self.classes[task], self.codes[task] = classes, codes.astype(np.int32)
+
+    def rank(self, hypotheses: np.ndarray, distances: np.ndarray, truth: dict[str, str],
+             top_k: int = 10) -> EventRanking:
+        """Rank H_red of one event.
+
+        Parameters
+        ----------
+        hypotheses : int64 (n,) bank indices of H_red
+        distances : int64 (n,) their sdist to the event
+        truth : task -> true class, empty string when unknown
+        top_k : int
+        """
+        hypotheses = np.asarray(hypotheses, dtype=np.int64)
+        distances = np.asarray(distances, dtype=np.int64)
+        if hypotheses.size == 0:
+            return EventRanking(0, -1, hypotheses, hypotheses, distances, 0,
+                                dict.fromkeys(TASKS, ""),
+                                {t: (-1 if not truth.get(t) else 0) for t in TASKS})
+        order = np.lexsort((hypotheses, distances))
+        hypotheses, distances = hypotheses[order], distances[order]
+        new_group = np.empty(distances.size, bool)
+        new_group[0] = True
+        np.not_equal(distances[1:], distances[:-1], out=new_group[1:])
+        starts = np.flatnonzero(new_group)              # first position of G_1, G_2, ...
+        group = np.cumsum(new_group)                    # 1-based group of every position
+        predicted, ranks = {}, {}
+        for task in TASKS:
+            classes = self.classes[task]
+            codes = self.codes[task][hypotheses]
+            predicted[task] = str(classes[predict(codes, starts, classes.size)])
+            true = truth.get(task, "")
+            if not true:
+                ranks[task] = -1
+                continue
+            k = int(np.searchsorted(classes, true))
+            hit = np.flatnonzero(codes == k) if k < classes.size and classes[k] == true \
+                else np.zeros(0, np.int64)
+            ranks[task] = int(group[hit[0]]) if hit.size else 0   # sorted: first is best
+        return EventRanking(int(hypotheses.size), int(distances[0]),
+                            np.sort(hypotheses[:starts[1] if starts.size > 1 else None]),
+                            hypotheses[:top_k], distances[:top_k], int(starts.size),
+                            predicted, ranks)
+
+
+def predict(codes: np.ndarray, starts: np.ndarray, n_classes: int) -> int:
     """The predicted class of one task by the tie rule above.
 
     Parameters
     ----------
-    labels : str array, the class of every hypothesis of H_red
-    group : int array, the group rank (1-based) of every hypothesis of H_red
+    codes : int array, the class code of every hypothesis of H_red, in order of distance
+        (codes number the classes in alphabetical order)
+    starts : int array, the first position of each dissimilarity group in ``codes``
+    n_classes : int
+
+    Returns
+    -------
+    int
+        The code of the predicted class.
     """
-    if labels.size == 0:
-        return ""
-    classes, cls_idx = np.unique(labels, return_inverse=True)
-    first = group == 1
-    counts = np.bincount(cls_idx[first], minlength=classes.size)
+    bounds = np.append(starts, codes.size)
+    counts = np.bincount(codes[bounds[0]:bounds[1]], minlength=n_classes)
     candidates = np.flatnonzero(counts == counts.max())
-    g = 2
-    n_groups = int(group.max())
-    while candidates.size > 1 and g <= n_groups:
-        in_g = group == g
-        c = np.bincount(cls_idx[in_g], minlength=classes.size)[candidates]
+    g = 1
+    while candidates.size > 1 and g < starts.size:
+        c = np.bincount(codes[bounds[g]:bounds[g + 1]], minlength=n_classes)[candidates]
         candidates = candidates[c == c.max()]
         g += 1
-    return str(classes[candidates[0]])                 # np.unique sorts: the smallest label
+    return int(candidates[0])                        # codes in label order: the smallest
 
 
 def rank_event(hypotheses: np.ndarray, distances: np.ndarray, labels: dict[str, np.ndarray],
                truth: dict[str, str], top_k: int = 10) -> EventRanking:
-    """Rank H_red of one event.
+    """Rank H_red of one event (:meth:`Ranker.rank`, the labels coded for this call).
 
     Parameters
     ----------
@@ -87,24 +153,4 @@ def rank_event(hypotheses: np.ndarray, distances: np.ndarray, labels: dict[str, 
     truth : task -> true class, empty string when unknown
     top_k : int
     """
-    order = np.lexsort((hypotheses, distances))
-    hypotheses, distances = hypotheses[order], distances[order]
-    values, group = np.unique(distances, return_inverse=True)
-    group = group.astype(np.int64) + 1
-    if hypotheses.size == 0:
-        return EventRanking(0, -1, hypotheses, hypotheses, distances, 0,
-                            dict.fromkeys(TASKS, ""),
-                            {t: (-1 if not truth.get(t) else 0) for t in TASKS})
-    predicted, ranks = {}, {}
-    for task in TASKS:
-        lab = labels[task][hypotheses]
-        predicted[task] = predict(lab, group)
-        true = truth.get(task, "")
-        if not true:
-            ranks[task] = -1
-        else:
-            hit = np.flatnonzero(lab == true)
-            ranks[task] = int(group[hit[0]]) if hit.size else 0   # sorted: first is best
-    return EventRanking(int(hypotheses.size), int(values[0]),
-                        np.sort(hypotheses[group == 1]), hypotheses[:top_k],
-                        distances[:top_k], int(values.size), predicted, ranks)
+    return Ranker(labels).rank(hypotheses, distances, truth, top_k)

@@ -169,11 +169,17 @@ def _runs_of(words: np.ndarray, offsets: np.ndarray, lengths: np.ndarray, n_sens
     sensor then start), run_offset (n + 1), prefix (sum(lengths + 1)) and prefix_offset.
     """
     n = lengths.size
+    any_on = np.zeros(words.shape[1], np.uint64)      # sensors never on have no runs
+    for r in range(words.shape[0]):
+        for w in range(words.shape[1]):
+            any_on[w] |= words[r, w]
+    active = np.array([s for s in range(n_sensors)
+                       if (any_on[s // 64] >> np.uint64(s % 64)) & np.uint64(1)], np.int64)
     counts = np.zeros(n, np.int64)
     for k in range(n):
         base = offsets[k]
         c = 0
-        for s in range(n_sensors):
+        for s in active:
             w, bit = s // 64, np.uint64(s % 64)
             prev = False
             for r in range(lengths[k]):
@@ -195,7 +201,7 @@ def _runs_of(words: np.ndarray, offsets: np.ndarray, lengths: np.ndarray, n_sens
     prefix = np.zeros(prefix_offset[n], np.int64)
     for k in range(n):
         base, j = offsets[k], run_offset[k]
-        for s in range(n_sensors):
+        for s in active:
             w, bit = s // 64, np.uint64(s % 64)
             prev = False
             for r in range(lengths[k]):
@@ -355,6 +361,11 @@ def _runs_of_matrix(m: np.ndarray):
 
 # --- prepared simulations ------------------------------------------------------------
 
+def packed_mask(columns: np.ndarray, n_bytes: int) -> np.ndarray:
+    """A bool mask over the sensors as the bytes of a packed row (bank packing)."""
+    return np.packbits(np.pad(columns, (0, n_bytes * 8 - columns.size)), bitorder="little")
+
+
 def packed_words(matrix: np.ndarray) -> np.ndarray:
     """A bool (rows, sensors) matrix as (rows, words) uint64 (bank packing)."""
     n_bytes = 8 * -(-matrix.shape[1] // 64) if matrix.shape[1] else 8
@@ -406,13 +417,16 @@ class SimulationSet:
         return cls(n_sensors, words, offsets, lengths, *runs)
 
     @classmethod
-    def from_padded(cls, bits: np.ndarray, n_rows: np.ndarray, n_sensors: int
-                    ) -> SimulationSet:
+    def from_padded(cls, bits: np.ndarray, n_rows: np.ndarray, n_sensors: int,
+                    columns: np.ndarray | None = None) -> SimulationSet:
         """From a bank block: ``bits`` (hypothesis, max_rows, bytes) uint8 padded rows and
-        ``n_rows`` per hypothesis."""
+        ``n_rows`` per hypothesis; with ``columns`` (bool over the sensors) the sensors
+        outside it cleared (after the padding is dropped: the block's rows only)."""
         n_rows = np.asarray(n_rows, dtype=np.int64)
         keep = np.arange(bits.shape[1])[None, :] < n_rows[:, None]
         rows = np.ascontiguousarray(bits[keep])                 # rows in hypothesis order
+        if columns is not None:
+            rows &= packed_mask(columns, bits.shape[2])
         return cls.from_words(rows.view("<u8").reshape(rows.shape[0], bits.shape[2] // 8),
                               n_rows, n_sensors)
 

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cavebank.match.ranking import predict, rank_event
+from cavebank.match.ranking import rank_event
 
 LABELS = {"type": np.array(["A320", "A321", "B738", "A320", "B738", "E75L"]),
           "cat17": np.array(["5", "5", "6", "5", "6", "2"]),
@@ -36,7 +36,10 @@ def test_unknown_truth_and_empty_hred():
 
 
 def test_a_tie_through_every_group_goes_to_the_smallest_label():
-    assert predict(np.array(["B", "A", "B", "A"]), np.array([1, 1, 2, 2])) == "A"
+    labels = np.array(["B", "A", "B", "A"])
+    r = rank_event(np.arange(4), np.array([1, 1, 2, 2]), dict.fromkeys(LABELS, labels),
+                   dict.fromkeys(LABELS, ""))
+    assert r.predicted["type"] == "A"
 
 
 @settings(max_examples=200, deadline=None)
@@ -57,3 +60,48 @@ def test_rank_and_prediction_against_a_literal_reading(items):
         return [-sum(1 for x, d in items if x == c and d == v) for v in values] + [c]
     present = sorted({c for c, d in items if d == values[0]})
     assert r.predicted["type"] == min(present, key=key)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.tuples(st.integers(0, 5), st.integers(0, 50), st.integers(0, 9)),
+                         max_size=25), min_size=1, max_size=4),
+       st.randoms(use_true_random=False))
+def test_a_batch_files_grouped_by_event_as_a_groupby_would(tmp_path_factory, files, rnd):
+    """The scores of a batch's unit files, in event order or shuffled, come back per
+    event as a pandas groupby of all the files gives them."""
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from cavebank.match.matching import _grouped_scores
+    names = np.array([f"e{i}" for i in range(6)])
+    tmp = tmp_path_factory.mktemp("units")
+    paths = []
+    for k, rows in enumerate(files):
+        rows = sorted(rows) if k % 2 == 0 else rnd.sample(rows, len(rows))
+        paths.append(tmp / f"block-{k:04d}.parquet")
+        pq.write_table(pa.table({"event_id": pa.array([names[e] for e, _, _ in rows],
+                                                      pa.string()),
+                                 "hypothesis": pa.array([h for _, h, _ in rows], pa.int32()),
+                                 "distance": pa.array([d for _, _, d in rows], pa.int32())}),
+                       paths[-1])
+    got = _grouped_scores(paths, names)
+    every = pd.DataFrame([(names[e], h, d) for rows in files for e, h, d in rows],
+                         columns=["event_id", "hypothesis", "distance"])
+    for name, (hyps, dist) in zip(names, got, strict=True):
+        mine = every[every["event_id"] == name]
+        assert sorted(zip(hyps.tolist(), dist.tolist(), strict=True)) == \
+            sorted(zip(mine["hypothesis"], mine["distance"], strict=True))
+
+
+def test_a_scores_file_naming_another_batch_is_refused(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import pytest
+
+    from cavebank.match.matching import _grouped_scores
+    f = tmp_path / "block-0000.parquet"
+    pq.write_table(pa.table({"event_id": ["e9"], "hypothesis": pa.array([1], pa.int32()),
+                             "distance": pa.array([2], pa.int32())}), f)
+    with pytest.raises(ValueError, match="block-0000.parquet: event_id names events outside"):
+        _grouped_scores([f], np.array(["e0", "e1"]))
