@@ -47,6 +47,8 @@ bench: $(STAMP)
 	test -f data/demo/matches/matches.json || $(MAKE) run
 	$(BIN)/python benchmarks/bench_identify.py --matches data/demo/matches \
 	    --bank data/demo/bank.zarr
+	$(BIN)/python benchmarks/bench_rank.py --matches data/demo/matches \
+	    --bank data/demo/bank.zarr
 
 ## bench-world: the two-year default world (about 17 minutes, 5 GB of disk), then the
 ## inverse models over it
