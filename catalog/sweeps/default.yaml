@@ -50,10 +50,14 @@ knobs:
       paper-apron:
         traffic: {aircraft_engine_classes: [Jet], arc_share: {C: 0.70, D: 0.10, E: 0.20},
                   type_share: {A320: 0.21}, rare_type_floor_operations: 100000}
-  # off: every type at the rule geometry of the forward model's own constants
-  # (catalog/worlds/default.yaml geometry.rules) and every sensor at 0.3 m
+  # off: every type at the rule geometry of the forward model's own constants and every
+  # sensor at 0.3 m. The world's geometry.rules (catalog/worlds/default.yaml) hold the
+  # constants of world version 1; the forward model's nose wheel (0.15 of a main wheel)
+  # and gear height (0.45 m) were recalibrated since, so they are set here
+  # (tests/report/test_sweep.py compares every rule with catalog/geometry.yaml).
   geometry_deviations:
     default: "on"
     values:
-      "off": {geometry: {model: rules}, sensors: {burial_depth_sd_m: 0.0}}
+      "off": {geometry: {model: rules, rules: {nose_wheel_share: 0.15, wheel_height_m: 0.45}},
+              sensors: {burial_depth_sd_m: 0.0}}
       "on": {}

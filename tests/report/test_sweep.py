@@ -88,3 +88,29 @@ def test_rows_take_the_best_single_classifier_and_the_majority_share(tmp_path):
     assert rows["arc"]["majority_share"] == 0.7 and rows["arc"]["caveperception_f1"] == 0.9
     assert rows["arc"]["knob"] == "a" and rows["arc"]["value"] == "0"
     assert rows["arc"]["top3_motion_only"] is None and rows["type"]["top3_caveperception"] == 0.3
+
+
+def test_the_rule_geometry_point_is_the_forward_models_geometry(tmp_path):
+    """The default sweep's geometry_deviations=off world builds every type by the forward
+    model's own rules (catalog/geometry.yaml), so that point has no geometry error."""
+    s = sweep_settings(ROOT / "catalog" / "sweeps" / "default.yaml")
+    s = s.model_copy(update={"data": str(tmp_path)})
+    p = next(p for p in points(s) if p.name == "geometry_deviations=off")
+    w = load_world(write_point(s, p, "default.yaml").parent / "world.yaml")
+    fwd = yaml.safe_load((ROOT / "catalog" / "geometry.yaml").read_text())
+    rules, tyre, mag = w.geometry["rules"], fwd["tyre"], fwd["magnetics"]
+    assert w.geometry["model"] == "rules" and w.sensors["burial_depth_sd_m"] == 0.0
+    assert w.sensors["burial_depth_m"] == fwd["sensor"]["burial_depth_m"]
+    assert rules["tyre_width_m"] == {"intercept": tyre["width_intercept_m"],
+                                     "per_gear_width": tyre["width_per_gear_width"]}
+    assert (rules["dual_spacing_per_tyre_width"], rules["axle_spacing_per_tyre_width"],
+            rules["bogie_length_per_tyre_width"]) == (
+        tyre["dual_spacing_per_width"], tyre["axle_spacing_per_width"],
+        tyre["diameter_per_width"])
+    assert rules["body_gear_lateral_per_gear_width"] == fwd["body_gear"]["lateral_per_gear_width"]
+    assert rules["nose_tyre_width_fraction"] == fwd["nose_gear"]["tyre_width_fraction"]
+    assert rules["nose_wheel_share"] == mag["nose_moment_per_wheel"] / mag["moment_per_wheel"]
+    assert rules["wheel_height_m"] == mag["gear_height_m"]
+    # the engines: the same moment per (D / 2 m)^3 relative to a main wheel
+    assert w.magnetics["engine_moment_Am2_2m"] / w.magnetics["wheel_moment_Am2"] == \
+        mag["engine_moment_2m"]["Jet"] / mag["moment_per_wheel"]
