@@ -20,7 +20,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from cavebank.forward import bank
-from cavebank.match.matching import _grouped_scores, read_meta
+from cavebank.match.matching import grouped_scores, read_meta
 from cavebank.match.ranking import Ranker
 from cavebank.settings import TASKS
 
@@ -66,7 +66,7 @@ def main() -> None:
     labels = {"type": coords["type"].to_numpy().astype(str),
               "arc": coords["arc"].to_numpy().astype(str),
               "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
-    scores = _grouped_scores(mine, ids)
+    scores = grouped_scores(mine, ids)
     print(f"batch {batch}: {len(ids)} events, {size[batch]:,} score rows "
           f"({size[batch] / len(ids):,.0f} per event)")
     truth = dict.fromkeys(TASKS, "")

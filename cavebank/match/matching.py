@@ -373,7 +373,7 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
     return table.num_rows
 
 
-def _grouped_scores(files: list[Path], event_ids: np.ndarray
+def grouped_scores(files: list[Path], event_ids: np.ndarray
                     ) -> list[tuple[np.ndarray, np.ndarray]]:
     """The scores of a batch's unit files grouped by event: (hypotheses, distances) of
     ``event_ids[i]`` at position i.
@@ -411,7 +411,7 @@ def rank_batch(plan: MatchPlan, batch: str) -> int:
     missing = [str(f) for f in files if not f.exists()]
     if missing:
         raise FileNotFoundError(f"batch {batch}: units not scored: {', '.join(missing)}")
-    scores = _grouped_scores(files, events["event_id"].to_numpy())
+    scores = grouped_scores(files, events["event_id"].to_numpy())
     ranker = Ranker(plan.index.labels)
     top_k = plan.settings.top_k
     rows = []

@@ -73,7 +73,7 @@ def test_a_batch_files_grouped_by_event_as_a_groupby_would(tmp_path_factory, fil
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from cavebank.match.matching import _grouped_scores
+    from cavebank.match.matching import grouped_scores
     names = np.array([f"e{i}" for i in range(6)])
     tmp = tmp_path_factory.mktemp("units")
     paths = []
@@ -85,7 +85,7 @@ def test_a_batch_files_grouped_by_event_as_a_groupby_would(tmp_path_factory, fil
                                  "hypothesis": pa.array([h for _, h, _ in rows], pa.int32()),
                                  "distance": pa.array([d for _, _, d in rows], pa.int32())}),
                        paths[-1])
-    got = _grouped_scores(paths, names)
+    got = grouped_scores(paths, names)
     every = pd.DataFrame([(names[e], h, d) for rows in files for e, h, d in rows],
                          columns=["event_id", "hypothesis", "distance"])
     for name, (hyps, dist) in zip(names, got, strict=True):
@@ -99,9 +99,9 @@ def test_a_scores_file_naming_another_batch_is_refused(tmp_path):
     import pyarrow.parquet as pq
     import pytest
 
-    from cavebank.match.matching import _grouped_scores
+    from cavebank.match.matching import grouped_scores
     f = tmp_path / "block-0000.parquet"
     pq.write_table(pa.table({"event_id": ["e9"], "hypothesis": pa.array([1], pa.int32()),
                              "distance": pa.array([2], pa.int32())}), f)
     with pytest.raises(ValueError, match="block-0000.parquet: event_id names events outside"):
-        _grouped_scores([f], np.array(["e0", "e1"]))
+        grouped_scores([f], np.array(["e0", "e1"]))
