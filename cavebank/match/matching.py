@@ -363,10 +363,8 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
     def cat(xs: list[np.ndarray], dtype) -> np.ndarray:
         return np.concatenate(xs).astype(dtype) if xs else np.zeros(0, dtype)
 
-    # rows in event order, each event's id written out (the dictionary decoded)
-    event_id = pa.DictionaryArray.from_arrays(pa.array(cat(ids, np.int32)),
-                                              pa.array(names, pa.string()))
-    table = pa.table({"event_id": event_id.dictionary_decode(),
+    # rows in event order, each event's id taken from the batch's names
+    table = pa.table({"event_id": pa.array(names, pa.string()).take(cat(ids, np.int32)),
                       "hypothesis": pa.array(cat(hyps, np.int32)),
                       "distance": pa.array(cat(dists, np.int32))})
     _atomic_write_table(path, table)

@@ -55,8 +55,8 @@ class Ranker:
     """Ranks events against one bank's class labels, coded once.
 
     Every task's labels become integer codes into their sorted distinct classes, so an
-    event's ranking counts and compares integers (a bank-wide string sort per event was
-    the matching's slowest step).
+    event's ranking counts and compares integers (sorting each event's labels as strings,
+    per task, was the matching's slowest step).
 
     Parameters
     ----------
