@@ -1,8 +1,11 @@
-# Every target sets itself up: a .venv with cavebank installed (editable) on first use.
+# Every target sets itself up: a .venv with the locked versions of requirements.lock
+# (hashes checked) and cavebank installed (editable) on first use.
 PY      := python3.11
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
+LOCK    := requirements.lock
+UV      := uv==0.13.15
 export DO_NOT_TRACK := 1
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
 # Prefect's temporary API gets 20 s to start by default; on a loaded 2-core machine (a
@@ -10,13 +13,27 @@ export PREFECT_SERVER_ANALYTICS_ENABLED := false
 export PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS ?= 120
 
 .PHONY: run serve test bank bench bench-world two-year check-worlds paper-apron sweep catalog \
-	lint clean
+	lint lock clean
 
-$(STAMP): pyproject.toml
+# torch's CPU build (torch==2.13.0+cpu) is found where pip is told to look for it: on
+# this kind of machine its pip configuration finds it on disk; elsewhere set
+# PIP_FIND_LINKS or PIP_EXTRA_INDEX_URL to PyTorch's CPU wheels. `pip check` fails the
+# set-up when the lock no longer satisfies pyproject.toml's ranges.
+$(STAMP): pyproject.toml $(LOCK)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/pip install -q --require-hashes --no-deps -r $(LOCK)
+	$(BIN)/pip install -q --no-deps --no-build-isolation -e .
+	$(BIN)/pip check
 	touch $(STAMP)
+
+## lock: resolve pyproject.toml's ranges (with the dev extra) to today's newest versions
+## into requirements.lock, with hashes (uv; FIND_LINKS: where torch's CPU build lies)
+FIND_LINKS ?= /opt/wheels
+lock:
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q $(UV)
+	$(BIN)/uv pip compile pyproject.toml --extra dev --generate-hashes --upgrade \
+	    --python-version 3.11 --find-links $(FIND_LINKS) --custom-compile-command "make lock" -o $(LOCK)
 
 ## run: the main job on the embedded default (demo bank and demo world, local Dask,
 ## Prefect's embedded API)

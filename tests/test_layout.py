@@ -83,7 +83,8 @@ def test_tests_mirror_the_tree():
         mirrored = {f.stem.removeprefix("test_") for f in (tests / stage).glob("test_*.py")}
         assert mirrored <= mods, f"tests/{stage} tests modules that are not in cavebank/{stage}"
     flat = {f.stem for f in tests.glob("test_*.py")}
-    assert flat <= {f"test_{m}" for m in SHARED | {"cli", "readme", "layout", "golden"}}, flat
+    whole = {"cli", "readme", "layout", "golden", "requirements"}
+    assert flat <= {f"test_{m}" for m in SHARED | whole}, flat
 
 
 def test_the_public_api_is_importable_from_cavebank_and_documented():
