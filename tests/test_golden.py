@@ -1,12 +1,25 @@
-"""Golden digests: each stage's output on a tiny fixed input against the digest recorded
+"""Golden outputs: each stage's output on a tiny fixed input against what was recorded
 for the stage's current algorithm version (``VERSION`` of its package).
 
 A change of output without a version bump fails here, so that no store keeps a
 fingerprint that no longer says what made it (:mod:`cavebank.versioning`); a refactor
 that keeps the outputs passes. After a deliberate change, bump the stage's ``VERSION``
-and record its digest::
+and record its output::
 
     .venv/bin/python -m tests.test_golden --record
+
+Two kinds of record, by what the output is:
+
+- **Exact** (world, forward, inverse, match): a sha256 digest. Their outputs are bits,
+  integers and ranks, or world readings drawn from a seed by the code's own arithmetic
+  (numpy's element-wise float64 kernels, correctly rounded on every x86-64 CPU this was
+  run on); floats are rounded to 6 decimals before hashing.
+- **Fitted** (classify, identify): the values themselves. Fitted models' probabilities
+  depend on the order of floating-point sums inside libraries (XGBoost's histograms,
+  torch's float32 GEMMs and their SIMD width, the thread count), which moves with the
+  CPU and the library build while the models are the same. They are compared within
+  :data:`TOLERANCE`, and their class decisions (each event's argmax; the combination's
+  chosen class) exactly, wherever the recorded decision is not a near tie.
 
 The fixed input: day 0 of the demo world (for the stages after the world, with the rule
 geometry of the world's ``geometry.rules`` and every sensor at the nominal depth, so
@@ -14,10 +27,7 @@ that a change of the world's geometry is the world's alone), the demo space's ba
 the forward calibration of ``tests/golden-geometry.yaml``, so that a recalibration of
 ``catalog/geometry.yaml`` is data, not a change of the forward stage), the
 inverse settings of ``catalog/inverse.yaml`` and small classifiers fitted on that day's
-events. Floats
-are rounded before they are hashed (the order of floating-point sums is the code's own,
-so equal code gives equal bits; the rounding keeps a digest from hanging on the last
-bit of a library's BLAS).
+events.
 """
 
 from __future__ import annotations
@@ -25,11 +35,11 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import re
 import sys
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 
 import cavebank.classify
@@ -53,6 +63,16 @@ from cavebank.settings import inverse_settings
 from cavebank.world.generation import generate_day, load_world
 
 RECORDED = Path(__file__).with_name("golden.json")
+#: Fitted outputs' tolerance, absolute on probabilities and log-probabilities (with a
+#: relative 1e-5 for log-evidences of large magnitude). Measured (python -m
+#: tests.test_golden --deviation, docs/measurements.md "Golden outputs"): with 1 thread
+#: instead of 2, torch's and numpy's generic kernels instead of AVX2/FMA, the
+#: Transformer's probabilities move by at most 7e-8 and nothing else moves; another
+#: CPU's wider SIMD reorders the same float32 sums, so 1e-4 leaves three orders of
+#: magnitude. A change of library version is no such noise (it refits other trees: the
+#: lock pins the versions); nor is a change of model, which moves decisions.
+TOLERANCE = 1e-4
+FITTED = ("classify", "identify")
 STAGES = {"world": cavebank.world, "forward": cavebank.forward, "inverse": cavebank.inverse,
           "match": cavebank.match, "classify": cavebank.classify,
           "identify": cavebank.identify}
@@ -126,44 +146,118 @@ def outputs() -> dict[str, str]:
         ForestClassifier(n_estimators=20, seed=0),
         BoostClassifier(max_depth=3, n_estimators=10, seed=0),
         TransformerClassifier(d_model=16, n_layers=1, max_len=16, epochs=2, seed=0))]
-    out["classify"] = digest(*proba)
+    out["classify"] = {"forest": proba[0], "boost": proba[1], "transformer": proba[2]}
 
     dist = np.stack([[d[labels["type"] == c].min() for c in ("A320", "B738", "DH8D")]
                      for d in ranked[0::3]]).astype(float)
     truth = np.arange(len(dist)) % 3
     ev = evidence.fit(dist, truth, 3)
     log_ev = ev.log_proba(dist)
-    out["identify"] = digest(log_ev, combination.posterior(proba[0], log_ev, 0.5),
-                             combination.combine(proba[0], log_ev, 0.5))
+    out["identify"] = {"log_evidence": log_ev,
+                       "posterior": combination.posterior(proba[0], log_ev, 0.5),
+                       "combined": combination.combine(proba[0], log_ev, 0.5)}
     return out
 
 
+def decisions(stage: str, values: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A fitted stage's class decisions: each classifier's argmax per event, and the
+    combination's chosen class."""
+    if stage == "classify":
+        return {k: np.argmax(v, axis=1) for k, v in values.items()}
+    return {"combined": np.asarray(values["combined"])}
+
+
+def clear(values: np.ndarray) -> np.ndarray:
+    """Events whose recorded top two probabilities differ by more than twice the
+    tolerance (elsewhere the decision is a tie within what the tolerance allows)."""
+    top2 = np.sort(values, axis=1)[:, -2:]
+    return top2[:, 1] - top2[:, 0] > 2 * TOLERANCE
+
+
+def compare_fitted(stage: str, computed: dict[str, np.ndarray], recorded: dict) -> None:
+    """Assert a fitted stage's values within :data:`TOLERANCE` and its decisions exact."""
+    rec = {k: np.array(v, dtype=float) for k, v in recorded.items()}
+    assert sorted(rec) == sorted(computed), f"{stage}: other outputs than recorded"
+    for k, v in computed.items():
+        assert v.shape == rec[k].shape, f"{stage} {k}: shape {v.shape}, recorded {rec[k].shape}"
+        assert np.allclose(v, rec[k], rtol=1e-5, atol=TOLERANCE, equal_nan=True), (
+            f"{stage} {k} moved by up to {np.nanmax(np.abs(v - rec[k])):.3g} (tolerance "
+            f"{TOLERANCE}): bump VERSION in cavebank/{stage}/__init__.py and record "
+            f"(python -m tests.test_golden --record), or restore the output")
+    got, want = decisions(stage, computed), decisions(stage, rec)
+    for k in got:
+        rows = clear(rec[k]) if stage == "classify" else np.ones(len(got[k]), bool)
+        assert rows.mean() >= 0.5, f"{stage} {k}: most recorded decisions are near ties"
+        assert np.array_equal(got[k][rows], want[k][rows].astype(got[k].dtype)), (
+            f"{stage} {k}: a class decision changed")
+
+
 @pytest.fixture(scope="module")
-def computed() -> dict[str, str]:
+def computed() -> dict:
     return outputs()
 
 
 @pytest.mark.parametrize("stage", STAGES)
-def test_output_matches_the_digest_of_its_version(computed, stage):
+def test_output_matches_the_record_of_its_version(computed, stage):
     version = str(STAGES[stage].VERSION)
     recorded = json.loads(RECORDED.read_text()).get(stage, {})
     assert version in recorded, (
-        f"no golden digest for {stage} version {version}: record it with "
+        f"no golden output for {stage} version {version}: record it with "
         f"`python -m tests.test_golden --record`")
+    if stage in FITTED:
+        compare_fitted(stage, computed[stage], recorded[version])
+        return
     assert computed[stage] == recorded[version], (
         f"the output of {stage} changed without a version bump: bump VERSION in "
         f"cavebank/{stage}/__init__.py and record the digest (python -m tests.test_golden "
         f"--record), or restore the output")
 
 
+def test_the_fitted_comparison_refuses_another_model_and_passes_noise(computed):
+    """The tolerance is no blanket: probabilities of another model (each event's
+    classes rotated) are refused, a shift of half the tolerance passes."""
+    record = json.loads(RECORDED.read_text())["classify"][str(STAGES["classify"].VERSION)]
+    other = {k: np.roll(v, 1, axis=1) for k, v in computed["classify"].items()}
+    with pytest.raises(AssertionError, match="moved by"):
+        compare_fitted("classify", other, record)
+    compare_fitted("classify", {k: v + TOLERANCE / 2 for k, v in computed["classify"].items()},
+                   record)
+
+
 def record() -> None:
-    """Write the digests of the current versions (older versions' digests are kept)."""
+    """Write the records of the current versions (older versions' records are kept)."""
     doc = json.loads(RECORDED.read_text()) if RECORDED.exists() else {}
-    for stage, d in outputs().items():
-        doc.setdefault(stage, {})[str(STAGES[stage].VERSION)] = d
-    RECORDED.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
-    print(pd.DataFrame(doc).to_string())
+    for stage, out in outputs().items():
+        if stage in FITTED:
+            out = {k: np.asarray(v, dtype=float).tolist() for k, v in out.items()}
+        doc.setdefault(stage, {})[str(STAGES[stage].VERSION)] = out
+    text = json.dumps(doc, indent=1, sort_keys=True)
+    # an event's row of values on one line
+    text = re.sub(r"\[\s+([-+0-9.eE,\s]+?)\s+\]",
+                  lambda m: "[" + ", ".join(v.strip() for v in m.group(1).split(",")) + "]",
+                  text)
+    RECORDED.write_text(text + "\n")
+    for stage, versions in doc.items():
+        print(stage, {v: r if isinstance(r, str) else sorted(r) for v, r in versions.items()})
+
+
+def deviation() -> None:
+    """Print how far this process's outputs are from the records of the current versions:
+    the largest difference of each fitted output, whether each exact digest is equal.
+    Run under other thread counts or CPU kernels (docs/measurements.md, "Golden
+    outputs") to measure the spread :data:`TOLERANCE` must cover."""
+    doc = json.loads(RECORDED.read_text())
+    for stage, out in outputs().items():
+        rec = doc[stage][str(STAGES[stage].VERSION)]
+        if stage in FITTED:
+            for k, v in out.items():
+                d = np.abs(np.asarray(v, dtype=float) - np.array(rec[k], dtype=float))
+                print(f"{stage} {k}: max |difference| {np.nanmax(d):.3g}")
+        else:
+            print(f"{stage}: digest {'equal' if out == rec else 'DIFFERENT'}")
 
 
 if __name__ == "__main__" and "--record" in sys.argv:
     record()
+elif __name__ == "__main__" and "--deviation" in sys.argv:
+    deviation()
