@@ -43,6 +43,7 @@ def _catalog_check(args: argparse.Namespace) -> int:
 
 
 def _bank_build(args: argparse.Namespace) -> int:
+    _validate_space(args.space)
     from flows.bank import build_bank
 
     summary = build_bank(space=args.space, out=args.out, scheduler=args.scheduler,
@@ -172,25 +173,24 @@ def _require(path: str | None, what: str, marker: str = "") -> None:
 
 def _validate_pipeline(path: str) -> None:
     """Read every settings file a pipeline names, before any Prefect API or Dask cluster
-    starts (a bad key stops the run here, naming the file and the key)."""
-    from cavebank.forward.hypotheses import load_space
-    from cavebank.scene.objects import load_objects
-    from cavebank.settings import (
-        inverse_settings,
-        match_settings,
-        pipeline_settings,
-        train_settings,
-    )
+    starts (a bad key stops the run here, naming the file and the key), and resolve its
+    space's and world's types against the object catalog."""
+    from cavebank.settings import pipeline_files
     from cavebank.world.generation import load_world
 
-    c = pipeline_settings(path)
-    load_space(c.space, load_objects())
+    c = pipeline_files(path)
+    _validate_space(c.space)
     load_world(c.world)
-    for m in (c.match, c.probabilistic_match, c.motion_match):
-        if m is not None:
-            match_settings(m)
-    inverse_settings()
-    train_settings()
+
+
+def _validate_space(path: str) -> None:
+    """A hypothesis-space file validated and its types resolved, before anything
+    starts."""
+    from cavebank.forward.hypotheses import load_space
+    from cavebank.scene.objects import load_objects
+
+    _require(path, "hypothesis space")
+    load_space(path, load_objects())
 
 
 def _match_run(args: argparse.Namespace) -> int:
@@ -239,14 +239,22 @@ def _levels(text: str) -> tuple[float, ...]:
 
 def _fidelity(args: argparse.Namespace) -> int:
     from cavebank.report.fidelity import summary, true_motion_ranks
-    from cavebank.settings import match_settings
+    from cavebank.settings import match_settings, resolve
 
     if args.true_kinematics and not args.world:
         raise CommandError("--true-kinematics needs --world")
     _require(args.events, "events store", "zarr.json")
     _require(args.archive, "archive")
+    # catalog/... defaults found from any working directory (an installed package too)
+    args.space, args.geometry, args.settings = (str(resolve(f)) for f in (
+        args.space, args.geometry, args.settings))
     for f in (args.space, args.geometry, args.settings, *([args.world] if args.world else [])):
         _require(f, "file")
+    _validate_space(args.space)
+    if args.world:
+        from cavebank.world.generation import load_world
+
+        load_world(args.world)
     lines = match_settings(args.settings).lines
     ranks = true_motion_ranks(args.events, args.archive, args.space, args.n, args.seed,
                               args.geometry, args.before, args.min_overlap, lines, args.world,

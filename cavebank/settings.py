@@ -11,11 +11,22 @@ The schemas are data only: any stage may import this module.
 from __future__ import annotations
 
 import datetime as dt
+import difflib
 from pathlib import Path
 from typing import Annotated, Literal, TypeVar
 
+import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from cavebank.errors import CatalogError
 
@@ -138,6 +149,106 @@ class MatchSettings(Schema):
     top_k: Count
     days_per_batch: Count
     bank_block_chunks: Count
+
+
+# --- hypothesis spaces (catalog/spaces/*.yaml) -----------------------------------------
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+def _axis_values(raw: object) -> object:
+    """An axis as written: a list of values as it is, a ``{start, stop, step}`` mapping
+    as the values from start to stop inclusive (rounded to 1e-6)."""
+    if not isinstance(raw, dict):
+        return raw
+    if set(raw) != {"start", "stop", "step"}:
+        extra = sorted(set(raw) - {"start", "stop", "step"})
+        raise ValueError(f"unknown key {extra[0]!r} in a range" if extra else
+                         "a range needs start, stop and step")
+    try:
+        start, stop, step = (float(raw[k]) for k in ("start", "stop", "step"))
+    except (TypeError, ValueError):
+        raise ValueError(f"a range of numbers is needed, got {raw!r}") from None
+    if not step > 0:
+        raise ValueError(f"a range's step must be positive, got {step}")
+    return [float(v) for v in np.round(np.arange(start, stop + step / 2, step), 6)]
+
+
+def _axis(value: type) -> type:
+    """A non-empty axis of a hypothesis space whose values are of type ``value``."""
+    return Annotated[list[value], Field(min_length=1), BeforeValidator(_axis_values)]
+
+
+class ObjectSelection(Schema):
+    """Which catalog objects a space simulates: ``types`` (None: every aircraft),
+    filtered by ``arc`` letters, ``cat17`` categories and ``min_ifr_operations`` (a year's
+    IFR operations in the FAA table), then the ground ``vehicles`` added."""
+
+    types: list[str] | None = None
+    vehicles: list[str] = []
+    arc: list[Literal["A", "B", "C", "D", "E", "F"]] | None = None
+    cat17: list[int] | None = None
+    min_ifr_operations: NonNegative = 0
+
+
+class SpaceReporting(Schema):
+    """The detection emulation's sensor (:mod:`cavebank.forward.emulation`): field of a
+    unit signal (nT), the reporting deadband (nT) and the simulated noise (nT)."""
+
+    nT_per_unit: Annotated[float, Field(gt=0, allow_inf_nan=False)]
+    deadband_nT: Annotated[float, Field(ge=0, allow_inf_nan=False)]
+    noise_nT: Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+class SpaceSettings(Schema):
+    """``catalog/spaces/NAME.yaml``: the hypothesis space H0 and its simulations'
+    settings (:class:`cavebank.forward.hypotheses.HypothesisSpace` once its types are
+    resolved against the object catalog).
+
+    Attributes
+    ----------
+    directions : +1 / -1
+    speeds_mps : m/s, > 0; angles_deg : degrees off the guiding line, within +-45;
+    offsets_m : lateral offsets, m; each axis a list or a ``{start, stop, step}`` range
+    start_position_m, detection_range_m, dt_s : m, m, s
+    noise_level : the threshold model's noise (a share of its threshold), or
+    reporting : the detection emulation's sensor; exactly one of the two
+    seed : seed of the simulation noise; chunk_size : hypotheses per bank chunk
+    """
+
+    name: str
+    layout: str
+    objects: ObjectSelection
+    directions: _axis(Literal[1, -1])
+    speeds_mps: _axis(Annotated[float, Field(gt=0, allow_inf_nan=False)])
+    angles_deg: _axis(Annotated[float, Field(gt=-45, lt=45, allow_inf_nan=False)])
+    offsets_m: _axis(Finite)
+    start_position_m: Annotated[float, Field(gt=0, allow_inf_nan=False)]
+    detection_range_m: Annotated[float, Field(gt=0, allow_inf_nan=False)]
+    dt_s: Annotated[float, Field(gt=0, allow_inf_nan=False)]
+    noise_level: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
+    reporting: SpaceReporting | None = Field(None, validate_default=True)
+    seed: int = 0
+    chunk_size: Count = 512
+
+    @field_validator("reporting")
+    @classmethod
+    def _one_sensor_model(cls, v: SpaceReporting | None, info: ValidationInfo
+                          ) -> SpaceReporting | None:
+        noise = info.data.get("noise_level")
+        if v is None and noise is None and "noise_level" in info.data:
+            raise ValueError("give reporting (the detection emulation) or noise_level "
+                             "(the threshold model's noise)")
+        if v is not None and noise is not None:
+            raise ValueError("noise_level has no meaning beside reporting (its noise is "
+                             "reporting.noise_nT)")
+        return v
+
+
+def space_settings(path: str | Path) -> SpaceSettings:
+    """A hypothesis-space file validated (its types are resolved by
+    :func:`cavebank.forward.hypotheses.load_space`)."""
+    return load(path, SpaceSettings)
 
 
 # --- training (catalog/train.yaml) -----------------------------------------------------
@@ -499,12 +610,39 @@ def load(path: str | Path, schema: type[S]) -> S:
     try:
         return schema.model_validate(raw)
     except ValidationError as e:
-        err = e.errors()[0]
-        key = ".".join(str(p) for p in err["loc"]) or "-"
-        kind = {"extra_forbidden": "unknown key", "missing": "missing key"}.get(
-            err["type"], f"{err['msg']} (got {err.get('input')!r})")
-        raise CatalogError(str(path), key, str(err["loc"][-1]) if err["loc"] else "-",
-                           kind) from None
+        raise _catalog_error(str(path), e.errors()) from None
+
+
+def _catalog_error(path: str, errors: list[dict]) -> CatalogError:
+    """The first unknown key of a validation (a misspelt key is also reported missing
+    under its right name, which is named as the likely meaning), else the first error."""
+    unknown = [e for e in errors if e["type"] == "extra_forbidden"]
+    err = (unknown or errors)[0]
+    loc = err["loc"]
+    if unknown:
+        missing = [str(e["loc"][-1]) for e in errors
+                   if e["type"] == "missing" and e["loc"][:-1] == loc[:-1]]
+        close = difflib.get_close_matches(str(loc[-1]), missing, n=1)
+        reason = "unknown key" + (f" (is it {close[0]!r}, which is missing?)" if close else "")
+    elif err["type"] == "missing":
+        reason = "missing key"
+    else:
+        reason = f"{err['msg']} (got {err.get('input')!r})"
+    return CatalogError(path, _record(loc), _field(loc), reason)
+
+
+def _record(loc: tuple) -> str:
+    """A validation error's place as a YAML path: ``objects.types[1]``."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "-"
+
+
+def _field(loc: tuple) -> str:
+    """The key a validation error is about: the last named key of its place."""
+    names = [str(p) for p in loc if not isinstance(p, int)]
+    return names[-1] if names else "-"
 
 
 def inverse_settings(path: str | Path = CATALOG / "inverse.yaml") -> InverseSettings:
@@ -576,3 +714,24 @@ def sweep_settings(path: str | Path) -> SweepSettings:
 def pipeline_settings(path: str | Path) -> PipelineSettings:
     """A pipeline file validated."""
     return load(path, PipelineSettings)
+
+
+def pipeline_files(path: str | Path) -> PipelineSettings:
+    """A pipeline file and every settings file it names (space, world, matching) or
+    uses (inverse, training), each validated by its schema: what a run checks before it
+    starts a Prefect API or a Dask cluster.
+
+    Raises
+    ------
+    CatalogError
+        Naming the first file and key that is unknown, missing or wrong.
+    """
+    c = pipeline_settings(path)
+    space_settings(c.space)
+    load(c.world, WorldSettings)
+    for m in (c.match, c.probabilistic_match, c.motion_match):
+        if m is not None:
+            match_settings(m)
+    inverse_settings()
+    train_settings()
+    return c

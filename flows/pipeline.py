@@ -12,7 +12,7 @@ from prefect.runtime import flow_run
 
 from cavebank.compute import flow_cluster
 from cavebank.lock import data_slot
-from cavebank.settings import PipelineSettings, pipeline_settings
+from cavebank.settings import PipelineSettings, pipeline_files
 from flows.bank import build_bank
 from flows.history import generate_history
 from flows.identify import identify_events
@@ -76,7 +76,7 @@ def pipeline(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None 
     """
     logger = get_run_logger()
     t0 = time.perf_counter()
-    c = pipeline_settings(config)
+    c = pipeline_files(config)     # every settings file, before the cluster starts
     with data_slot(c.data, "pipeline"), flow_cluster(scheduler) as scheduler:
         build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=overwrite)
         generate_history(world=c.world, archive=c.archive, scheduler=scheduler,

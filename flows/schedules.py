@@ -25,7 +25,7 @@ from cavebank.forward.hypotheses import load_space
 from cavebank.lock import data_slot
 from cavebank.prefect_server import prefect_server
 from cavebank.scene.objects import load_objects
-from cavebank.settings import pipeline_settings
+from cavebank.settings import pipeline_files
 from cavebank.world import archive
 from cavebank.world.ingest import import_readings
 from flows.bank import build_bank
@@ -47,7 +47,7 @@ def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None =
     reopened window is redone), identify with the saved combination and update the reports
     (Table 1 stays on the models' test split; the new days are a section of their
     own)."""
-    c = pipeline_settings(config)
+    c = pipeline_files(config)
     logger = get_run_logger()
     with data_slot(c.data, "nightly"), flow_cluster(scheduler) as scheduler:
         if c.inbox:
@@ -70,7 +70,7 @@ def weekly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = 
     """Retrain phi(E) on every labelled event (a new split, saved), then rematch (windows
     whose classes changed are redone), refit the combination, identify and update the
     reports."""
-    c = pipeline_settings(config)
+    c = pipeline_files(config)
     with data_slot(c.data, "weekly"), flow_cluster(scheduler) as scheduler:
         train_models(events=c.events, archive=c.archive, out=c.models)
         return match_identify_report(c, scheduler, overwrite=False, refit=True)
@@ -84,7 +84,7 @@ def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
     there is something to match. Returns whether it rebuilt. Each of the three flows holds
     the data folder's slot for its run (:func:`cavebank.lock.data_slot`) and one Dask
     cluster (:func:`cavebank.compute.flow_cluster`)."""
-    c = pipeline_settings(config)
+    c = pipeline_files(config)
     with data_slot(c.data, "bank-refresh"), flow_cluster(scheduler) as scheduler:
         objects = load_objects()
         wanted = bank.plan_bank(load_space(c.space, objects), objects, space_file=c.space)

@@ -14,7 +14,7 @@ from prefect import flow, get_run_logger
 from cavebank.compute import flow_cluster
 from cavebank.lock import data_slot
 from cavebank.report.sweep import collect, plot_knob, points, write_point
-from cavebank.settings import sweep_settings
+from cavebank.settings import pipeline_files, sweep_settings
 from flows.pipeline import pipeline
 
 
@@ -41,6 +41,8 @@ def sweep(config: str = "catalog/sweeps/default.yaml", scheduler: str | None = N
     t0 = time.perf_counter()
     s = sweep_settings(config)
     pts = points(s)
+    for p in pts:       # every point's settings files, before the cluster starts
+        pipeline_files(write_point(s, p, config))
     with data_slot(s.data, "sweep"), flow_cluster(scheduler) as scheduler:
         for i, p in enumerate(pts, start=1):
             cfg = write_point(s, p, config)

@@ -118,3 +118,49 @@ def test_every_argument_has_help():
     missing = [f"{prog} {'/'.join(a.option_strings) or a.dest}" for prog, a in walk(parser())
                if not a.help]
     assert not missing, missing
+
+
+def misspelt_space(tmp_path) -> Path:
+    """The demo space with ``speeds_mps`` misspelt ``speedz_mps``."""
+    doc = yaml.safe_load((CATALOG / "spaces" / "demo.yaml").read_text())
+    doc["speedz_mps"] = doc.pop("speeds_mps")
+    path = tmp_path / "space.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def misspelt_space_sweep(tmp_path, space: Path) -> Path:
+    doc = yaml.safe_load((CATALOG / "sweeps" / "default.yaml").read_text())
+    doc.update(space=str(space), data=str(tmp_path / "d"), bank=str(tmp_path / "d" / "b"))
+    for key in ("world", "match", "motion_match"):
+        if doc.get(key):
+            doc[key] = str(CATALOG / doc[key].removeprefix("catalog/"))
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+@pytest.mark.parametrize("command", ["bank build", "pipeline run", "sweep", "fidelity"])
+def test_a_misspelt_space_key_is_named_before_anything_starts(tmp_path, command):
+    space = misspelt_space(tmp_path)
+    pipe = bad_pipeline(tmp_path)
+    doc = yaml.safe_load(pipe.read_text())
+    pipe.write_text(yaml.safe_dump({**doc, "space": str(space)}))
+    argv = {"bank build": ["bank", "build", "--space", str(space), "--out",
+                           str(tmp_path / "d" / "bank.zarr")],
+            "pipeline run": ["pipeline", "run", "--config", str(pipe)],
+            "sweep": ["sweep", "--config", str(misspelt_space_sweep(tmp_path, space))],
+            "fidelity": ["fidelity", "--events", str(tmp_path), "--archive", str(tmp_path),
+                         "--space", str(space)]}[command]
+    (tmp_path / "zarr.json").write_text("{}")        # fidelity's events store is "there"
+    r = run(argv, tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert f"{space}: record speedz_mps, field 'speedz_mps': unknown key" in r.stderr
+    assert "speeds_mps" in r.stderr.splitlines()[0]           # named as the likely meaning
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    # no Prefect API started (it would have made its database under PREFECT_HOME) and
+    # nothing was written
+    assert not [f for f in (tmp_path / "prefect").rglob("*") if f.is_file()]
+    # (a sweep writes its points' settings files first, to validate them)
+    assert not [f for f in (tmp_path / "d").rglob("*") if f.is_file() and f.suffix != ".yaml"]
+    assert command == "sweep" or not (tmp_path / "d").exists()

@@ -14,14 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import yaml
 
 from cavebank.errors import CatalogError
 from cavebank.scene.objects import ObjectType
-from cavebank.settings import resolve
-
-_REQUIRED = ("name", "layout", "objects", "directions", "speeds_mps", "angles_deg",
-             "offsets_m", "start_position_m", "detection_range_m", "dt_s")
+from cavebank.settings import ObjectSelection, space_settings
 
 
 @dataclass(frozen=True)
@@ -109,66 +105,36 @@ class HypothesisSpace:
         return json.dumps(asdict(self), sort_keys=True, separators=(",", ":"))
 
 
-def _axis(raw: object, path: str, key: str, field: str) -> tuple[float, ...]:
-    if isinstance(raw, dict):
-        try:
-            start, stop, step = (float(raw[k]) for k in ("start", "stop", "step"))
-        except KeyError as err:
-            raise CatalogError(path, key, err.args[0], "missing in a range") from None
-        if step <= 0:
-            raise CatalogError(path, key, "step", f"must be positive, got {step}")
-        values = list(np.round(np.arange(start, stop + step / 2, step), 6))
-    elif isinstance(raw, list):
-        values = raw
-    else:
-        raise CatalogError(path, key, field, "must be a list or a {start, stop, step} range")
-    if not values:
-        raise CatalogError(path, key, field, "empty")
-    out = []
-    for i, v in enumerate(values):
-        try:
-            f = float(v)
-        except (TypeError, ValueError):
-            raise CatalogError(path, f"{key}[{i}]", field, f"not a number: {v!r}") from None
-        if not np.isfinite(f):
-            raise CatalogError(path, f"{key}[{i}]", field, f"not finite: {v!r}")
-        out.append(f)
-    return tuple(out)
-
-
-def _select_types(raw: dict, objects: dict[str, ObjectType], path: str) -> tuple[str, ...]:
-    if not isinstance(raw, dict):
-        raise CatalogError(path, "objects", "objects", "must be a mapping")
-    if "types" in raw:
-        types = raw["types"]
-        if not isinstance(types, list):
-            raise CatalogError(path, "objects.types", "types", "must be a list")
-        for i, t in enumerate(types):
+def _select_types(sel: ObjectSelection, objects: dict[str, ObjectType],
+                  path: str) -> tuple[str, ...]:
+    """The space's object types: the named (or every aircraft) type filtered by ARC,
+    cat17 and IFR operations, then the named vehicles."""
+    if sel.types is not None:
+        for i, t in enumerate(sel.types):
             if t not in objects:
-                raise CatalogError(path, f"objects.types[{i}]", "type", f"unknown type {t!r}")
-        chosen = list(dict.fromkeys(types))
+                raise CatalogError(path, f"objects.types[{i}]", "types", f"unknown type {t!r}")
+        chosen = list(dict.fromkeys(sel.types))
     else:
         chosen = [t for t, o in objects.items() if o.kind == "aircraft"]
-    arcs = raw.get("arc")
-    cats = raw.get("cat17")
-    min_ops = raw.get("min_ifr_operations", 0)
     chosen = [t for t in chosen
               if objects[t].kind == "vehicle" or (
-                  (arcs is None or objects[t].arc in arcs)
-                  and (cats is None or objects[t].cat17 in cats)
-                  and objects[t].ifr_operations >= min_ops)]
-    for i, v in enumerate(raw.get("vehicles", [])):
+                  (sel.arc is None or objects[t].arc in sel.arc)
+                  and (sel.cat17 is None or objects[t].cat17 in sel.cat17)
+                  and objects[t].ifr_operations >= sel.min_ifr_operations)]
+    for i, v in enumerate(sel.vehicles):
         if v not in objects or objects[v].kind != "vehicle":
-            raise CatalogError(path, f"objects.vehicles[{i}]", "type", f"unknown vehicle {v!r}")
+            raise CatalogError(path, f"objects.vehicles[{i}]", "vehicles",
+                               f"unknown vehicle {v!r}")
         if v not in chosen:
             chosen.append(v)
     if not chosen:
-        raise CatalogError(path, "objects", "types", "no object type is selected")
+        raise CatalogError(path, "objects", "objects", "no object type is selected")
     return tuple(chosen)
 
 
 def load_space(path: str | Path, objects: dict[str, ObjectType]) -> HypothesisSpace:
-    """Read and validate a hypothesis-space YAML file.
+    """Read and validate a hypothesis-space YAML file (:class:`cavebank.settings.
+    SpaceSettings`), its types resolved against the object catalog.
 
     Parameters
     ----------
@@ -180,84 +146,18 @@ def load_space(path: str | Path, objects: dict[str, ObjectType]) -> HypothesisSp
     Raises
     ------
     CatalogError
-        Naming the file, the YAML key (record) and the field: a missing key, an unknown
-        type, a negative or zero speed, a direction other than +-1, ...
+        Naming the file, the YAML key (record) and the field: an unknown or missing key,
+        an unknown type, a negative or zero speed, a direction other than +-1, ...
     """
-    p = str(path)
-    try:
-        raw = yaml.safe_load(resolve(path).read_text())
-    except yaml.YAMLError as err:
-        raise CatalogError(p, "-", "-", f"not valid YAML: {err}") from None
-    if not isinstance(raw, dict):
-        raise CatalogError(p, "-", "-", "must be a YAML mapping")
-    for key in _REQUIRED:
-        if key not in raw:
-            raise CatalogError(p, key, key, "missing field")
-    speeds = _axis(raw["speeds_mps"], p, "speeds_mps", "speed")
-    for i, s in enumerate(speeds):
-        if s <= 0:
-            raise CatalogError(p, f"speeds_mps[{i}]", "speed", f"must be positive, got {s} m/s")
-    directions = _axis(raw["directions"], p, "directions", "direction")
-    for i, d in enumerate(directions):
-        if d not in (1.0, -1.0):
-            raise CatalogError(p, f"directions[{i}]", "direction", f"must be +1 or -1, got {d}")
-    angles = _axis(raw["angles_deg"], p, "angles_deg", "angle")
-    for i, a in enumerate(angles):
-        if abs(a) >= 45:
-            raise CatalogError(p, f"angles_deg[{i}]", "angle",
-                               f"{a} degrees is not a crossing along the guiding line")
-    scalars = {}
-    for key, lo in (("start_position_m", 0.0), ("detection_range_m", 0.0), ("dt_s", 0.0)):
-        v = _axis([raw[key]], p, key, key)[0]
-        if v <= lo:
-            raise CatalogError(p, key, key, f"must be positive, got {v}")
-        scalars[key] = v
-    if "noise_level" not in raw and "reporting" not in raw:
-        raise CatalogError(p, "noise_level", "noise_level",
-                           "missing field (the threshold model's noise; or give reporting)")
-    if "noise_level" in raw and "reporting" in raw:
-        raise CatalogError(p, "noise_level", "noise_level",
-                           "the threshold model's noise has no meaning beside reporting "
-                           "(its noise is reporting.noise_nT)")
-    noise = _axis([raw.get("noise_level", 0.0)], p, "noise_level", "noise_level")[0]
-    if noise < 0:
-        raise CatalogError(p, "noise_level", "noise_level", f"must be >= 0, got {noise}")
-    chunk = int(raw.get("chunk_size", 512))
-    if chunk < 1:
-        raise CatalogError(p, "chunk_size", "chunk_size", f"must be >= 1, got {chunk}")
-    reporting = _reporting(raw.get("reporting"), p)
+    s = space_settings(path)
     return HypothesisSpace(
-        name=str(raw["name"]), layout=str(raw["layout"]),
-        types=_select_types(raw["objects"], objects, p),
-        directions=tuple(int(d) for d in directions), speeds=speeds, angles=angles,
-        offsets=_axis(raw["offsets_m"], p, "offsets_m", "offset"),
-        start_position=scalars["start_position_m"],
-        detection_range=scalars["detection_range_m"], noise_level=noise,
-        dt=scalars["dt_s"], seed=int(raw.get("seed", 0)), chunk_size=chunk,
-        reporting=reporting,
+        name=s.name, layout=s.layout, types=_select_types(s.objects, objects, str(path)),
+        directions=tuple(s.directions), speeds=tuple(s.speeds_mps),
+        angles=tuple(s.angles_deg), offsets=tuple(s.offsets_m),
+        start_position=s.start_position_m, detection_range=s.detection_range_m,
+        noise_level=s.noise_level or 0.0, dt=s.dt_s, seed=s.seed, chunk_size=s.chunk_size,
+        reporting=None if s.reporting is None else tuple(s.reporting.model_dump().items()),
     )
-
-
-_REPORTING = ("nT_per_unit", "deadband_nT", "noise_nT")
-
-
-def _reporting(raw: object, p: str) -> tuple[tuple[str, float], ...] | None:
-    if raw is None:
-        return None
-    if not isinstance(raw, dict):
-        raise CatalogError(p, "reporting", "reporting", f"must be a mapping, got {raw!r}")
-    out = []
-    for key in _REPORTING:
-        if key not in raw:
-            raise CatalogError(p, "reporting", key, "missing")
-        v = _axis([raw[key]], p, f"reporting.{key}", key)[0]
-        if v < 0 or (v == 0 and key == "nT_per_unit"):
-            raise CatalogError(p, "reporting", key, f"must be positive, got {v}")
-        out.append((key, v))
-    unknown = sorted(set(raw) - set(_REPORTING))
-    if unknown:
-        raise CatalogError(p, "reporting", unknown[0], "unknown key")
-    return tuple(out)
 
 
 @dataclass(frozen=True)

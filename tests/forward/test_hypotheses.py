@@ -63,26 +63,46 @@ def test_range_axis(objects, write_space):
 
 
 @pytest.mark.parametrize("override,record,field", [
-    ({"objects": {"types": ["A320", "XXXX"]}}, "objects.types[1]", "type"),
-    ({"speeds_mps": [3, -2]}, "speeds_mps[1]", "speed"),
-    ({"speeds_mps": [0]}, "speeds_mps[0]", "speed"),
-    ({"directions": [1, 0]}, "directions[1]", "direction"),
-    ({"angles_deg": [0, "left"]}, "angles_deg[1]", "angle"),
+    ({"objects": {"types": ["A320", "XXXX"]}}, "objects.types[1]", "types"),
+    ({"speeds_mps": [3, -2]}, "speeds_mps[1]", "speeds_mps"),
+    ({"speeds_mps": [0]}, "speeds_mps[0]", "speeds_mps"),
+    ({"speeds_mps": {"start": 2, "stop": 4, "step": 0}}, "speeds_mps", "speeds_mps"),
+    ({"speeds_mps": {"start": 2, "stop": 4}}, "speeds_mps", "speeds_mps"),
+    ({"directions": [1, 0]}, "directions[1]", "directions"),
+    ({"angles_deg": [0, "left"]}, "angles_deg[1]", "angles_deg"),
+    ({"angles_deg": [0, 50]}, "angles_deg[1]", "angles_deg"),
     ({"detection_range_m": -1}, "detection_range_m", "detection_range_m"),
     ({"noise_level": -0.1}, "noise_level", "noise_level"),
-    ({"offsets_m": []}, "offsets_m", "offset"),
-    ({"objects": {"vehicles": ["BIKE"]}}, "objects.vehicles[0]", "type"),
+    ({"offsets_m": []}, "offsets_m", "offsets_m"),
+    ({"objects": {"vehicles": ["BIKE"]}}, "objects.vehicles[0]", "vehicles"),
+    ({"objects": {"typez": ["A320"]}}, "objects.typez", "typez"),
     ({"dt_s": None}, "dt_s", "dt_s"),
-    ({"noise_level": None}, "noise_level", "noise_level"),
-    ({"reporting": REPORTING}, "noise_level", "noise_level"),
-    ({"noise_level": None, "reporting": {**REPORTING, "deadband_nT": -1}}, "reporting",
-     "deadband_nT"),
+    ({"noise_level": None}, "reporting", "reporting"),
+    ({"reporting": REPORTING}, "reporting", "reporting"),
+    ({"noise_level": None, "reporting": {**REPORTING, "deadband_nT": -1}},
+     "reporting.deadband_nT", "deadband_nT"),
     ({"noise_level": None, "reporting": {"nT_per_unit": 1000.0, "noise_nT": 0.0}},
-     "reporting", "deadband_nT"),
-    ({"noise_level": None, "reporting": {**REPORTING, "gain": 2}}, "reporting", "gain"),
+     "reporting.deadband_nT", "deadband_nT"),
+    ({"noise_level": None, "reporting": {**REPORTING, "gain": 2}}, "reporting.gain", "gain"),
 ])
 def test_bad_space_names_file_record_field(objects, write_space, override, record, field):
     path = write_space(**override)
     with pytest.raises(CatalogError) as err:
         load_space(path, objects)
     assert (err.value.path, err.value.record, err.value.field) == (str(path), record, field)
+
+
+def test_a_misspelt_key_is_named_unknown_not_its_right_name_missing(objects, write_space):
+    path = write_space(speeds_mps=None, speedz_mps=[3, 5])
+    with pytest.raises(CatalogError) as err:
+        load_space(path, objects)
+    assert (err.value.record, err.value.field) == ("speedz_mps", "speedz_mps")
+    assert "unknown key" in err.value.reason and "'speeds_mps'" in err.value.reason
+
+
+def test_a_space_may_base_another(objects, write_space, tmp_path):
+    base = write_space("base.yaml")
+    child = tmp_path / "child.yaml"
+    child.write_text(f"base: {base}\nspeeds_mps: [6]\n")
+    a, b = load_space(base, objects), load_space(child, objects)
+    assert b.speeds == (6.0,) and b.types == a.types and b.offsets == a.offsets
