@@ -47,6 +47,11 @@ def simulate_chunks(out: str, bank_plan: bank.BankPlan, pending: list[int],
                                  unit="hyp")
 
 
+@task(cache_policy=NO_CACHE, **RETRIES)
+def consolidate(out: str) -> None:
+    bank.consolidate(out)
+
+
 @flow(name="build-bank")
 def build_bank(space: str, out: str, scheduler: str | None = None,
                overwrite: bool = False) -> dict:
@@ -71,6 +76,7 @@ def build_bank(space: str, out: str, scheduler: str | None = None,
                 Path(space).name, len(bank_plan.hypotheses), bank_plan.n_chunks,
                 len(pending), bank_plan.max_rows)
     built = simulate_chunks(out, bank_plan, pending, scheduler)
+    consolidate(out)
     wall = time.perf_counter() - t0
     summary = {"store": out, "hypotheses": len(bank_plan.hypotheses), "built": built,
                "chunks": bank_plan.n_chunks, "wall_s": round(wall, 1),

@@ -151,6 +151,7 @@ def demo_bank(objects, tmp_path_factory):
     bank.create_store(url, plan)
     for c in range(plan.n_chunks):
         bank.build_chunk(c, url, plan)
+    bank.consolidate(url)                 # as the flow finishes it
     return url
 
 

@@ -11,6 +11,11 @@ Layout of the store (one group, Zarr v3, readable by ``xarray.open_zarr``):
 - ``sensor`` (sensor) ids with ``sensor_x``, ``sensor_y`` (m) and ``sensor_line``.
 - ``chunk_done`` (bank_chunk) uint8: 1 once a chunk's bits and n_rows are written
   (written last, so a killed build knows which chunks to redo).
+- Every variable but ``bits`` is a coordinate (the group's ``coordinates`` attribute, as
+  xarray reads it); those written once at creation are one chunk each, ``n_rows`` and
+  ``chunk_done`` are chunked like the tasks that write them.
+- A complete store carries consolidated metadata (:func:`consolidate`), so that a plain
+  ``xarray.open_zarr`` opens it without a warning.
 - attributes: ``fingerprint`` (the forward stage's version, catalog, space and sensor model;
   :mod:`cavebank.versioning`) and its parts,
   the space, the sensor model, the packing.
@@ -31,7 +36,7 @@ import yaml
 import zarr
 
 import cavebank
-from cavebank import integrity, versioning
+from cavebank import integrity, stores, versioning
 from cavebank.bits import pack, unpack
 from cavebank.errors import CatalogError
 from cavebank.forward import VERSION
@@ -205,10 +210,6 @@ def simulate_chunk(plan: BankPlan, c: int) -> tuple[np.ndarray, np.ndarray]:
     return bits, n_rows
 
 
-def _open_group(url: str, mode: str, storage_options: dict | None = None) -> zarr.Group:
-    return zarr.open_group(url, mode=mode, zarr_format=3, storage_options=storage_options)
-
-
 def create_store(url: str, plan: BankPlan, overwrite: bool = False,
                  storage_options: dict | None = None) -> None:
     """Create the store's arrays, coordinates and attributes (no simulations).
@@ -218,7 +219,7 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
     ``overwrite``.
     """
     try:
-        existing = _open_group(url, "r", storage_options)
+        existing = stores.open_group(url, "r", storage_options)
     except (FileNotFoundError, zarr.errors.GroupNotFoundError):
         existing = None
     if existing is not None:
@@ -232,7 +233,7 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
                            f"(other catalog, space or version); pass overwrite to rebuild it")
     h = plan.hypotheses
     n, cs = len(h), plan.space.chunk_size
-    root = _open_group(url, "w", storage_options)
+    root = stores.open_group(url, "w", storage_options)
     root.attrs.update({
         "format": FORMAT, "fingerprint": plan.fingerprint,
         "fingerprint_scheme": versioning.SCHEME,
@@ -241,35 +242,38 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
         "packing": "numpy.packbits(bitorder='little') along sensors in layout order; "
                    "rows padded to 64-bit words; rows past n_rows are zero",
         "dt_s": plan.space.dt, "cavebank_version": cavebank.__version__,
+        "coordinates": " ".join((*COORDS, "sensor_x", "sensor_y", "sensor_line",
+                                 "chunk_done")),
     })
 
-    def coord(name: str, values: np.ndarray, dim: str, chunk: int, attrs: dict) -> None:
-        a = root.create_array(name, shape=values.shape, chunks=(chunk,), dtype=values.dtype,
+    def coord(name: str, values: np.ndarray, dim: str, attrs: dict) -> None:
+        """A coordinate written once, here: one chunk."""
+        a = root.create_array(name, shape=values.shape, chunks=(max(len(values), 1),),
+                              dtype=values.dtype,
                               dimension_names=[dim], attributes=attrs,
                               compressors=integrity.COMPRESSORS)
         a[:] = values
 
     strings = np.dtypes.StringDType()
-    coord("hypothesis", np.arange(n, dtype=np.int64), "hypothesis", cs, {})
-    coord("type", h["type"].to_numpy(dtype=strings), "hypothesis", cs,
+    coord("hypothesis", np.arange(n, dtype=np.int64), "hypothesis", {})
+    coord("type", h["type"].to_numpy(dtype=strings), "hypothesis",
           {"long_name": "object type (ICAO designator or vehicle class)"})
-    coord("arc", h["arc"].to_numpy(dtype=strings), "hypothesis", cs,
+    coord("arc", h["arc"].to_numpy(dtype=strings), "hypothesis",
           {"long_name": "ICAO Aerodrome Reference Code letter"})
-    coord("cat17", h["cat17"].to_numpy(), "hypothesis", cs, {"long_name": "geometric category"})
-    coord("direction", h["direction"].to_numpy(), "hypothesis", cs,
+    coord("cat17", h["cat17"].to_numpy(), "hypothesis", {"long_name": "geometric category"})
+    coord("direction", h["direction"].to_numpy(), "hypothesis",
           {"long_name": "+1 towards +x, -1 towards -x"})
-    coord("speed", h["speed"].to_numpy(), "hypothesis", cs, {"units": "m/s"})
-    coord("angle", h["angle"].to_numpy(), "hypothesis", cs, {"units": "degrees"})
-    coord("offset", h["offset"].to_numpy(), "hypothesis", cs, {"units": "m"})
+    coord("speed", h["speed"].to_numpy(), "hypothesis", {"units": "m/s"})
+    coord("angle", h["angle"].to_numpy(), "hypothesis", {"units": "degrees"})
+    coord("offset", h["offset"].to_numpy(), "hypothesis", {"units": "m"})
     root.create_array("n_rows", shape=(n,), chunks=(cs,), dtype=np.int32, fill_value=0,
                       dimension_names=["hypothesis"], attributes={"long_name": "rows of B"},
                       compressors=integrity.COMPRESSORS)
     lay = plan.layout
-    ns = lay.n_sensors
-    coord("sensor", lay.sensor_id.astype(strings), "sensor", ns, {})
-    coord("sensor_x", lay.xy[:, 0], "sensor", ns, {"units": "m"})
-    coord("sensor_y", lay.xy[:, 1], "sensor", ns, {"units": "m"})
-    coord("sensor_line", lay.line.astype(strings), "sensor", ns, {})
+    coord("sensor", lay.sensor_id.astype(strings), "sensor", {})
+    coord("sensor_x", lay.xy[:, 0], "sensor", {"units": "m"})
+    coord("sensor_y", lay.xy[:, 1], "sensor", {"units": "m"})
+    coord("sensor_line", lay.line.astype(strings), "sensor", {})
     root.create_array("bits", shape=(n, plan.max_rows, plan.n_bytes),
                       chunks=(cs, plan.max_rows, plan.n_bytes), dtype=np.uint8, fill_value=0,
                       dimension_names=["hypothesis", "row", "byte"],
@@ -284,18 +288,35 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
 
 def pending_chunks(url: str, storage_options: dict | None = None) -> list[int]:
     """Chunks of a store that are not yet written."""
-    done = integrity.read(_open_group(url, "r", storage_options)["chunk_done"], store=url)
+    done = integrity.read(stores.open_group(url, "r", storage_options)["chunk_done"], store=url)
     return [int(c) for c in np.flatnonzero(done == 0)]
 
 
 def write_chunk(url: str, plan: BankPlan, c: int, bits: np.ndarray, n_rows: np.ndarray,
                 storage_options: dict | None = None) -> None:
     """Write one chunk's bits and n_rows, then mark it done (the only writer of chunk c)."""
-    root = _open_group(url, "r+", storage_options)
+    root = stores.open_group(url, "r+", storage_options)
     sl = plan.chunk_slice(c)
     root["bits"][sl] = bits
     root["n_rows"][sl] = n_rows
     root["chunk_done"][c] = 1
+
+
+def consolidate(url: str, storage_options: dict | None = None) -> None:
+    """Write the consolidated metadata of a complete store (its arrays' shapes, chunks
+    and attributes in the root's ``zarr.json``), so that readers open it in one read and
+    a plain ``xarray.open_zarr`` without a warning.
+
+    Raises
+    ------
+    BankIncomplete
+        If some chunk is not written (a partial store is never consolidated: its
+        metadata would say nothing false, but a reader should see it is partial).
+    """
+    missing = len(pending_chunks(url, storage_options))
+    if missing:
+        raise BankIncomplete(f"{url}: {missing} chunks not built; not consolidated")
+    stores.consolidate(url, storage_options)
 
 
 def build_chunk(c: int, url: str, plan: BankPlan, storage_options: dict | None = None) -> int:
@@ -317,7 +338,7 @@ def open_bank(url: str, allow_partial: bool = False,
     BankIncomplete
         If some chunk is not written, unless ``allow_partial``.
     """
-    root = _open_group(url, "r", storage_options)
+    root = stores.open_group(url, "r", storage_options)
     if root.attrs.get("format") != FORMAT:
         raise ValueError(f"{url} is not a cavebank bank (format {root.attrs.get('format')!r})")
     versioning.check_scheme(root.attrs, url, REBUILD)
@@ -355,7 +376,7 @@ def read_coordinates(url: str, storage_options: dict | None = None) -> pd.DataFr
     """The bank's hypothesis coordinates (``type``, ``arc``, ``cat17``, ``direction``,
     ``speed`` m/s, ``angle`` degrees, ``offset`` m, ``n_rows``), one row per hypothesis
     in store order; reads no activation matrix."""
-    return _coordinates(_open_group(url, "r", storage_options))
+    return _coordinates(stores.open_group(url, "r", storage_options))
 
 
 @dataclass(frozen=True, eq=False)
@@ -386,7 +407,7 @@ def read_header(url: str, storage_options: dict | None = None) -> BankHeader:
     cavebank.versioning.OutdatedStore
         If the bank was written by an older fingerprint scheme.
     """
-    root = _open_group(url, "r", storage_options)
+    root = stores.open_group(url, "r", storage_options)
     versioning.check_scheme(root.attrs, url, REBUILD)
     return BankHeader(str(root.attrs["fingerprint"]), _coordinates(root),
                       int(root["bits"].chunks[0]), load_layout(str(root.attrs["layout"])),
@@ -397,7 +418,7 @@ def read_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = N
               ) -> tuple[np.ndarray, np.ndarray]:
     """The padded bits (hypothesis, max_rows, bytes) and n_rows of some hypotheses
     (sorted indices), reading only the store chunks that hold them."""
-    root = _open_group(url, "r", storage_options)
+    root = stores.open_group(url, "r", storage_options)
     bits, n_rows = root["bits"], root["n_rows"]
     cs = bits.chunks[0]
     hypotheses = np.asarray(hypotheses, dtype=np.int64)
@@ -415,19 +436,19 @@ def read_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = N
 
 def read_fingerprint(url: str, storage_options: dict | None = None) -> str:
     """The fingerprint a bank was built with."""
-    return str(_open_group(url, "r", storage_options).attrs["fingerprint"])
+    return str(stores.open_group(url, "r", storage_options).attrs["fingerprint"])
 
 
 def read_chunk_size(url: str, storage_options: dict | None = None) -> int:
     """Hypotheses per store chunk (one build task each)."""
-    return int(_open_group(url, "r", storage_options)["bits"].chunks[0])
+    return int(stores.open_group(url, "r", storage_options)["bits"].chunks[0])
 
 
 def read_layout(url: str, storage_options: dict | None = None) -> Layout:
     """The sensor layout a bank was simulated on."""
-    return load_layout(str(_open_group(url, "r", storage_options).attrs["layout"]))
+    return load_layout(str(stores.open_group(url, "r", storage_options).attrs["layout"]))
 
 
 def read_n_sensors(url: str, storage_options: dict | None = None) -> int:
     """Sensors (columns of B) of a bank."""
-    return int(_open_group(url, "r", storage_options)["sensor"].shape[0])
+    return int(stores.open_group(url, "r", storage_options)["sensor"].shape[0])

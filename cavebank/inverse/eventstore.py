@@ -35,7 +35,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import zarr
 
-from cavebank import integrity, versioning
+from cavebank import integrity, stores, versioning
 from cavebank.bits import pack, unpack
 
 FORMAT = "cavebank-events/1"
@@ -49,7 +49,7 @@ REBUILD = "cavebank inverse run --archive ARCHIVE --events URL --overwrite"
 
 
 def _root(url: str, mode: str) -> zarr.Group:
-    return zarr.open_group(url, mode=mode, zarr_format=3)
+    return stores.open_group(url, mode)
 
 
 def exists(url: str) -> bool:
@@ -149,7 +149,12 @@ def write_day(url: str, day: dt.date, t_start: np.ndarray, t_end: np.ndarray,
     width = len(root.attrs["token_features"])
     put("tokens", np.concatenate(tokens).astype(np.float32) if n else
         np.zeros((0, width), np.float32), ["token", "token_feature"])
-    g.attrs.update({"n": n, "complete": True})
+    stores.finish(_day_url(url, name), {"n": n, "complete": True})
+
+
+def _day_url(url: str, day: str) -> str:
+    """The URL of a day's group (``xarray.open_zarr`` opens it as it is)."""
+    return f"{url.rstrip('/')}/days/{day}"
 
 
 INDEX = "index.parquet"
@@ -275,10 +280,12 @@ def write_classification(url: str, event_days: np.ndarray, results: dict, model:
     results : task -> (classes, confidences) or (classes, confidences, (names, proba)),
         arrays in the same order
     model : name of the model, stored as the group attribute ``classified_by``
+
+    Each day is finished again (:func:`cavebank.stores.finish`), its consolidated
+    metadata holding the new arrays.
     """
-    root = _root(url, "r+")
     for d in days(url):
-        g = root[f"days/{d.isoformat()}"]
+        g = stores.open_group(_day_url(url, d.isoformat()), "r+")
         mine = np.flatnonzero(event_days == d)
         for task, result in results.items():
             cls, conf = result[0], result[1]
@@ -301,7 +308,7 @@ def write_classification(url: str, event_days: np.ndarray, results: dict, model:
                                    compressors=integrity.COMPRESSORS)
                 if len(mine):
                     a[...] = values
-        g.attrs["classified_by"] = model
+        stores.finish(_day_url(url, d.isoformat()), {"classified_by": model})
 
 
 def read_classification(url: str, tasks: tuple[str, ...]) -> pd.DataFrame:

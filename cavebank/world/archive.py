@@ -29,7 +29,7 @@ import pandas as pd
 import xarray as xr
 import zarr
 
-from cavebank import integrity
+from cavebank import integrity, stores
 from cavebank.scene.field import Layout
 
 FORMAT = "cavebank-archive/1"
@@ -47,7 +47,7 @@ def _join(url: str, *parts: str) -> str:
 
 
 def _readings(url: str, mode: str) -> zarr.Group:
-    return zarr.open_group(_join(url, "readings.zarr"), mode=mode, zarr_format=3)
+    return stores.open_group(_join(url, "readings.zarr"), mode)
 
 
 def create_archive(url: str, layout: Layout) -> None:
@@ -147,7 +147,8 @@ def write_batch(url: str, day: dt.date, batch: str, time_ns: np.ndarray, sensor:
         fs.makedirs(folder, exist_ok=True)
         with fs.open(f"{folder}/{batch}.parquet", "wb") as fh:
             movements[MOVEMENT_COLUMNS].to_parquet(fh, index=False)
-    g.attrs.update({**attrs, "n": n, "complete": True})
+    stores.finish(_join(url, "readings.zarr", "days", day.isoformat(), batch),
+                  {**attrs, "n": n, "complete": True})
 
 
 def days(url: str) -> list[dt.date]:

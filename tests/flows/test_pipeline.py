@@ -100,10 +100,32 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space, monkeypatch):
     assert new["events"] > 0 and new["days"] == 1
     assert len(identify.read_identification(c.identification)) == len(ident) + new["events"]
     assert "## Days since training" in Path(night["report"]).read_text()
+    plain_xarray_opens_the_stores(c)
     killed_identification_resumes(c, tmp_path, prefect_api)
     stores_at_file_urls(c, tmp_path)
     real_readings_end_to_end(c, tmp_path)
     moved_bank(c, tmp_path, write_space)
+
+
+def plain_xarray_opens_the_stores(c):
+    """The bank, a day of events and a batch of readings, as a user without cavebank
+    opens them: ``xarray.open_zarr`` and nothing else, every warning an error."""
+    import warnings
+
+    import xarray as xr
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        bank = xr.open_zarr(c.bank)
+        day = sorted(p.name for p in (Path(c.events) / "days").iterdir() if p.is_dir())[-1]
+        events = xr.open_zarr(f"{c.events}/days/{day}")
+        readings = xr.open_zarr(f"{c.archive}/readings.zarr/days/{day}/world")
+    assert list(bank.data_vars) == ["bits"]
+    assert {"sensor_x", "sensor_y", "sensor_line", "type", "speed", "n_rows"} <= set(
+        bank.coords)
+    assert "event_id" in events and events.sizes["event"] == events.attrs["n"] > 0
+    assert events.attrs["complete"] and "class_type" in events    # classified: refinished
+    assert readings.sizes["reading"] == readings.attrs["n"] > 0
 
 
 def moved_bank(c, tmp_path, write_space):

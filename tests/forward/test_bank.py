@@ -19,6 +19,7 @@ def build_in_process(url, plan):
     bank.create_store(url, plan)
     for c in range(plan.n_chunks):
         bank.build_chunk(c, url, plan)
+    bank.consolidate(url)
 
 
 @pytest.fixture(scope="module")
@@ -160,6 +161,41 @@ def test_storage_chunks_align_with_tasks(small_bank, small_plan):
     assert root["bits"].chunks[0] == cs and root["n_rows"].chunks == (cs,)
     assert root["chunk_done"].chunks == (1,)
     assert root["bits"].shards is None   # no shard spans two tasks' chunks
+
+
+def test_plain_xarray_opens_a_complete_bank_without_a_warning(small_bank, small_plan):
+    import warnings
+
+    import xarray as xr
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ds = xr.open_zarr(small_bank)
+    assert list(ds.data_vars) == ["bits"]
+    assert set(bank.COORDS) | {"sensor_x", "sensor_y", "sensor_line", "chunk_done"} <= set(
+        ds.coords)
+    # coordinates written once are one chunk each; those the tasks write are not shared
+    for name in ("type", "speed", "offset", "sensor_x", "sensor_line"):
+        assert len(ds[name].encoding["chunks"]) == 1 and \
+            ds[name].encoding["chunks"][0] == ds[name].size, name
+    assert ds["n_rows"].encoding["chunks"] == (small_plan.space.chunk_size,)
+    h = small_plan.hypotheses
+    assert list(ds["type"].values) == list(h["type"])
+    assert np.array_equal(ds["speed"].values, h["speed"].to_numpy())
+    layout = small_plan.layout
+    assert np.array_equal(ds["sensor_x"].values, layout.xy[:, 0])
+
+
+def test_a_partial_bank_is_never_consolidated(small_plan, tmp_path):
+    url = str(tmp_path / "partial.zarr")
+    bank.create_store(url, small_plan)
+    bank.build_chunk(0, url, small_plan)
+    with pytest.raises(bank.BankIncomplete, match="7 chunks not built"):
+        bank.consolidate(url)
+    import json
+    from pathlib import Path
+
+    assert "consolidated_metadata" not in json.loads((Path(url) / "zarr.json").read_text())
 
 
 def test_fsspec_url(small_plan):
