@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 import yaml
 
+from cavebank import stores
 from cavebank.forward import bank
 from cavebank.inverse import eventstore
 from cavebank.match import matching
@@ -136,12 +137,13 @@ def test_a_batch_is_read_once_and_the_bank_opened_once(matched_inputs, tmp_path,
     archive_url, events_url, bank_url = matched_inputs
     s, _ = small_settings(tmp_path, bank_block_chunks=1)
     opened, read = [], []
-    real_open, real_read = bank._open_group, eventstore.read_day_activations
-    monkeypatch.setattr(bank, "_open_group", lambda *a: opened.append(a[0]) or real_open(*a))
+    real_open, real_read = stores.open_group, eventstore.read_day_activations
+    monkeypatch.setattr(stores, "open_group",
+                        lambda *a, **k: opened.append(a[0]) or real_open(*a, **k))
     monkeypatch.setattr(eventstore, "read_day_activations",
                         lambda url, day: read.append(day) or real_read(url, day))
     plan = matching.plan_matching(events_url, bank_url, str(tmp_path / "m"), archive_url, s)
-    assert opened == [bank_url]
+    assert [u for u in opened if u == bank_url] == [bank_url]
     blocks_per_batch = pd.Series([b for b, _ in plan.units]).value_counts()
     assert blocks_per_batch.max() > 1          # several units of one batch share its reads
     matching._batch_matrices.cache_clear()
