@@ -154,6 +154,8 @@ class MatchSettings(Schema):
 # --- hypothesis spaces (catalog/spaces/*.yaml) -----------------------------------------
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
+PositiveFinite = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegativeFinite = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
 
 def _axis_values(raw: object) -> object:
@@ -195,9 +197,9 @@ class SpaceReporting(Schema):
     """The detection emulation's sensor (:mod:`cavebank.forward.emulation`): field of a
     unit signal (nT), the reporting deadband (nT) and the simulated noise (nT)."""
 
-    nT_per_unit: Annotated[float, Field(gt=0, allow_inf_nan=False)]
-    deadband_nT: Annotated[float, Field(ge=0, allow_inf_nan=False)]
-    noise_nT: Annotated[float, Field(ge=0, allow_inf_nan=False)]
+    nT_per_unit: PositiveFinite
+    deadband_nT: NonNegativeFinite
+    noise_nT: NonNegativeFinite
 
 
 class SpaceSettings(Schema):
@@ -220,13 +222,13 @@ class SpaceSettings(Schema):
     layout: str
     objects: ObjectSelection
     directions: _axis(Literal[1, -1])
-    speeds_mps: _axis(Annotated[float, Field(gt=0, allow_inf_nan=False)])
+    speeds_mps: _axis(PositiveFinite)
     angles_deg: _axis(Annotated[float, Field(gt=-45, lt=45, allow_inf_nan=False)])
     offsets_m: _axis(Finite)
-    start_position_m: Annotated[float, Field(gt=0, allow_inf_nan=False)]
-    detection_range_m: Annotated[float, Field(gt=0, allow_inf_nan=False)]
-    dt_s: Annotated[float, Field(gt=0, allow_inf_nan=False)]
-    noise_level: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
+    start_position_m: PositiveFinite
+    detection_range_m: PositiveFinite
+    dt_s: PositiveFinite
+    noise_level: NonNegativeFinite | None = None
     reporting: SpaceReporting | None = Field(None, validate_default=True)
     seed: int = 0
     chunk_size: Count = 512

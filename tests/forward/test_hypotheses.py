@@ -3,6 +3,8 @@
 import itertools
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cavebank.errors import CatalogError
 from cavebank.forward.hypotheses import load_space
@@ -106,3 +108,24 @@ def test_a_space_may_base_another(objects, write_space, tmp_path):
     child.write_text(f"base: {base}\nspeeds_mps: [6]\n")
     a, b = load_space(base, objects), load_space(child, objects)
     assert b.speeds == (6.0,) and b.types == a.types and b.offsets == a.offsets
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-50, 50, allow_nan=False), min_size=1, max_size=6))
+def test_a_speed_axis_loads_exactly_when_every_speed_is_positive(objects, tmp_path_factory,
+                                                                 speeds):
+    """Property: the speeds load as written where all are > 0, else the first one that
+    is not is named by its index."""
+    import yaml
+
+    from tests.conftest import SMALL_SPACE
+
+    path = tmp_path_factory.mktemp("space") / "s.yaml"
+    path.write_text(yaml.safe_dump({**SMALL_SPACE, "speeds_mps": speeds}))
+    bad = [i for i, v in enumerate(speeds) if not v > 0]
+    if not bad:
+        assert load_space(path, objects).speeds == tuple(speeds)
+        return
+    with pytest.raises(CatalogError) as err:
+        load_space(path, objects)
+    assert err.value.record == f"speeds_mps[{bad[0]}]"
