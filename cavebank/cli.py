@@ -10,11 +10,11 @@ import sys
 from pathlib import Path
 
 from cavebank import __version__
-from cavebank.errors import CatalogError
+from cavebank.errors import RefusedInput
 from cavebank.scene.objects import CATALOG
 
 
-class CommandError(RuntimeError):
+class CommandError(RefusedInput, RuntimeError):
     """A command that cannot run as asked (a missing input, a bad combination of
     arguments): one line on stderr, exit code 2."""
 
@@ -604,21 +604,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from cavebank.classify.models import ModelMismatch
-    from cavebank.forward.bank import BankIncomplete, BankMismatch
-    from cavebank.inverse.eventstore import EventStoreMismatch
-    from cavebank.lock import FolderBusy
-    from cavebank.match.matching import MatchMismatch
-    from cavebank.match.reduction import UnknownClass
-    from cavebank.versioning import OutdatedStore
-    from cavebank.world.archive import ArchiveMismatch
-    from cavebank.world.ingest import ImportRefused
-
     try:
         return args.fn(args)
-    except (CatalogError, BankMismatch, BankIncomplete, ArchiveMismatch, ImportRefused,
-            EventStoreMismatch, ModelMismatch, MatchMismatch, UnknownClass,
-            OutdatedStore, CommandError, FolderBusy) as err:
+    except RefusedInput as err:
         if args.verbose:
             raise
         print(f"error: {err}", file=sys.stderr)

@@ -3,7 +3,13 @@
 from __future__ import annotations
 
 
-class CatalogError(ValueError):
+class RefusedInput(Exception):
+    """Base of every error that refuses an input as it is (a settings file, a store, a
+    folder in use, a command's arguments): the command line prints its message as one
+    line and exits 2, without importing the stage that raised it."""
+
+
+class CatalogError(RefusedInput, ValueError):
     """A catalog, layout or hypothesis-space file holds a bad record.
 
     Parameters

@@ -26,11 +26,13 @@ import socket
 from collections.abc import Iterator
 from pathlib import Path
 
+from cavebank.errors import RefusedInput
+
 LOCK = ".cavebank.lock"
 JOURNAL = ".cavebank-runs.jsonl"
 
 
-class FolderBusy(RuntimeError):
+class FolderBusy(RefusedInput, RuntimeError):
     """The data folder is being written by another run."""
 
 

@@ -19,10 +19,12 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
+from cavebank.errors import RefusedInput
+
 SCHEME = 2   # the attribute ``fingerprint_scheme`` of every store written by this scheme
 
 
-class OutdatedStore(RuntimeError):
+class OutdatedStore(RefusedInput, RuntimeError):
     """A store written by an older cavebank, whose fingerprint cannot be compared."""
 
 

@@ -164,3 +164,31 @@ def test_a_misspelt_space_key_is_named_before_anything_starts(tmp_path, command)
     # (a sweep writes its points' settings files first, to validate them)
     assert not [f for f in (tmp_path / "d").rglob("*") if f.is_file() and f.suffix != ".yaml"]
     assert command == "sweep" or not (tmp_path / "d").exists()
+
+
+def test_a_refused_input_is_reported_without_importing_the_stages_it_needs_not(tmp_path):
+    """The one-line errors of every stage share a base (cavebank.errors.RefusedInput), so
+    the command line catches them without importing torch, scikit-learn or Prefect."""
+    code = ("import sys; from cavebank.cli import main; rc = main(['bank', 'info', "
+            "'/no/b.zarr']); print(rc, [m for m in ('torch', 'sklearn', 'prefect') "
+            "if m in sys.modules])")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=tmp_path, timeout=120)
+    assert r.stdout.strip() == "2 []", r.stdout + r.stderr
+    assert "bank /no/b.zarr does not exist" in r.stderr
+
+
+@pytest.mark.parametrize("module, name", [
+    ("cavebank.forward.bank", "BankMismatch"), ("cavebank.forward.bank", "BankIncomplete"),
+    ("cavebank.world.archive", "ArchiveMismatch"), ("cavebank.world.ingest", "ImportRefused"),
+    ("cavebank.inverse.eventstore", "EventStoreMismatch"),
+    ("cavebank.classify.models", "ModelMismatch"), ("cavebank.match.matching", "MatchMismatch"),
+    ("cavebank.match.reduction", "UnknownClass"), ("cavebank.versioning", "OutdatedStore"),
+    ("cavebank.lock", "FolderBusy"), ("cavebank.errors", "CatalogError"),
+])
+def test_every_refused_input_is_one_line_at_the_command_line(module, name):
+    import importlib
+
+    from cavebank.errors import RefusedInput
+
+    assert issubclass(getattr(importlib.import_module(module), name), RefusedInput)

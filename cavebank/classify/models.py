@@ -28,9 +28,10 @@ from cavebank.classify.estimators import (
     MixtureClassifier,
     TransformerClassifier,
 )
+from cavebank.errors import RefusedInput
 
 
-class ModelMismatch(RuntimeError):
+class ModelMismatch(RefusedInput, RuntimeError):
     """A saved model that does not belong to these events or these libraries."""
 
 

@@ -38,7 +38,7 @@ import zarr
 import cavebank
 from cavebank import integrity, stores, versioning
 from cavebank.bits import pack, unpack
-from cavebank.errors import CatalogError
+from cavebank.errors import CatalogError, RefusedInput
 from cavebank.forward import VERSION
 from cavebank.forward.emulation import ReportingModel
 from cavebank.forward.hypotheses import HypothesisSpace
@@ -50,11 +50,11 @@ from cavebank.settings import inverse_settings
 FORMAT = "cavebank-bank/1"
 REBUILD = "cavebank bank build --space SPACE --out URL --overwrite"
 COORDS = ("type", "arc", "cat17", "direction", "speed", "angle", "offset", "n_rows")
-class BankMismatch(RuntimeError):
+class BankMismatch(RefusedInput, RuntimeError):
     """An existing store was made from another catalog, space or forward version."""
 
 
-class BankIncomplete(RuntimeError):
+class BankIncomplete(RefusedInput, RuntimeError):
     """A store whose build has not finished."""
 
 

@@ -37,11 +37,12 @@ import zarr
 
 from cavebank import integrity, stores, versioning
 from cavebank.bits import pack, unpack
+from cavebank.errors import RefusedInput
 
 FORMAT = "cavebank-events/1"
 
 
-class EventStoreMismatch(RuntimeError):
+class EventStoreMismatch(RefusedInput, RuntimeError):
     """An events store made with other settings, code or sensor layout."""
 
 

@@ -42,6 +42,7 @@ import pyarrow.parquet as pq
 
 from cavebank import versioning
 from cavebank.classify.dataset import truth
+from cavebank.errors import RefusedInput
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import RealHypothesis
 from cavebank.inverse import eventstore
@@ -68,7 +69,7 @@ RANKED_COLUMNS = {
 }
 
 
-class MatchMismatch(RuntimeError):
+class MatchMismatch(RefusedInput, RuntimeError):
     """A results store made with other settings, bank, events or version."""
 
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from cavebank.errors import RefusedInput
 from cavebank.forward.hypotheses import RealHypothesis
 
 
@@ -43,7 +44,7 @@ class Tolerances:
     angle_deg: float = 2.0
 
 
-class UnknownClass(ValueError):
+class UnknownClass(RefusedInput, ValueError):
     """A class name that is neither a type nor ``cat17:N`` nor ``arc:X``."""
 
 

@@ -30,6 +30,7 @@ import xarray as xr
 import zarr
 
 from cavebank import integrity, stores
+from cavebank.errors import RefusedInput
 from cavebank.scene.field import Layout
 
 FORMAT = "cavebank-archive/1"
@@ -38,7 +39,7 @@ MOVEMENT_COLUMNS = ["movement_id", "t_enter", "t_exit", "object", "kind", "towed
                     "cat17", "direction", "speed", "angle", "offset", "stopped"]
 
 
-class ArchiveMismatch(RuntimeError):
+class ArchiveMismatch(RefusedInput, RuntimeError):
     """An archive made for another sensor layout, or a batch of another origin."""
 
 

@@ -32,6 +32,7 @@ import fsspec
 import numpy as np
 import pandas as pd
 
+from cavebank.errors import RefusedInput
 from cavebank.scene.field import load_layout
 from cavebank.world import archive
 
@@ -40,7 +41,7 @@ VALUES = ("x_nT", "y_nT", "z_nT")
 RANGE_NT = 400_000.0   # +-400 uT: beyond the range of common 3-axis magnetometers
 
 
-class ImportRefused(ValueError):
+class ImportRefused(RefusedInput, ValueError):
     """A file that cannot be read as readings at all (wrong header, not CSV/Parquet)."""
 
 
