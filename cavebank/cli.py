@@ -43,10 +43,10 @@ def _catalog_check(args: argparse.Namespace) -> int:
 
 
 def _bank_build(args: argparse.Namespace) -> int:
-    _validate_space(args.space)
+    space = _validate_space(args.space)
     from flows.bank import build_bank
 
-    summary = build_bank(space=args.space, out=args.out, scheduler=args.scheduler,
+    summary = build_bank(space=space, out=args.out, scheduler=args.scheduler,
                          overwrite=args.overwrite)
     print(f"bank: {summary['hypotheses']:,} hypotheses in {summary['store']} "
           f"({summary['built']:,} built now, {summary['wall_s']} s)")
@@ -183,14 +183,17 @@ def _validate_pipeline(path: str) -> None:
     load_world(c.world)
 
 
-def _validate_space(path: str) -> None:
+def _validate_space(path: str) -> str:
     """A hypothesis-space file validated and its types resolved, before anything
-    starts."""
+    starts; returns its path as found (``catalog/...`` from any directory)."""
     from cavebank.forward.hypotheses import load_space
     from cavebank.scene.objects import load_objects
+    from cavebank.settings import resolve
 
+    path = str(resolve(path))
     _require(path, "hypothesis space")
     load_space(path, load_objects())
+    return path
 
 
 def _match_run(args: argparse.Namespace) -> int:

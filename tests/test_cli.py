@@ -192,3 +192,12 @@ def test_every_refused_input_is_one_line_at_the_command_line(module, name):
     from cavebank.errors import RefusedInput
 
     assert issubclass(getattr(importlib.import_module(module), name), RefusedInput)
+
+
+def test_a_catalog_space_is_found_from_any_directory(tmp_path, monkeypatch):
+    """`bank build --space catalog/spaces/demo.yaml` run outside the checkout validates
+    (and then builds) the catalog's own file, as the flow's loader finds it."""
+    from cavebank.cli import _validate_space
+
+    monkeypatch.chdir(tmp_path)
+    assert _validate_space("catalog/spaces/demo.yaml") == str(CATALOG / "spaces" / "demo.yaml")
