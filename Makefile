@@ -61,6 +61,7 @@ bench: $(STAMP)
 	    --space catalog/spaces/demo.yaml --out data/demo/bank.zarr
 	$(BIN)/python benchmarks/bench_match.py --bank data/demo/bank.zarr \
 	    --events data/demo/events.zarr
+	$(BIN)/python benchmarks/bench_overlap.py
 	test -f data/demo/matches/matches.json || $(MAKE) run
 	$(BIN)/python benchmarks/bench_identify.py --matches data/demo/matches \
 	    --bank data/demo/bank.zarr

@@ -240,8 +240,22 @@ def _levels(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"{text!r}: {e} in nT, like 100,300") from None
 
 
+def _scores(text: str) -> tuple[str, ...]:
+    """``--scores sdist,signal``: fidelity's distances."""
+    from cavebank.match.overlap import SCORES
+
+    names = tuple(v.strip() for v in text.split(","))
+    unknown = [v for v in names if v not in ("sdist", *SCORES)]
+    if unknown:
+        raise argparse.ArgumentTypeError(f"unknown score {unknown[0]!r}; expected any of "
+                                         f"sdist, {', '.join(SCORES)}")
+    return names
+
+
 def _fidelity(args: argparse.Namespace) -> int:
-    from cavebank.report.fidelity import summary, true_motion_ranks
+    import pandas as pd
+
+    from cavebank.report.fidelity import hub_radii, ranks_of, summary, true_motion_distances
     from cavebank.settings import match_settings, resolve
 
     if args.true_kinematics and not args.world:
@@ -251,22 +265,30 @@ def _fidelity(args: argparse.Namespace) -> int:
     # catalog/... defaults found from any working directory (an installed package too)
     args.space, args.geometry, args.settings = (str(resolve(f)) for f in (
         args.space, args.geometry, args.settings))
-    for f in (args.space, args.geometry, args.settings, *([args.world] if args.world else [])):
+    for f in (args.space, args.geometry, args.settings, *([args.world] if args.world else []),
+              *([args.radii] if args.radii else [])):
         _require(f, "file")
     _validate_space(args.space)
     if args.world:
         from cavebank.world.generation import load_world
 
         load_world(args.world)
+    radii = pd.read_csv(args.radii) if args.radii else None
     lines = match_settings(args.settings).lines
-    ranks = true_motion_ranks(args.events, args.archive, args.space, args.n, args.seed,
-                              args.geometry, args.before, args.min_overlap, lines, args.world,
-                              args.true_kinematics, tuple(args.levels))
+    try:
+        distances = true_motion_distances(
+            args.events, args.archive, args.space, args.n, args.seed, args.geometry,
+            args.before, args.after, args.min_overlap, lines, args.world,
+            args.true_kinematics, tuple(args.levels), tuple(args.scores), args.scale_nt)
+        ranks = ranks_of(distances, radii)
+    except ValueError as e:
+        raise CommandError(str(e)) from None
     if args.out:
         ranks.to_csv(args.out, index=False)
-    for k, v in summary(ranks).items():
-        print(f"{k:>16}: {v:.3f}")
-    print(f"{len(ranks)} events" + (f", per event: {args.out}" if args.out else ""))
+    if args.radii_out:
+        hub_radii(distances, args.hub_k).to_csv(args.radii_out, index=False)
+    print(summary(ranks).to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    print(f"{len(distances.events)} events" + (f", per event: {args.out}" if args.out else ""))
     return 0
 
 
@@ -540,6 +562,18 @@ def _fidelity_command(stages: argparse._SubParsersAction) -> None:
     fi.add_argument("--seed", type=int, default=0, help="seed of the sample")
     fi.add_argument("--before", type=dt.date.fromisoformat, metavar="YYYY-MM-DD",
                     help="only events of earlier days (the training split's)")
+    fi.add_argument("--after", type=dt.date.fromisoformat, metavar="YYYY-MM-DD",
+                    help="only events of this day and later (the test split's)")
+    fi.add_argument("--scores", type=_scores, default=("sdist",), metavar="NAME,...",
+                    help="sdist, tanimoto, dice, signal (default: sdist)")
+    fi.add_argument("--scale-nt", type=float, default=40.0, metavar="NT",
+                    help="the signal score's log-deviation scale, nT (default: 40)")
+    fi.add_argument("--radii-out", metavar="CSV",
+                    help="write each type's CSLS radius over these events, per score")
+    fi.add_argument("--hub-k", type=int, default=10,
+                    help="nearest events a radius averages (default: 10)")
+    fi.add_argument("--radii", metavar="CSV",
+                    help="radii of other events (--radii-out): rank with CSLS too")
     fi.add_argument("--min-overlap", type=int, metavar="ROWS",
                     help="partial matching (default: the paper's full-length diagonals)")
     fi.add_argument("--settings", default="catalog/match.yaml",

@@ -45,6 +45,8 @@ def test_the_parser_knows_every_stage():
      "events store /no/e.zarr"),
     (["fidelity", "--events", "e", "--archive", "a", "--levels", "300,100"],
      "'300,100': levels_nT [300.0, 100.0]: expected positive increasing thresholds"),
+    (["fidelity", "--events", "e", "--archive", "a", "--scores", "sdist,cosine"],
+     "unknown score 'cosine'"),
     (["fidelity", "--events", "e", "--archive", "a", "--levels", "a,b"],
      "'a,b': could not convert"),
     (["identify", "--events", "/no/e.zarr", "--models", "m", "--matches", "x", "--out", "o"],

@@ -82,23 +82,10 @@ def _deviation(a: float, n: np.ndarray) -> float:
     return math.sqrt(x0 * x0 + n[1] * n[1] + n[2] * n[2])
 
 
-def emulate_literal(signal: np.ndarray, eps: np.ndarray, m: ReportingModel,
-                        levels_nT: tuple[float, ...] = ()) -> np.ndarray:
-    """Reference: the activation matrix of a simulated signal, one sensor at a time.
-
-    Parameters
-    ----------
-    signal : float (n_steps, n_sensors), the forward model's signal (unit: a gear part
-        right above the sensor)
-    eps : :func:`noise` for the window
-    levels_nT : thresholds of the deviation of the held report, nT: with any, the matrix
-        is thermometer-coded (:func:`cavebank.levels.thermometer`)
-
-    Returns
-    -------
-    bool (n_rows, n_sensors x (1 + len(levels_nT))), from the first to the last
-    signalled report
-    """
+def _held_literal(signal: np.ndarray, eps: np.ndarray, m: ReportingModel
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The held activations, their held deviations (nT) and the signalled rows of a
+    simulated signal, one sensor at a time (the literal reference)."""
     n_steps, n_sensors = signal.shape
     held = np.zeros((n_steps, n_sensors), dtype=bool)
     level = np.zeros((n_steps, n_sensors))
@@ -120,7 +107,43 @@ def emulate_literal(signal: np.ndarray, eps: np.ndarray, m: ReportingModel,
                 held[k:stop, j] = True
                 level[k:stop, j] = y[m.lag + r]
                 signalled[k] = True
-    return _trim(held, level, signalled, levels_nT)
+    return held, level, signalled
+
+
+def emulate_literal(signal: np.ndarray, eps: np.ndarray, m: ReportingModel,
+                        levels_nT: tuple[float, ...] = ()) -> np.ndarray:
+    """Reference: the activation matrix of a simulated signal, one sensor at a time.
+
+    Parameters
+    ----------
+    signal : float (n_steps, n_sensors), the forward model's signal (unit: a gear part
+        right above the sensor)
+    eps : :func:`noise` for the window
+    levels_nT : thresholds of the deviation of the held report, nT: with any, the matrix
+        is thermometer-coded (:func:`cavebank.levels.thermometer`)
+
+    Returns
+    -------
+    bool (n_rows, n_sensors x (1 + len(levels_nT))), from the first to the last
+    signalled report
+    """
+    return _trim(*_held_literal(signal, eps, m), levels_nT)
+
+
+def deviation_literal(signal: np.ndarray, eps: np.ndarray, m: ReportingModel) -> np.ndarray:
+    """Reference: the held deviation |s| (nT) of every activated cell of the activation
+    matrix of a simulated signal (0 elsewhere), rows as :func:`emulate_literal`."""
+    held, level, signalled = _held_literal(signal, eps, m)
+    return _trim_deviation(held, level, signalled)
+
+
+def _trim_deviation(held: np.ndarray, level: np.ndarray, signalled: np.ndarray
+                    ) -> np.ndarray:
+    rows = np.flatnonzero(signalled)
+    if rows.size == 0:
+        return np.zeros((0, held.shape[1]))
+    span = slice(rows[0], rows[-1] + 1)
+    return np.where(held[span], level[span], 0.0)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -159,16 +182,29 @@ def _activations(signal, eps, a, deadband, sd, lag, threshold, influence, held, 
                         level[k, j] = y[i]
 
 
-def emulate(signal: np.ndarray, eps: np.ndarray, m: ReportingModel,
-                levels_nT: tuple[float, ...] = ()) -> np.ndarray:
-    """The activation matrix of a simulated signal (compiled; equal to
-    :func:`emulate_literal`)."""
+def _held(signal: np.ndarray, eps: np.ndarray, m: ReportingModel, with_level: bool
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The compiled :func:`_held_literal`; the held deviations (a float per cell) only
+    ``with_level``."""
     n_steps, n_sensors = signal.shape
     held = np.zeros((n_steps, n_sensors), dtype=bool)
-    # the held deviations cost a float per cell: only for a thermometer-coded matrix
-    level = np.zeros((n_steps, n_sensors) if levels_nT else (0, n_sensors))
+    level = np.zeros((n_steps, n_sensors) if with_level else (0, n_sensors))
     signalled = np.zeros(n_steps, dtype=bool)
     _activations(np.ascontiguousarray(signal, dtype=np.float64), eps, float(m.nT_per_unit),
                  float(m.deadband_nT), float(m.noise_nT), int(m.lag), float(m.threshold),
                  float(m.influence), held, level, signalled)
-    return _trim(held, level, signalled, levels_nT)
+    return held, level, signalled
+
+
+def emulate(signal: np.ndarray, eps: np.ndarray, m: ReportingModel,
+                levels_nT: tuple[float, ...] = ()) -> np.ndarray:
+    """The activation matrix of a simulated signal (compiled; equal to
+    :func:`emulate_literal`)."""
+    return _trim(*_held(signal, eps, m, bool(levels_nT)), levels_nT)
+
+
+def emulate_deviation(signal: np.ndarray, eps: np.ndarray, m: ReportingModel) -> np.ndarray:
+    """The held deviation |s| (nT) of every activated cell of the activation matrix of a
+    simulated signal, 0 elsewhere (compiled; equal to :func:`deviation_literal`): the
+    recorded side's :func:`cavebank.inverse.detect.event_deviation` on B(E)'s ones."""
+    return _trim_deviation(*_held(signal, eps, m, True))

@@ -317,3 +317,24 @@ def simulate_literal(obj: ObjectType, layout: Layout, motion: Motion, model: Sen
                 noisy = float(sig[row, j]) + model.noise_level * tau * float(eps[row, j])
                 out[row, j] = noisy >= tau
     return _trim(out)
+
+
+def simulate_deviation(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+                       rng: np.random.Generator) -> np.ndarray:
+    """The held deviation |s| (nT) of every activated cell of B(D_S), 0 elsewhere: the
+    simulated side of the ``signal`` score (:mod:`cavebank.match.overlap`). Its nonzero
+    cells are :func:`simulate`'s ones from the same ``rng`` state.
+
+    Raises
+    ------
+    ValueError
+        If the sensor model has no reporting model (the deviation is in nT).
+    """
+    if model.reporting is None:
+        raise ValueError("simulate_deviation needs a sensor model with a reporting section")
+    win = window(obj, layout, motion, model)
+    if win is None:
+        return np.zeros((0, layout.n_sensors))
+    sig, _ = _signal(obj, layout, motion, model, *win)
+    eps = emulation.noise(rng, *sig.shape, model.reporting)
+    return emulation.emulate_deviation(sig, eps, model.reporting)

@@ -28,8 +28,8 @@ class EventRanking:
     ----------
     n_hred : int
         Size of H_red.
-    d_min : int
-        sdist of H̃ (-1 when H_red is empty).
+    d_min : int or float
+        sdist (or score) of H̃ (-1 when H_red is empty).
     htilde : int64 array
         Bank indices of H̃, sorted.
     top_hypotheses, top_distances : int64 arrays
@@ -79,12 +79,14 @@ class Ranker:
         Parameters
         ----------
         hypotheses : int64 (n,) bank indices of H_red
-        distances : int64 (n,) their sdist to the event
+        distances : (n,) their sdist to the event (int), or another score (float)
         truth : task -> true class, empty string when unknown
         top_k : int
         """
         hypotheses = np.asarray(hypotheses, dtype=np.int64)
-        distances = np.asarray(distances, dtype=np.int64)
+        distances = np.asarray(distances)                # sdist's integers, or scores
+        distances = distances.astype(np.int64 if np.issubdtype(distances.dtype, np.integer)
+                                     or distances.size == 0 else np.float64)
         if hypotheses.size == 0:
             return EventRanking(0, -1, hypotheses, hypotheses, distances, 0,
                                 dict.fromkeys(TASKS, ""),
@@ -109,7 +111,7 @@ class Ranker:
             hit = np.flatnonzero(codes == k) if k < classes.size and classes[k] == true \
                 else np.zeros(0, np.int64)
             ranks[task] = int(group[hit[0]]) if hit.size else 0   # sorted: first is best
-        return EventRanking(int(hypotheses.size), int(distances[0]),
+        return EventRanking(int(hypotheses.size), distances[0].item(),
                             np.sort(hypotheses[:starts[1] if starts.size > 1 else None]),
                             hypotheses[:top_k], distances[:top_k], int(starts.size),
                             predicted, ranks)

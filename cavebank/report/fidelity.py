@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,11 +31,12 @@ from tqdm import tqdm
 from cavebank.forward import emulation
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
-from cavebank.forward.simulate import Motion, SensorModel, simulate
+from cavebank.forward.simulate import Motion, SensorModel, simulate, simulate_deviation
 from cavebank.inverse import detect, eventstore
 from cavebank.inverse.evaluation import assign
 from cavebank.levels import thermometer
 from cavebank.match.matching import line_columns, masked
+from cavebank.match.overlap import SCORES, log_deviation, score_many
 from cavebank.match.ranking import rank_event
 from cavebank.match.sdist import sdist_many
 from cavebank.scene.field import Layout, load_layout
@@ -46,14 +48,16 @@ from cavebank.world.traffic import Movement, schedule_day
 
 
 def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
-                      types: set[str] | None = None, before: dt.date | None = None
-                      ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """A random sample of ``n`` events (of days before ``before``, if given) that overlap
-    exactly one movement, of an aircraft of a known (catalog) type: the events' rows and
-    their movements' log rows."""
+                      types: set[str] | None = None, before: dt.date | None = None,
+                      after: dt.date | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """A random sample of ``n`` events (of days before ``before`` and from ``after`` on,
+    if given) that overlap exactly one movement, of an aircraft of a known (catalog)
+    type: the events' rows and their movements' log rows."""
     events = eventstore.read_events(events_url)
     if before is not None:
         events = events[events["day"] < before].reset_index(drop=True)
+    if after is not None:
+        events = events[events["day"] >= after].reset_index(drop=True)
     log = archive.read_movements(archive_url)
     a = assign(events, log)
     ok = ((a["movement"] >= 0) & (a["n_overlapping"] == 1)).to_numpy()
@@ -78,7 +82,8 @@ def _ideal_sensors(n_sensors: int, depth_m: float) -> world.SensorErrors:
 
 def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Motion,
                      model: SensorModel, movement: Movement | None = None,
-                     levels_nT: tuple[float, ...] = ()) -> np.ndarray:
+                     levels_nT: tuple[float, ...] = (), deviation: bool = False
+                     ) -> np.ndarray:
     """The activation matrix of ``obj`` at ``motion`` made by the world's physics at its
     mean moments (no airframe spread, no permanent moment), ideal sensors and constant
     speed: |B| of the dipoles (nT) per sensor through the detection emulation of
@@ -89,6 +94,8 @@ def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Mo
     movement : a movement of the world's traffic whose kinematics (speed change, stop)
         replace the constant speed; ``motion`` is then not used, nor its tug.
     levels_nT : thresholds of a thermometer-coded matrix (:mod:`cavebank.levels`), nT
+    deviation : the held deviation of each activated cell instead (nT, 0 elsewhere;
+        :func:`cavebank.forward.emulation.emulate_deviation`)
 
     Raises
     ------
@@ -112,8 +119,10 @@ def world_simulation(w: world.World, obj: ObjectType, layout: Layout, motion: Mo
                                                           w.sensors["burial_depth_m"]))
     rm = dataclasses.replace(model.reporting, nT_per_unit=1.0, noise_nT=0.0)
     sig = np.linalg.norm(field, axis=2)
-    return emulation.emulate(sig, emulation.noise(np.random.default_rng(0), *sig.shape, rm),
-                                 rm, levels_nT)
+    eps = emulation.noise(np.random.default_rng(0), *sig.shape, rm)
+    if deviation:
+        return emulation.emulate_deviation(sig, eps, rm)
+    return emulation.emulate(sig, eps, rm, levels_nT)
 
 
 def world_movement(w: world.World, movement_id: str, objects: dict[str, ObjectType],
@@ -141,10 +150,11 @@ def world_movement(w: world.World, movement_id: str, objects: dict[str, ObjectTy
     return days[day][movement_id]
 
 
-def recorded_levels(archive_url: str, events: pd.DataFrame, matrices: list[np.ndarray],
-                    dt_s: float, levels_nT: tuple[float, ...]) -> list[np.ndarray]:
-    """The recorded events' activation matrices thermometer-coded (:mod:`cavebank.levels`)
-    by the held deviation of their readings (:func:`cavebank.inverse.detect.event_deviation`).
+def recorded_deviation(archive_url: str, events: pd.DataFrame, matrices: list[np.ndarray],
+                       dt_s: float) -> list[np.ndarray]:
+    """The held deviation of the readings (:func:`cavebank.inverse.detect.event_deviation`,
+    nT) in every activated cell of the recorded events' B(E), 0 elsewhere: the recorded
+    side of the ``signal`` score and of the levels.
 
     Parameters
     ----------
@@ -163,89 +173,235 @@ def recorded_levels(archive_url: str, events: pd.DataFrame, matrices: list[np.nd
             hi = np.searchsorted(t, tk, side="right")
             level = detect.event_deviation(t0, tk, t[lo:hi], s[lo:hi], dev[lo:hi],
                                            n_sensors, dt_s)
-            out[i] = thermometer(matrices[i], level, levels_nT)
+            out[i] = np.where(matrices[i], level, 0.0)
     return out
 
 
-def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
-                      n: int = 60, seed: int = 0,
-                      geometry_yaml: str | Path = CATALOG / "geometry.yaml",
-                      before: dt.date | None = None,
-                      min_overlap: int | None = None,
-                      lines: list[str] | None = None,
-                      world_path: str | Path | None = None,
-                      true_kinematics: bool = False,
-                      levels_nT: tuple[float, ...] = ()) -> pd.DataFrame:
-    """Group ranks of the true type, cat17 and ARC among all catalog types simulated at
-    each sampled event's true motion.
+def recorded_levels(archive_url: str, events: pd.DataFrame, matrices: list[np.ndarray],
+                    dt_s: float, levels_nT: tuple[float, ...]) -> list[np.ndarray]:
+    """The recorded events' activation matrices thermometer-coded (:mod:`cavebank.levels`)
+    by the held deviation of their readings (:func:`recorded_deviation`)."""
+    return [thermometer(b, d, levels_nT) for b, d in
+            zip(matrices, recorded_deviation(archive_url, events, matrices, dt_s), strict=True)]
+
+
+@dataclass(frozen=True)
+class Distances:
+    """Every sampled event against every type simulated at its true motion.
+
+    Attributes
+    ----------
+    events : one row per event: ``event_id``, ``day``, ``type`` (the logged type),
+        ``n_ones`` (ones of B(E), over every level plane)
+    types : the simulated types, in column order
+    labels : task -> the class of each type (``types``' order)
+    scores : score name -> (n_events, n_types) distances (sdist, or
+        :mod:`cavebank.match.overlap`'s scores in [0, 1])
+    """
+
+    events: pd.DataFrame
+    types: np.ndarray
+    labels: dict[str, np.ndarray]
+    scores: dict[str, np.ndarray]
+
+
+def true_motion_distances(events_url: str, archive_url: str, space_path: str | Path,
+                          n: int = 60, seed: int = 0,
+                          geometry_yaml: str | Path = CATALOG / "geometry.yaml",
+                          before: dt.date | None = None, after: dt.date | None = None,
+                          min_overlap: int | None = None,
+                          lines: list[str] | None = None,
+                          world_path: str | Path | None = None,
+                          true_kinematics: bool = False,
+                          levels_nT: tuple[float, ...] = (),
+                          scores: tuple[str, ...] = ("sdist",),
+                          scale_nT: float = 40.0) -> Distances:
+    """Distances of each sampled event to every catalog type simulated at its true
+    motion, by each score.
 
     Parameters
     ----------
     space_path : hypothesis space YAML (its layout, sensor model, start position, seed)
     n, seed : sample size and its seed (:func:`labelled_aircraft`)
-    before : only events of earlier days (calibrate on the training split's days)
-    min_overlap : partial matching's minimum overlap, rows (None: full-length diagonals)
-    lines : bus lines the distance counts (the matching's ``lines``; None: every sensor)
+    before, after : only events of days before ``before`` and from ``after`` on (a split's
+        days)
+    min_overlap : sdist's partial matching, rows (None: full-length diagonals)
+    lines : bus lines every score counts (the matching's ``lines``; None: every sensor)
     geometry_yaml : forward-model geometry and magnetics
     world_path : a world YAML: simulate with its physics (:func:`world_simulation`)
         instead of the forward model
     true_kinematics : with ``world_path``, each movement's own kinematics (its speed
         change or stop, redrawn from the world's traffic model) instead of constant speed
-    levels_nT : thermometer-code both sides by these deviation thresholds, nT
+    levels_nT : sdist on both sides thermometer-coded by these deviation thresholds, nT
         (:mod:`cavebank.levels`; empty: binary, as the bank)
+    scores : ``sdist`` and any of :data:`cavebank.match.overlap.SCORES`
+    scale_nT : the ``signal`` score's log-deviation scale (:func:`log_deviation`), nT
 
-    Returns
-    -------
-    DataFrame, one row per event: ``event_id``, ``type``, ``n_ones`` (ones of the
-    event's matrix), ``d_true`` (sdist to the true type's simulation), ``d_min``, ``nearest``
-    (the type of smallest sdist) and ``rank_<task>`` (1 = the nearest group).
+    Raises
+    ------
+    ValueError
+        On an unknown score, ``true_kinematics`` without a world, or a deviation asked
+        of a sensor model without a reporting model.
     """
+    unknown = [k for k in scores if k not in ("sdist", *SCORES)]
+    if unknown or not scores:
+        raise ValueError(f"unknown score {unknown[0] if unknown else None!r}; expected "
+                         f"sdist or one of {', '.join(SCORES)}")
     if true_kinematics and world_path is None:
         raise ValueError("true_kinematics needs a world (world_path)")
     objects = load_objects(geometry_yaml=Path(geometry_yaml))
     space = load_space(space_path, objects)
     layout, model = load_layout(space.layout), sensor_model(space, Path(geometry_yaml))
+    needs_deviation = bool(levels_nT) or "signal" in scores
+    if needs_deviation and model.reporting is None:
+        raise ValueError(f"{space_path}: levels and the signal score need a sensor model "
+                         "with a reporting section (nT)")
     columns = line_columns(layout, lines)
-    if columns is not None:
-        columns = np.tile(columns, 1 + len(levels_nT))
-    ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types), before)
+    n_planes = 1 + len(levels_nT)
+    ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types), before,
+                               after)
     recorded = [eventstore.read_activation(events_url, e) for e in ev["event_id"]]
-    if levels_nT:
-        recorded = recorded_levels(archive_url, ev, recorded, model.dt, levels_nT)
+    deviations = recorded_deviation(archive_url, ev, recorded, model.dt) \
+        if needs_deviation else [None] * len(ev)
     w = None if world_path is None else world.load_world(world_path)
     days: dict[int, dict[str, Movement]] = {}
     types = np.array(space.types)
     labels = {"type": types,
               "cat17": np.array([str(objects[t].record.get("cat17", "")) for t in types]),
               "arc": np.array([str(objects[t].record.get("arc", "")) for t in types])}
-    out = []
+    out = {k: np.zeros((len(ev), types.size)) for k in scores}
+    n_ones = np.zeros(len(ev), dtype=np.int64)
     rows = tqdm(mv.itertuples(index=False), total=len(mv), desc="events", unit="event")
     for k, m in enumerate(rows):
-        event = recorded[k]
         motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
                         space.start_position)
         movement = world_movement(w, str(m.movement_id), objects, days) \
             if true_kinematics else None
-        sims = [simulate(objects[t], layout, motion, model,
-                         np.random.default_rng([space.seed, i]), levels_nT) if w is None
-                else world_simulation(w, objects[t], layout, motion, model, movement,
-                                      levels_nT)
-                for i, t in enumerate(types)]
-        d = sdist_many(masked(event, columns), [masked(s, columns) for s in sims],
-                       min_overlap=min_overlap)
-        truth = {task: labels[task][types == m.object][0] for task in TASKS}
-        r = rank_event(np.arange(types.size), d, labels, truth, top_k=1)
-        out.append({"event_id": ev["event_id"][k], "type": m.object,
-                    "n_ones": int(event.sum()), "d_true": int(d[types == m.object][0]),
-                    "d_min": int(d.min()), "nearest": str(types[r.top_hypotheses[0]]),
-                    **{f"rank_{t}": r.group_rank[t] for t in TASKS}})
+        if needs_deviation:
+            devs = [simulate_deviation(objects[t], layout, motion, model,
+                                       np.random.default_rng([space.seed, i])) if w is None
+                    else world_simulation(w, objects[t], layout, motion, model, movement,
+                                          deviation=True)
+                    for i, t in enumerate(types)]
+            sims = [thermometer(d > 0, d, levels_nT) for d in devs]
+            event = thermometer(recorded[k], deviations[k], levels_nT)
+        else:
+            sims = [simulate(objects[t], layout, motion, model,
+                             np.random.default_rng([space.seed, i])) if w is None
+                    else world_simulation(w, objects[t], layout, motion, model, movement)
+                    for i, t in enumerate(types)]
+            event = recorded[k]
+        n_ones[k] = int(event.sum())
+        for name in scores:
+            if name == "sdist":
+                cols = None if columns is None else np.tile(columns, n_planes)
+                out[name][k] = sdist_many(masked(event, cols), [masked(s, cols) for s in sims],
+                                          min_overlap=min_overlap)
+            elif name == "signal":
+                x = [log_deviation(_cleared(d, columns), scale_nT) for d in devs]
+                out[name][k] = score_many(name, log_deviation(
+                    _cleared(deviations[k], columns), scale_nT), x)
+            else:
+                binary = [masked(s[:, :layout.n_sensors], columns) for s in sims]
+                out[name][k] = score_many(name, masked(recorded[k], columns), binary)
+    table = pd.DataFrame({"event_id": ev["event_id"].to_numpy(), "day": ev["day"].to_numpy(),
+                          "type": mv["object"].to_numpy(), "n_ones": n_ones})
+    return Distances(table, types, labels, out)
+
+
+def _cleared(deviation: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
+    """A deviation matrix with the sensors outside ``columns`` set to 0."""
+    return deviation if columns is None else np.where(columns[None, :], deviation, 0.0)
+
+
+def hub_radii(distances: Distances, k: int = 10) -> pd.DataFrame:
+    """Each type's local scale: the mean of its ``k`` smallest distances over the events
+    (CSLS, Conneau et al. 2018, "Word translation without parallel data", ICLR), per
+    score. A type near every event (a hub) has a small radius.
+
+    Returns
+    -------
+    DataFrame with ``score``, ``type``, ``radius`` (the score's units), ``k``
+    """
+    if k < 1:
+        raise ValueError(f"k must be at least 1, got {k}")
+    rows = []
+    for name, d in distances.scores.items():
+        kk = min(k, d.shape[0])
+        radius = np.sort(d, axis=0)[:kk].mean(axis=0) if kk else np.zeros(d.shape[1])
+        rows.append(pd.DataFrame({"score": name, "type": distances.types, "radius": radius,
+                                  "k": kk}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def ranks_of(distances: Distances, radii: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Group ranks of the true type, cat17 and ARC by each score, and with ``radii``
+    (:func:`hub_radii` of other events) also after CSLS hubness reduction:
+    d'(E, t) = d(E, t) - r_t / 2, the distance form of 2 cos(x, y) - r(x) - r(y) for
+    one event (its own radius shifts all its types alike).
+
+    Returns
+    -------
+    DataFrame, one row per event, score and ``hubness`` (``none``, ``csls``):
+    ``event_id``, ``day``, ``type``, ``n_ones``, ``d_true``, ``d_min``, ``nearest`` (the
+    type of smallest distance), ``n_top3`` (types in group ranks 1-3: sdist's ties make
+    groups of many) and ``rank_<task>`` (1 = the nearest group).
+
+    Raises
+    ------
+    ValueError
+        If ``radii`` lack a score or a type of ``distances``.
+    """
+    variants = [(name, "none", d) for name, d in distances.scores.items()]
+    if radii is not None:
+        for name, d in distances.scores.items():
+            r = radii[radii["score"] == name].set_index("type")["radius"]
+            missing = [t for t in distances.types if t not in r.index]
+            if missing:
+                raise ValueError(f"radii of score {name} lack type {missing[0]}")
+            variants.append((name, "csls", d - r.loc[distances.types].to_numpy()[None, :] / 2))
+    ev, types, labels = distances.events, distances.types, distances.labels
+    out = []
+    for name, hub, d in variants:
+        for k in range(len(ev)):
+            true_type = ev["type"][k]
+            truth = {task: labels[task][types == true_type][0] for task in TASKS}
+            r = rank_event(np.arange(types.size), d[k], labels, truth, top_k=1)
+            out.append({"event_id": ev["event_id"][k], "day": ev["day"][k],
+                        "type": true_type, "n_ones": int(ev["n_ones"][k]), "score": name,
+                        "hubness": hub, "d_true": float(d[k][types == true_type][0]),
+                        "d_min": float(d[k].min()),
+                        "n_top3": int((d[k] <= np.unique(d[k])[:3].max()).sum()),
+                        "nearest": str(types[r.top_hypotheses[0]]),
+                        **{f"rank_{t}": r.group_rank[t] for t in TASKS}})
     return pd.DataFrame(out)
 
 
-def summary(ranks: pd.DataFrame) -> dict[str, float]:
-    """Share of events whose true class lies in group ranks 1-3, per task, and their
-    median group rank of the true type."""
-    out = {f"top3_{t}": float(((ranks[f"rank_{t}"] >= 1) & (ranks[f"rank_{t}"] <= 3)).mean())
-           for t in TASKS}
-    out["median_rank_type"] = float(ranks["rank_type"].median())
-    return out
+def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
+                      n: int = 60, seed: int = 0, **options) -> pd.DataFrame:
+    """:func:`ranks_of` the :func:`true_motion_distances` (its keyword ``options``)."""
+    return ranks_of(true_motion_distances(events_url, archive_url, space_path, n, seed,
+                                          **options))
+
+
+def summary(ranks: pd.DataFrame) -> pd.DataFrame:
+    """Per score and hubness: the share of events whose true class lies in group ranks
+    1-3 per task, the median group rank of the true type, the mean number of types in
+    those groups, the hub rate (the share of
+    events whose nearest type is the most frequent nearest type) and the largest hub
+    ratio (a type's events as the nearest over its events as the truth, at least 1).
+    """
+    rows = []
+    for (name, hub), g in ranks.groupby(["score", "hubness"], sort=False):
+        row = {"score": name, "hubness": hub, "n_events": len(g)}
+        for t in TASKS:
+            row[f"top3_{t}"] = float(((g[f"rank_{t}"] >= 1) & (g[f"rank_{t}"] <= 3)).mean())
+        row["median_rank_type"] = float(g["rank_type"].median())
+        row["mean_n_top3"] = float(g["n_top3"].mean())
+        nearest = g["nearest"].value_counts()
+        row["hub_rate"] = float(nearest.iloc[0] / len(g))
+        truth = g["type"].value_counts()
+        ratio = nearest / np.maximum(truth.reindex(nearest.index).fillna(0), 1)
+        row["hub_type"], row["hub_ratio"] = str(ratio.idxmax()), float(ratio.max())
+        rows.append(row)
+    return pd.DataFrame(rows)

@@ -5,7 +5,14 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cavebank.forward.emulation import ReportingModel, emulate, emulate_literal, noise
+from cavebank.forward.emulation import (
+    ReportingModel,
+    deviation_literal,
+    emulate,
+    emulate_deviation,
+    emulate_literal,
+    noise,
+)
 
 
 def test_deadband_reports_zscore_and_hold_by_hand():
@@ -29,6 +36,9 @@ def test_deadband_reports_zscore_and_hold_by_hand():
     for run in (emulate, emulate_literal):
         assert np.array_equal(run(sig, eps, m), expected)
         assert np.array_equal(run(sig, eps, m, (20.0,)), coded)
+    # the held deviation of the activated cells: 15 nT, then 30 nT; sensor 1 quiet
+    for run in (emulate_deviation, deviation_literal):
+        assert np.array_equal(run(sig, eps, m), [[15.0, 0.0], [30.0, 0.0]])
 
 
 def test_nothing_above_the_deadband_gives_no_rows():
@@ -60,3 +70,18 @@ def test_compiled_equals_literal(n, sensors, seed, scale, lag, threshold, influe
     levels = (60.0, 150.0, 500.0)
     assert np.array_equal(emulate(sig, eps, m, levels),
                           emulate_literal(sig, eps, m, levels))
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 60), sensors=st.integers(1, 5), seed=st.integers(0, 2**16),
+       scale=st.floats(0.0, 3.0), lag=st.integers(1, 12), threshold=st.floats(0.5, 5.0),
+       influence=st.floats(0.0, 1.0), sd=st.sampled_from([0.0, 3.0, 20.0]))
+def test_deviation_is_literal_and_nonzero_on_the_ones_only(n, sensors, seed, scale, lag,
+                                                            threshold, influence, sd):
+    rng = np.random.default_rng(seed)
+    sig = scale * rng.random((n, sensors)) ** 3
+    m = ReportingModel(400.0, 40.0, sd, lag, threshold, influence)
+    eps = noise(rng, n, sensors, m)
+    dev = emulate_deviation(sig, eps, m)
+    assert np.array_equal(dev, deviation_literal(sig, eps, m))
+    assert np.array_equal(dev > 0, emulate(sig, eps, m))

@@ -13,7 +13,14 @@ from hypothesis import strategies as st
 from shapely import box
 
 from cavebank.forward.emulation import ReportingModel
-from cavebank.forward.simulate import Motion, SensorModel, simulate, simulate_literal, window
+from cavebank.forward.simulate import (
+    Motion,
+    SensorModel,
+    simulate,
+    simulate_deviation,
+    simulate_literal,
+    window,
+)
 from cavebank.scene.field import Layout
 from cavebank.scene.objects import ObjectType, Part, build_parts
 from tests.conftest import ROOT
@@ -208,3 +215,17 @@ def test_reporting_sees_engines_metres_beyond_the_threshold_range(objects, paper
 def test_threshold_is_unit_gear_part_at_range():
     z0 = 0.3 + 0.5
     assert MODEL.threshold == pytest.approx((z0 / math.hypot(1.2, z0)) ** 3)
+
+
+@pytest.mark.parametrize("t", ["A320", "B77W", "C208"])
+def test_deviation_holds_the_simulated_ones_in_nT(objects, paper, t):
+    m = Motion(1, 5.0, 1.0, 0.3, 120.0)
+    bits = simulate(objects[t], paper, m, REPORTING, rng(3))
+    dev = simulate_deviation(objects[t], paper, m, REPORTING, rng(3))
+    assert np.array_equal(dev > 0, bits)
+    # no held report above what the strongest part right above a sensor gives
+    peak = REPORTING.reporting.nT_per_unit * max(p.moment for p in objects[t].parts) \
+        * sum(1 for _ in objects[t].parts)
+    assert dev.max() <= peak + 5 * REPORTING.reporting.noise_nT * np.sqrt(3)
+    with pytest.raises(ValueError, match="reporting"):
+        simulate_deviation(objects[t], paper, m, MODEL, rng(3))

@@ -3,22 +3,30 @@ the literal sdist of the literal forward model at the logged motion, and the gro
 follow from the distances by their definition."""
 
 import dataclasses
+import datetime as dt
 import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from cavebank.forward import emulation
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
-from cavebank.forward.simulate import Motion, simulate_literal
+from cavebank.forward.simulate import Motion, simulate_deviation, simulate_literal
 from cavebank.inverse import eventstore
+from cavebank.match.overlap import log_deviation, score_literal
 from cavebank.match.sdist import sdist
 from cavebank.report.fidelity import (
+    Distances,
+    hub_radii,
     labelled_aircraft,
+    ranks_of,
+    recorded_deviation,
     recorded_levels,
     summary,
+    true_motion_distances,
     true_motion_ranks,
     world_movement,
     world_simulation,
@@ -66,8 +74,11 @@ def test_ranks_follow_the_literal_forward_model(recorded, objects):
         d_arc = d[arc == objects[m.object].record["arc"]].min()
         assert ranks["rank_arc"][k] == 1 + len({x for x in d if x < d_arc})
         assert ranks["rank_arc"][k] <= ranks["rank_type"][k]
-    s = summary(ranks)
+    s = summary(ranks).iloc[0]
+    assert (s["score"], s["hubness"]) == ("sdist", "none")
     assert s["top3_type"] == np.mean((ranks["rank_type"] >= 1) & (ranks["rank_type"] <= 3))
+    counts = ranks["nearest"].value_counts()
+    assert s["hub_rate"] == counts.iloc[0] / len(ranks)
 
 
 def test_the_sample_keeps_to_the_days_before(recorded):
@@ -228,3 +239,72 @@ def test_levels_only_add_to_the_binary_distance(recorded):
     assert (coded["d_true"] >= binary["d_true"]).all()
     assert (coded["n_ones"] >= binary["n_ones"]).all()
     assert (coded["d_true"] > binary["d_true"]).any()
+
+
+def test_normalised_and_signal_scores_follow_their_definitions(recorded, objects):
+    """Each score of each type is its literal definition on the recorded event (its
+    held deviations from the readings) and the type's simulation at the true motion."""
+    archive_url, events_url = recorded
+    dist = true_motion_distances(events_url, archive_url, SPACE, n=2, seed=3,
+                                 scores=("sdist", "tanimoto", "signal"), scale_nT=40.0)
+    space = load_space(SPACE, objects)
+    layout, model = load_layout(space.layout), sensor_model(space)
+    ev, mv = labelled_aircraft(events_url, archive_url, 2, 3, set(space.types))
+    mats = [eventstore.read_activation(events_url, e) for e in ev["event_id"]]
+    devs = recorded_deviation(archive_url, ev, mats, model.dt)
+    types = list(space.types)
+    for k in range(len(ev)):
+        m = mv.iloc[k]
+        motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
+                        space.start_position)
+        assert np.array_equal(devs[k] > 0, mats[k])
+        for i in (types.index(m.object), 0, len(types) - 1):
+            sim = simulate_deviation(objects[types[i]], layout, motion, model,
+                                     np.random.default_rng([space.seed, i]))
+            assert dist.scores["sdist"][k, i] == sdist(mats[k], sim > 0)
+            assert dist.scores["tanimoto"][k, i] == pytest.approx(
+                score_literal("tanimoto", mats[k], sim > 0))
+            assert dist.scores["signal"][k, i] == pytest.approx(score_literal(
+                "signal", log_deviation(devs[k], 40.0), log_deviation(sim, 40.0)))
+    ranks = ranks_of(dist)
+    assert set(ranks["score"]) == {"sdist", "tanimoto", "signal"}
+    assert (ranks["hubness"] == "none").all() and len(ranks) == 3 * len(ev)
+
+
+def _distances(d: np.ndarray, truth: list[str]) -> Distances:
+    types = np.array(["A", "B", "H"])
+    labels = {"type": types, "cat17": np.array(["x", "y", "z"]),
+              "arc": np.array(["C", "C", "B"])}
+    events = pd.DataFrame({"event_id": [f"e{i}" for i in range(len(truth))],
+                           "day": dt.date(2024, 1, 1), "type": truth, "n_ones": 10})
+    return Distances(events, types, labels, {"tanimoto": d})
+
+
+def test_csls_removes_a_hub_by_hand():
+    # H is a hub, 0.40 from every event; A and B are near their own events only
+    d = np.array([[0.30, 0.90, 0.40], [0.90, 0.30, 0.40], [0.45, 0.90, 0.40],
+                  [0.90, 0.46, 0.40]])
+    dist = _distances(d, ["A", "B", "A", "B"])
+    radii = hub_radii(dist, k=3).set_index("type")["radius"]
+    # the 3 smallest per type: A (0.30, 0.45, 0.90), B (0.30, 0.46, 0.90), H (0.40 x 3)
+    assert radii.to_dict() == pytest.approx({"A": 0.55, "B": 1.66 / 3, "H": 0.40})
+    ranks = ranks_of(dist, hub_radii(dist, k=3))
+    plain = ranks[ranks["hubness"] == "none"]
+    csls = ranks[ranks["hubness"] == "csls"]
+    # d' = d - r / 2: event 2 (an A): A 0.45 - 0.275 = 0.175 below H 0.40 - 0.20 = 0.20;
+    # event 3 (a B): B 0.46 - 0.2767 = 0.1833 below H's 0.20
+    assert list(plain["nearest"]) == ["A", "B", "H", "H"]
+    assert list(csls["nearest"]) == ["A", "B", "A", "B"]
+    assert csls["d_true"].tolist() == pytest.approx([0.025, 0.30 - 0.83 / 3, 0.175,
+                                                     0.46 - 0.83 / 3])
+    assert plain["rank_type"].tolist() == [1, 1, 2, 2]
+    assert csls["rank_type"].tolist() == [1, 1, 1, 1]
+    assert plain["n_top3"].tolist() == [3, 3, 3, 3]
+    s = summary(ranks).set_index("hubness")
+    # plain: H nearest for 2 of 4 events and the truth of none; CSLS: A and B for 2 each
+    assert s.loc["none", "hub_rate"] == 0.5
+    assert (s.loc["none", "hub_type"], s.loc["none", "hub_ratio"]) == ("H", 2.0)
+    assert s.loc["csls", "hub_ratio"] == 1.0
+    assert s.loc["none", "top3_type"] == 1.0            # three types: every rank <= 3
+    with pytest.raises(ValueError, match="lack type H"):
+        ranks_of(dist, hub_radii(dist).query("type != 'H'"))
