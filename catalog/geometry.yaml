@@ -23,9 +23,17 @@ body_gear:
   aft_per_bogie_length: 1.0      # one bogie length behind the wing gear
 
 magnetics:
-  # Relative magnetic moments: one main-gear wheel with its axle and brake = 1.
+  # The prior of the calibration (cavebank calibrate fits these on an archive's
+  # labelled events and writes them, with a factor per type, into its own copy).
+  # Relative magnetic moments: one main-gear wheel with its axle and brake = 1 at the
+  # reference load, times (load per main wheel / reference)^exponent; the prior's
+  # exponent 0 makes every wheel alike. 95 % of the maximum take-off mass on the main
+  # gear is the FAA's pavement-design convention (AC 150/5320-6G, section 3.2.1).
   moment_per_wheel: 1.0
-  # A nose wheel: smaller than a main wheel and without a brake. Calibrated by
+  wheel_load_share: 0.95
+  wheel_load_ref_kg: 18500       # an A320's main wheel: 95 % of 78 t over 4 wheels
+  wheel_load_exponent: 0.0
+  # A nose wheel, as a share of a main wheel: smaller and without a brake. Calibrated by
   # `cavebank fidelity` on 100 labelled events of the training days of the default world
   # with its own geometry (world version 2; -n 100 --seed 1 --before 2025-03-14), true
   # classes in group ranks 1-3 at the true motion, type / cat17 / ARC (median type rank):
@@ -42,6 +50,8 @@ magnetics:
   # 29 / 73 / 78 %, 14 gave 27 / 74 / 77 % (median type rank 7, 9, 12); 10 keeps cat17
   # and ARC, the tasks the bank is reduced by.
   engine_moment_2m: {Jet: 10.0, Turboprop: 10.0, Diesel: 15.0, Petrol: 10.0}
+  engine_diameter_exponent: 3.0  # steel volume of a geometrically similar engine
+  type_factor: {}                # per type: every part's moment times this (calibration)
   # axle and brake steel above the ground; calibrated with the nose wheel (same events):
   # 0.4 gave 20 / 60 / 77 % at nose 0.5, 0.45 the figures above, 0.5 those at nose 0.15
   gear_height_m: 0.45

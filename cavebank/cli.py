@@ -46,8 +46,10 @@ def _bank_build(args: argparse.Namespace) -> int:
     space = _validate_space(args.space)
     from flows.bank import build_bank
 
+    if args.calibration:
+        _require(args.calibration, "calibration store", "calibration.json")
     summary = build_bank(space=space, out=args.out, scheduler=args.scheduler,
-                         overwrite=args.overwrite)
+                         overwrite=args.overwrite, calibration=args.calibration)
     print(f"bank: {summary['hypotheses']:,} hypotheses in {summary['store']} "
           f"({summary['built']:,} built now, {summary['wall_s']} s)")
     return 0
@@ -155,6 +157,37 @@ def _train(args: argparse.Namespace) -> int:
     train_models(events=args.events, archive=args.archive, out=args.out, device=args.device)
     print((Path(args.out) / "table1.md").read_text())
     print(f"models and Table 1 in {args.out}")
+    return 0
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from cavebank.settings import calibration_settings, resolve
+
+    _require(args.events, "events store", "zarr.json")
+    _require(args.archive, "archive")
+    _require(args.models, "models folder", "labels.parquet")
+    args.space, args.settings, args.geometry = (str(resolve(f)) for f in (
+        args.space, args.settings, args.geometry))
+    for f in (args.space, args.settings, args.geometry):
+        _require(f, "file")
+    _validate_space(args.space)
+    calibration_settings(args.settings)
+    from flows.calibrate import calibrate_forward_model
+
+    try:
+        meta = calibrate_forward_model(events=args.events, archive=args.archive,
+                                       models=args.models, space=args.space, out=args.out,
+                                       settings=args.settings, geometry=args.geometry,
+                                       overwrite=args.overwrite)
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+    f = meta["fit"]
+    rms = f["rms_log_residual"]
+    print(f"calibration {args.out}: {f['n_passes']} passes, {f['n_cells']:,} cells; "
+          f"rms log-residual {rms['prior']:.3f} (prior) -> {rms['laws']:.3f} (laws) -> "
+          f"{rms['laws_and_types']:.3f} (with the type factors)")
+    for k, v in meta["laws"].items():
+        print(f"  {k}: {v}")
     return 0
 
 
@@ -409,6 +442,8 @@ def _scene_and_forward(stages: argparse._SubParsersAction) -> None:
     b = bank_cmd.add_parser("build", help="simulate a hypothesis space into a Zarr bank")
     b.add_argument("--space", required=True, help="hypothesis space YAML")
     b.add_argument("--out", required=True, help="store path or fsspec URL")
+    b.add_argument("--calibration", help="calibration store (cavebank calibrate): simulate "
+                   "with its fitted forward model (default: the catalog's prior)")
     _scheduler_option(b)
     b.add_argument("--overwrite", action="store_true",
                    help="replace a store made from another catalog, space or version "
@@ -480,6 +515,22 @@ def _inverse_and_classify(stages: argparse._SubParsersAction) -> None:
     tr.add_argument("--out", required=True, help="folder for models and Table 1")
     tr.add_argument("--device", default="cpu", help="torch device of the Transformer")
     tr.set_defaults(fn=_train)
+
+    ca = stages.add_parser("calibrate", help="fit the forward model on the archive's "
+                           "labelled training events (a calibration store for the bank)")
+    ca.add_argument("--events", required=True, help="events store (Zarr)")
+    ca.add_argument("--archive", required=True, help="archive: readings and movement log")
+    ca.add_argument("--models", required=True, help="folder of cavebank train (its split)")
+    ca.add_argument("--space", default="catalog/spaces/default.yaml",
+                    help="hypothesis space: sensor model and types (default: %(default)s)")
+    ca.add_argument("--out", required=True, help="calibration store (folder)")
+    ca.add_argument("--settings", default="catalog/calibrate.yaml",
+                    help="calibration settings (default: %(default)s)")
+    ca.add_argument("--geometry", default="catalog/geometry.yaml",
+                    help="the prior geometry and magnetics (default: %(default)s)")
+    ca.add_argument("--overwrite", action="store_true",
+                    help="replace a calibration made from other inputs")
+    ca.set_defaults(fn=_calibrate)
 
     cl = stages.add_parser("classify", help="classify events with saved models (new days)")
     cl.add_argument("--events", required=True, help="events store (Zarr)")

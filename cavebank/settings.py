@@ -277,6 +277,36 @@ class TrainSettings(Schema):
     phi_grid_step: Annotated[float, Field(gt=0, le=1)] = 0.1
 
 
+class HeightBounds(Schema):
+    """A height interval, m."""
+
+    min: Positive
+    max: Positive
+
+    @model_validator(mode="after")
+    def _ordered(self) -> HeightBounds:
+        if self.max <= self.min:
+            raise ValueError(f"max {self.max} must exceed min {self.min}")
+        return self
+
+
+class CalibrationSettings(Schema):
+    """``catalog/calibrate.yaml``: which training events a calibration reads
+    (``max_per_type`` of each type, ``max_events`` in all, by ``seed``), the quiet
+    ``margin_s`` recorded on each side (s), every ``row_step``-th row, at most
+    ``max_cells`` cells for the laws' least squares, the residuals' log-deviation
+    ``scale_nT`` (nT) and the ``gear_height_m`` interval the profile searches (m)."""
+
+    max_per_type: Count
+    max_events: Count
+    seed: int
+    margin_s: NonNegative
+    row_step: Count
+    max_cells: Count
+    scale_nT: Positive
+    gear_height_m: HeightBounds
+
+
 # --- worlds (catalog/worlds/*.yaml) ----------------------------------------------------
 
 class MinMax(Schema):
@@ -660,6 +690,11 @@ def match_settings(path: str | Path = CATALOG / "match.yaml") -> MatchSettings:
 def train_settings(path: str | Path = CATALOG / "train.yaml") -> TrainSettings:
     """``catalog/train.yaml`` (or another file) validated."""
     return load(path, TrainSettings)
+
+
+def calibration_settings(path: str | Path = CATALOG / "calibrate.yaml") -> CalibrationSettings:
+    """``catalog/calibrate.yaml`` (or another file) validated."""
+    return load(path, CalibrationSettings)
 
 
 class Knob(Schema):

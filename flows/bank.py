@@ -13,6 +13,7 @@ from prefect import flow, get_run_logger, task
 from prefect.artifacts import create_markdown_artifact
 from prefect.cache_policies import NO_CACHE
 
+from cavebank.calibrate.store import read_calibration
 from cavebank.compute import dask_client, map_with_progress
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import load_space
@@ -21,10 +22,17 @@ from flows.retries import RETRIES
 
 
 @task(cache_policy=NO_CACHE, **RETRIES)
-def plan(space_file: str) -> bank.BankPlan:
-    objects = load_objects()
+def plan(space_file: str, calibration: str | None) -> bank.BankPlan:
+    if calibration is None:
+        objects = load_objects()
+        space = load_space(space_file, objects)
+        return bank.plan_bank(space, objects, space_file=space_file)
+    fitted = read_calibration(calibration)
+    objects = load_objects(geometry_yaml=fitted.geometry_yaml)
     space = load_space(space_file, objects)
-    return bank.plan_bank(space, objects, space_file=space_file)
+    return bank.plan_bank(space, objects, space_file=space_file,
+                          geometry_yaml=fitted.geometry_yaml,
+                          calibration={"fingerprint": fitted.fingerprint, "site": fitted.site})
 
 
 @task(cache_policy=NO_CACHE, **RETRIES)
@@ -54,7 +62,7 @@ def consolidate(out: str) -> None:
 
 @flow(name="build-bank")
 def build_bank(space: str, out: str, scheduler: str | None = None,
-               overwrite: bool = False) -> dict:
+               overwrite: bool = False, calibration: str | None = None) -> dict:
     """Build (or resume) the bank of ``space`` into ``out``.
 
     Parameters
@@ -67,10 +75,13 @@ def build_bank(space: str, out: str, scheduler: str | None = None,
         Dask scheduler address (else $CAVEBANK_DASK_SCHEDULER, else a LocalCluster).
     overwrite : bool
         Replace a store made from another catalog, space or forward version.
+    calibration : str, optional
+        A calibration store (``cavebank calibrate``): simulate with its fitted forward
+        model, and record it in the bank; None: the prior geometry of the catalog.
     """
     logger = get_run_logger()
     t0 = time.perf_counter()
-    bank_plan = plan(space)
+    bank_plan = plan(space, calibration)
     pending = prepare_store(out, bank_plan, overwrite)
     logger.info("%s: %d hypotheses in %d chunks, %d to build, max %d rows",
                 Path(space).name, len(bank_plan.hypotheses), bank_plan.n_chunks,
@@ -80,7 +91,8 @@ def build_bank(space: str, out: str, scheduler: str | None = None,
     wall = time.perf_counter() - t0
     summary = {"store": out, "hypotheses": len(bank_plan.hypotheses), "built": built,
                "chunks": bank_plan.n_chunks, "wall_s": round(wall, 1),
-               "fingerprint": bank_plan.fingerprint}
+               "fingerprint": bank_plan.fingerprint,
+               "calibration": (bank_plan.calibration or {}).get("fingerprint", "prior")}
     create_markdown_artifact(
         key="bank-build",
         markdown="\n".join(["# Hypothesis bank", "", "| | |", "|---|---|"]

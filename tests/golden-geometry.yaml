@@ -27,6 +27,12 @@ body_gear:
 magnetics:
   # Relative magnetic moments: one main-gear wheel with its axle and brake = 1.
   moment_per_wheel: 1.0
+  # the moment laws of the calibration at their prior (every wheel alike, engines by
+  # the cube of their diameter): the golden outputs predate them
+  wheel_load_share: 0.95
+  wheel_load_ref_kg: 18500
+  wheel_load_exponent: 0.0
+  engine_diameter_exponent: 3.0
   # A nose wheel: lighter than a main wheel with its brake. Calibrated with the detection
   # emulation (catalog/spaces/*.yaml reporting; before its dipole factor, at 1000 nT per
   # unit) by `cavebank fidelity` on 100 labelled events of the default world's training

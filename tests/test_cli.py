@@ -16,7 +16,8 @@ from cavebank.settings import CATALOG
 STAGES = [["catalog", "build"], ["catalog", "check"], ["bank", "build"], ["bank", "info"],
           ["bank", "plot"], ["world", "generate"], ["archive", "import"], ["archive", "info"],
           ["archive", "plot"], ["inverse", "run"], ["inverse", "evaluate"], ["train"],
-          ["classify"], ["combination", "fit"], ["identify"], ["report"], ["pipeline", "run"],
+          ["calibrate"], ["classify"], ["combination", "fit"], ["identify"], ["report"],
+          ["pipeline", "run"],
           ["match", "run"], ["match", "show"], ["fidelity"], ["sweep"]]
 
 
@@ -45,6 +46,8 @@ def test_the_parser_knows_every_stage():
      "events store /no/e.zarr"),
     (["fidelity", "--events", "e", "--archive", "a", "--levels", "300,100"],
      "'300,100': levels_nT [300.0, 100.0]: expected positive increasing thresholds"),
+    (["calibrate", "--events", "/no/e.zarr", "--archive", "a", "--models", "m", "--out", "c"],
+     "events store /no/e.zarr"),
     (["fidelity", "--events", "e", "--archive", "a", "--scores", "sdist,cosine"],
      "unknown score 'cosine'"),
     (["fidelity", "--events", "e", "--archive", "a", "--levels", "a,b"],

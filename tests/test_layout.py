@@ -12,7 +12,8 @@ import pytest
 import cavebank
 
 ROOT = Path(cavebank.__file__).parent
-STAGES = ("scene", "forward", "world", "inverse", "classify", "match", "identify", "report")
+STAGES = ("scene", "forward", "world", "inverse", "classify", "calibrate", "match", "identify",
+          "report")
 # the stages each stage may import (the shared top-level modules are open to all)
 MAY_IMPORT = {
     "scene": set(),
@@ -20,6 +21,7 @@ MAY_IMPORT = {
     "world": {"scene"},
     "inverse": {"scene", "world"},
     "classify": {"scene", "world", "inverse"},
+    "calibrate": {"scene", "forward", "world", "inverse", "classify"},
     "match": {"scene", "forward", "world", "inverse", "classify"},
     "identify": {"scene", "forward", "world", "inverse", "classify", "match"},
     "report": set(STAGES) - {"report"},
@@ -56,6 +58,23 @@ def test_a_stage_imports_only_the_stages_below_it(stage):
             if other is not None and other != stage and other not in MAY_IMPORT[stage]:
                 bad.append(f"{f.relative_to(ROOT)} imports cavebank.{m}")
     assert not bad, "\n".join(bad)
+
+
+def test_calibration_reads_no_world_physics():
+    """Of the world stage the calibration may read the archive (readings and movement
+    log) and nothing else: its laws' constants must come from the data."""
+    for f in (ROOT / "calibrate").glob("*.py"):
+        world = set()
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module == "cavebank.world":
+                world |= {f"world.{a.name}" for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith(
+                    "cavebank.world."):
+                world.add(node.module.removeprefix("cavebank."))
+            elif isinstance(node, ast.Import):
+                world |= {a.name.removeprefix("cavebank.") for a in node.names
+                          if a.name.startswith("cavebank.world")}
+        assert world <= {"world.archive"}, f"{f} imports {sorted(world)}"
 
 
 def test_forward_and_inverse_never_import_each_other():

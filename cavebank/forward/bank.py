@@ -76,7 +76,11 @@ class BankPlan:
     fingerprint : str
         :func:`cavebank.versioning.fingerprint` of ``fingerprint_parts``.
     fingerprint_parts : dict
-        sha256 of the catalog files, of the space and the sensor model, and the version.
+        sha256 of the catalog files, of the space and the sensor model, and the version
+        (and the calibration's fingerprint, if any).
+    calibration : dict or None
+        The calibration the forward model was fitted by (its ``fingerprint`` and
+        ``site``: the archive and layout whose recordings fitted it); None: the prior.
     """
 
     space: HypothesisSpace
@@ -87,6 +91,7 @@ class BankPlan:
     max_rows: int
     fingerprint: str
     fingerprint_parts: dict[str, str]
+    calibration: dict | None = None
 
     @property
     def n_bytes(self) -> int:
@@ -125,15 +130,17 @@ def sensor_model(space: HypothesisSpace, geometry_yaml: Path = CATALOG / "geomet
                        reporting=emulation)
 
 
-def catalog_files(layout: Layout) -> list[Path]:
+def catalog_files(layout: Layout, geometry_yaml: Path = CATALOG / "geometry.yaml"
+                  ) -> list[Path]:
     """The catalog files a bank depends on: objects, geometry and the layout."""
-    return [CATALOG / "aircraft.csv", CATALOG / "vehicles.csv", CATALOG / "geometry.yaml",
+    return [CATALOG / "aircraft.csv", CATALOG / "vehicles.csv", Path(geometry_yaml),
             layout.path]
 
 
 def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
               files: list[Path] | None = None, space_file: str = "space",
-              geometry_yaml: Path = CATALOG / "geometry.yaml") -> BankPlan:
+              geometry_yaml: Path = CATALOG / "geometry.yaml",
+              calibration: dict | None = None) -> BankPlan:
     """Fix the grid, the padding and the fingerprint of a bank.
 
     Parameters
@@ -147,7 +154,9 @@ def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
         Name of the space file, for errors.
     geometry_yaml : Path
         The forward model's geometry and magnetics (the sensor model's part of it; the
-        objects carry the rest).
+        objects carry the rest): a calibration's ``geometry.yaml`` for a calibrated bank.
+    calibration : dict, optional
+        That calibration's ``fingerprint`` and ``site`` (recorded in the bank).
 
     Raises
     ------
@@ -174,15 +183,18 @@ def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
                             f"offset {off}) in range at t = 0; it needs more than "
                             f"{space.start_position - lead:.1f} m")
                     extent = max(extent, float((rel + reach).max() - lead))
-    catalog = catalog_files(layout) if files is None else files
+    catalog = catalog_files(layout, Path(geometry_yaml)) if files is None else files
     max_rows = math.floor(extent / (min(space.speeds) * space.dt)) + 2
     files = sorted(map(Path, catalog), key=lambda f: f.name)
     parts = {"catalog": _sha(b"".join(f.name.encode() + f.read_bytes() for f in files)),
              "space": _sha(space.canonical().encode()),
              "sensor_model": _sha(json.dumps(asdict(model), sort_keys=True).encode()),
              "version": f"forward {VERSION}"}
+    if calibration is not None:
+        parts["calibration"] = str(calibration["fingerprint"])
     fp = versioning.fingerprint("forward", VERSION, parts)
-    return BankPlan(space, layout, used, model, space.grid(objects), max_rows, fp, parts)
+    return BankPlan(space, layout, used, model, space.grid(objects), max_rows, fp, parts,
+                    calibration)
 
 
 def simulate_chunk(plan: BankPlan, c: int) -> tuple[np.ndarray, np.ndarray]:
@@ -242,6 +254,7 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
         "packing": "numpy.packbits(bitorder='little') along sensors in layout order; "
                    "rows padded to 64-bit words; rows past n_rows are zero",
         "dt_s": plan.space.dt, "cavebank_version": cavebank.__version__,
+        "calibration": plan.calibration,
         "coordinates": " ".join((*COORDS, "sensor_x", "sensor_y", "sensor_line",
                                  "chunk_done")),
     })

@@ -338,3 +338,20 @@ def simulate_deviation(obj: ObjectType, layout: Layout, motion: Motion, model: S
     sig, _ = _signal(obj, layout, motion, model, *win)
     eps = emulation.noise(rng, *sig.shape, model.reporting)
     return emulation.emulate_deviation(sig, eps, model.reporting)
+
+
+def unit_signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel
+                ) -> tuple[int, np.ndarray]:
+    """The forward model's noiseless signal of ``obj`` over its window (the unit: a gear
+    part of moment 1 right above a sensor; times the reporting model's ``nT_per_unit``
+    it is the field in nT).
+
+    Returns
+    -------
+    k_lo : the window's first time step (``motion``'s t = 0 at step 0)
+    signal : float (n_steps, n_sensors); (0, n_sensors) if no part comes within range
+    """
+    win = window(obj, layout, motion, model)
+    if win is None:
+        return 0, np.zeros((0, layout.n_sensors))
+    return win[0], _signal(obj, layout, motion, model, *win)[0]

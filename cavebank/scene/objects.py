@@ -152,6 +152,15 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
     gear_w = v["main_gear_width_m"]
     tw = t["width_intercept_m"] + t["width_per_gear_width"] * gear_w
     z_gear = mag["gear_height_m"]
+    # the wing gear's legs come in pairs (left and right); a body gear group is counted
+    n_main_wheels = 2 * groups[0].count * groups[0].n_axles * groups[0].wheels_per_axle \
+        + sum(g.count * g.n_axles * g.wheels_per_axle for g in groups[1:])
+    mtow = _number(row, "mtow_kg", path, record)
+    if not mtow > 0:
+        raise CatalogError(path, record, "mtow_kg", f"must be positive, got {mtow}")
+    factor = float(mag.get("type_factor", {}).get(str(row.get("type", "")).strip(), 1.0))
+    wheel = factor * wheel_moment(mtow, n_main_wheels, mag)     # one main wheel
+    nose_wheel = wheel * mag["nose_moment_per_wheel"]
 
     def bogie_size(n_axles: int, per_axle: int, tyre_w: float) -> tuple[float, float]:
         width = (per_axle - 1) * t["dual_spacing_per_width"] * tyre_w + tyre_w
@@ -170,7 +179,7 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
         x = (leg - (wing.count - 1) / 2) * (bl + tw)
         for side, sign in (("l", 1), ("r", -1)):
             parts.append(_part(f"main_gear_{side}{leg}", x, sign * (gear_w - bw) / 2, bl, bw,
-                               z_gear, wheels * mag["moment_per_wheel"], path, record,
+                               z_gear, wheels * wheel, path, record,
                                "main_gear_width_m"))
     body = geometry["body_gear"]
     for gi, g in enumerate(groups[1:]):
@@ -179,36 +188,51 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
                                          for s in (1, -1)]
         for j, y in enumerate(ys):
             parts.append(_part(f"body_gear_{gi}{j}", -body["aft_per_bogie_length"] * bl, y, gl,
-                               gwid, z_gear, g.n_axles * g.wheels_per_axle
-                               * mag["moment_per_wheel"], path, record, "main_gear_config"))
+                               gwid, z_gear, g.n_axles * g.wheels_per_axle * wheel,
+                               path, record, "main_gear_config"))
     nose = geometry["nose_gear"]
     if kind == "vehicle":   # a front axle as wide as the rear track
         for side, sign in (("l", 1), ("r", -1)):
             parts.append(_part(f"front_axle_{side}", v["wheelbase_m"], sign * (gear_w - bw) / 2,
-                               bl, bw, z_gear, wing.wheels_per_axle
-                               * mag["nose_moment_per_wheel"], path, record, "wheelbase_m"))
+                               bl, bw, z_gear, wing.wheels_per_axle * nose_wheel, path,
+                               record, "wheelbase_m"))
     else:
         ntw = nose["tyre_width_fraction"] * tw
         n_main = 2 * wing.count * wheels
         per_axle = 2 if n_main > nose["dual_when_main_wheels_over"] else 1
         nl, nw = bogie_size(1, per_axle, ntw)
         parts.append(_part("nose_gear", v["wheelbase_m"], 0.0, nl, nw, z_gear,
-                           per_axle * mag["nose_moment_per_wheel"], path, record,
+                           per_axle * nose_wheel, path, record,
                            "wheelbase_m"))
-    return (*parts, *_engine_parts(row, v, n_eng, mag, path, record))
+    return (*parts, *_engine_parts(row, v, n_eng, mag, factor, path, record))
 
 
-def _engine_parts(row: dict, v: dict[str, float], n_eng: int, mag: dict, path: str,
-                  record: str) -> list[Part]:
+def wheel_moment(mtow_kg: float, n_main_wheels: int, magnetics: dict) -> float:
+    """The moment of one main-gear wheel (axle, brake and wheel steel), relative units:
+    ``moment_per_wheel`` x (L / ``wheel_load_ref_kg``)^``wheel_load_exponent``, with L
+    the load one main wheel carries at the maximum take-off mass, ``wheel_load_share``
+    of it on the main gear. An induced moment is the steel's volume times its
+    magnetisation (m = chi V H), and wheels, brakes and axles are sized to the load they
+    carry; the exponent is left to the calibration (:mod:`cavebank.calibrate`), 0 in the
+    prior (every wheel alike)."""
+    load = magnetics["wheel_load_share"] * mtow_kg / max(n_main_wheels, 1)
+    return float(magnetics["moment_per_wheel"]
+                 * (load / magnetics["wheel_load_ref_kg"]) ** magnetics["wheel_load_exponent"])
+
+
+def _engine_parts(row: dict, v: dict[str, float], n_eng: int, mag: dict, factor: float,
+                  path: str, record: str) -> list[Part]:
     """The nacelles of one record: at their catalog positions, with the moment of their
-    engine class scaled by (nacelle diameter / 2 m)^3."""
+    engine class scaled by (nacelle diameter / 2 m)^``engine_diameter_exponent`` and the
+    type's factor."""
     ex = _numbers(row, "engine_x_m", path, record, n_eng)
     ey = _numbers(row, "engine_y_m", path, record, n_eng)
     ez = _numbers(row, "engine_z_m", path, record, n_eng)
     eclass = str(row.get("engine_class", "")).strip()
     if eclass not in mag["engine_moment_2m"]:
         raise CatalogError(path, record, "engine_class", f"unknown engine class {eclass!r}")
-    engine_moment = mag["engine_moment_2m"][eclass] * (v["nacelle_diameter_m"] / 2.0) ** 3
+    engine_moment = factor * mag["engine_moment_2m"][eclass] \
+        * (v["nacelle_diameter_m"] / 2.0) ** mag["engine_diameter_exponent"]
     parts = []
     for i, (x, y, z) in enumerate(zip(ex, ey, ez, strict=True)):
         if z < 0:
@@ -231,8 +255,14 @@ def _read_rows(path: Path, required: list[str]) -> list[tuple[str, dict]]:
 
 def load_objects(aircraft_csv: Path = CATALOG / "aircraft.csv",
                  vehicles_csv: Path = CATALOG / "vehicles.csv",
-                 geometry_yaml: Path = CATALOG / "geometry.yaml") -> dict[str, ObjectType]:
+                 geometry_yaml: Path = CATALOG / "geometry.yaml",
+                 magnetics: dict | None = None) -> dict[str, ObjectType]:
     """Load every object type of the catalog, validated.
+
+    Parameters
+    ----------
+    magnetics : values that replace those of the geometry's ``magnetics`` section (a
+        calibration's, or the unit moments the calibration fits with)
 
     Returns
     -------
@@ -245,6 +275,8 @@ def load_objects(aircraft_csv: Path = CATALOG / "aircraft.csv",
         On a missing column, a bad value, a duplicate type, or a bad polygon.
     """
     geometry = yaml.safe_load(Path(geometry_yaml).read_text())
+    if magnetics:
+        geometry["magnetics"] = {**geometry["magnetics"], **magnetics}
     out: dict[str, ObjectType] = {}
     vehicle_cols = [c for c in AIRCRAFT_COLUMNS
                     if c not in ("manufacturer", "ifr_operations", "arc", "cat17")]

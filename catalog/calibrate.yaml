@@ -1,0 +1,10 @@
+# Calibrating the forward model on an archive's labelled training events
+# (cavebank.calibrate; `cavebank calibrate`). Read by cavebank.settings.CalibrationSettings.
+max_per_type: 25         # events of one type at most (rare types whole)
+max_events: 2500         # events in all (a seeded sample when more)
+seed: 0
+margin_s: 3.0            # quiet time recorded on each side of an event, s
+row_step: 2              # every second row of 0.1 s: the field changes over metres
+max_cells: 600000        # cells of the laws' least squares (a seeded sample)
+scale_nT: 40.0           # residuals on ln(1 + |s| / 40 nT): the sensors' deadband
+gear_height_m: {min: 0.2, max: 1.2}   # the profile's search interval, m

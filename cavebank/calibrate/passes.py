@@ -1,0 +1,191 @@
+"""Passes: the labelled training events a calibration fits on, each with the deviations
+its sensors recorded and the forward model's unit signals at its known motion.
+
+A pass is an event of the training split (the split saved with the models) that
+overlaps exactly one movement of the log, an aircraft of a catalog type. Its motion is
+the logged one (direction, speed at the field, angle, offset); where the log has none
+the event's own estimate stands in (offset 0). Its recorded signal is the held deviation
+|s| of every sensor (:func:`cavebank.inverse.detect.event_deviation`, nT) on the bank's
+time grid from ``margin_s`` before the event's first activated sample to ``margin_s``
+after its last, so that quiet rows on both sides count too.
+
+The forward model's signal is linear in the parts' moments, so for each pass the fit
+needs only three unit signals (:func:`unit_bases`): the main and body gears with a moment
+of one per wheel, the nose gear with one per wheel, and the engines with one each
+(:data:`UNIT_MAGNETICS`), in nT (times the reporting model's ``nT_per_unit``). The
+recorded rows and the simulated steps are aligned once, by the largest cross-correlation
+of their log-deviations under the prior moments (:func:`align`).
+
+Events that cannot be passes are kept in a table with their reason (:func:`training_passes`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy.signal import fftconvolve
+from tqdm import tqdm
+
+from cavebank.classify.dataset import read_labels
+from cavebank.forward.simulate import Motion, SensorModel, unit_signal
+from cavebank.inverse import detect, eventstore
+from cavebank.inverse.evaluation import assign
+from cavebank.scene.field import Layout
+from cavebank.scene.objects import ObjectType
+from cavebank.world import archive
+
+PART_CLASSES = ("main", "nose", "engine")
+# the magnetics under which every part's moment is its unit: wheels count one each
+UNIT_MAGNETICS = {"moment_per_wheel": 1.0, "wheel_load_exponent": 0.0,
+                  "nose_moment_per_wheel": 1.0, "engine_diameter_exponent": 0.0,
+                  "type_factor": {}}
+
+
+def part_class(name: str) -> str:
+    """The moment law a part follows: ``main`` (wing and body gears), ``nose`` (the nose
+    gear, a vehicle's front axle) or ``engine``."""
+    if name.startswith(("main_gear", "body_gear")):
+        return "main"
+    if name.startswith(("nose_gear", "front_axle")):
+        return "nose"
+    if name.startswith("engine"):
+        return "engine"
+    raise ValueError(f"part {name!r} follows no moment law")
+
+
+@dataclass(frozen=True)
+class Pass:
+    """One labelled training event.
+
+    Attributes
+    ----------
+    event_id, day, type : the event and its logged type
+    motion : its known motion (start position of the hypothesis space)
+    motion_source : ``log`` or ``estimate``
+    recorded : float (n_rows, n_sensors) held deviation of every sensor, nT, rows dt
+        apart from ``margin_s`` before the event to ``margin_s`` after it
+    """
+
+    event_id: str
+    day: dt.date
+    type: str
+    motion: Motion
+    motion_source: str
+    recorded: np.ndarray
+
+
+def training_passes(events_url: str, archive_url: str, models_dir: str,
+                    types: set[str], start_position: float, dt_s: float, margin_s: float,
+                    max_per_type: int, max_events: int, seed: int
+                    ) -> tuple[list[Pass], pd.DataFrame]:
+    """The passes of the training split: at most ``max_per_type`` events of each type and
+    ``max_events`` in all (a seeded sample, rare types whole), read day by day.
+
+    Parameters
+    ----------
+    types : the catalog types a pass may have (the hypothesis space's)
+    start_position, dt_s : the hypothesis space's start position (m) and time step (s)
+    margin_s : quiet time recorded on each side of the event, s
+
+    Returns
+    -------
+    passes : in day order
+    rejected : ``event_id``, ``reason`` for every training event that is not a pass
+    """
+    labels = read_labels(models_dir)
+    train = set(labels.loc[labels["split"] == "train", "event_id"])
+    events = eventstore.read_events(events_url)
+    events = events[events["event_id"].isin(train)].reset_index(drop=True)
+    log = archive.read_movements(archive_url)
+    a = assign(events, log)
+    reason = np.full(len(events), "", dtype=object)
+    reason[(a["movement"] < 0).to_numpy()] = "overlaps no movement"
+    reason[(a["n_overlapping"] > 1).to_numpy()] = "overlaps more than one movement"
+    row = np.clip(a["movement"].to_numpy(), 0, None)
+    mv = log.iloc[row].reset_index(drop=True)
+    ok = reason == ""
+    reason[ok & (mv["kind"] != "aircraft").to_numpy()] = "not an aircraft"
+    ok = reason == ""
+    reason[ok & ~mv["object"].isin(types).to_numpy()] = "type not in the hypothesis space"
+    ok = np.flatnonzero(reason == "")
+    rng = np.random.default_rng(seed)
+    picked = []
+    for _, idx in pd.Series(ok).groupby(mv["object"].to_numpy()[ok]).groups.items():
+        members = ok[np.asarray(idx)]
+        picked.append(np.sort(rng.choice(members, min(max_per_type, members.size),
+                                         replace=False)))
+    keep = np.sort(np.concatenate(picked)) if picked else np.zeros(0, np.int64)
+    if keep.size > max_events:
+        keep = np.sort(rng.choice(keep, max_events, replace=False))
+    rejected = pd.DataFrame({"event_id": events["event_id"].to_numpy()[reason != ""],
+                             "reason": reason[reason != ""].astype(str)})
+    passes: list[Pass] = []
+    chosen = events.iloc[keep].reset_index(drop=True)
+    moves = mv.iloc[keep].reset_index(drop=True)
+    margin_ns = int(round(margin_s * 1e9))
+    days = tqdm(chosen.groupby("day").groups.items(), desc="calibration days", unit="day")
+    for day, rows in days:
+        t, s, xyz = archive.read_day(archive_url, day)
+        n_sensors = len(archive.sensor_ids(archive_url))
+        dev, _ = detect.day_deviation(t, s, xyz, n_sensors)
+        for i in rows:
+            t0 = int(chosen["t_start"][i]) - margin_ns
+            tk = int(chosen["t_end"][i]) + margin_ns
+            lo = np.searchsorted(t, t0 - 120 * 10**9)      # as cavebank.inverse.events
+            hi = np.searchsorted(t, tk, side="right")
+            recorded = detect.event_deviation(t0, tk, t[lo:hi], s[lo:hi], dev[lo:hi],
+                                              n_sensors, dt_s)
+            m = moves.iloc[i]
+            logged = all(np.isfinite(float(m[c])) for c in ("speed", "angle", "offset"))
+            motion = Motion(int(m["direction"]), float(m["speed"]), float(m["angle"]),
+                            float(m["offset"]), start_position) if logged else \
+                Motion(int(chosen["direction"][i]), float(chosen["speed"][i]),
+                       float(chosen["angle"][i]), 0.0, start_position)
+            passes.append(Pass(str(chosen["event_id"][i]), day, str(m["object"]), motion,
+                               "log" if logged else "estimate", recorded))
+    return passes, rejected
+
+
+def unit_bases(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+               nT_per_unit: float) -> tuple[int, np.ndarray]:
+    """The unit signals of ``obj`` (built with :data:`UNIT_MAGNETICS`) per part class.
+
+    Returns
+    -------
+    k_lo : the first time step of the object's window
+    bases : float (3, n_steps, n_sensors), nT per unit moment: main, nose, engine
+    """
+    k_lo, whole = unit_signal(obj, layout, motion, model)
+    out = np.zeros((len(PART_CLASSES), *whole.shape))
+    for c, name in enumerate(PART_CLASSES):
+        parts = tuple(p for p in obj.parts if part_class(p.name) == name)
+        if not parts:
+            continue
+        k, sig = unit_signal(dataclasses.replace(obj, parts=parts), layout, motion, model)
+        out[c, k - k_lo:k - k_lo + sig.shape[0]] = sig
+    return k_lo, nT_per_unit * out
+
+
+def align(recorded: np.ndarray, predicted: np.ndarray, scale_nT: float) -> int:
+    """The shift o (rows) at which recorded row r faces simulated step r - o: the
+    largest cross-correlation of the two log-deviation images ln(1 + |s| / scale),
+    summed over sensors."""
+    if recorded.shape[0] == 0 or predicted.shape[0] == 0:
+        return 0
+    a, b = np.log1p(recorded / scale_nT), np.log1p(predicted / scale_nT)
+    c = fftconvolve(a, b[::-1], axes=0).sum(axis=1)
+    return int(np.argmax(c)) - (b.shape[0] - 1)
+
+
+def aligned(sim: np.ndarray, n_rows: int, shift: int) -> np.ndarray:
+    """A simulation (n_steps, ...) on the recorded rows: row r holds step r - shift,
+    zeros where the simulation has no such step."""
+    out = np.zeros((n_rows, *sim.shape[1:]))
+    lo, hi = max(0, shift), min(n_rows, shift + sim.shape[0])
+    if hi > lo:
+        out[lo:hi] = sim[lo - shift:hi - shift]
+    return out

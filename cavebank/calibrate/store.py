@@ -1,0 +1,205 @@
+"""The calibration store: a fitted forward model, versioned and fingerprinted.
+
+A folder, written whole under a temporary name and renamed (a killed run leaves the
+previous store, or none, and a rerun fits again to the same bytes)::
+
+    calibration/
+      calibration.json   format, fingerprint, inputs, site, settings, laws, fit figures
+      geometry.yaml      the prior geometry with the fitted magnetics: the forward model
+                         that ``cavebank bank build --calibration`` simulates with
+      types.csv          per type: passes, mean log-factor, weight, factor
+      rejected.csv       training events that are not passes, with their reason
+
+The fingerprint is the stage's version, its settings, and its inputs: the events store,
+the saved split, the movement log, the prior geometry and the catalog, the hypothesis
+space. The ``site`` (the archive and its layout) says whose recordings fitted it: a bank
+built from it belongs there.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+import yaml
+
+from cavebank import versioning
+from cavebank.calibrate import VERSION
+from cavebank.calibrate.fit import Fit, calibrate_passes
+from cavebank.calibrate.passes import training_passes
+from cavebank.classify.dataset import LABELS_FILE
+from cavebank.errors import RefusedInput
+from cavebank.forward.bank import sensor_model
+from cavebank.forward.hypotheses import load_space
+from cavebank.inverse import eventstore
+from cavebank.scene.field import load_layout
+from cavebank.scene.objects import load_objects
+from cavebank.settings import CATALOG, calibration_settings
+from cavebank.world import archive
+
+FORMAT = "cavebank-calibration/1"
+META, GEOMETRY, TYPES, REJECTED = "calibration.json", "geometry.yaml", "types.csv", "rejected.csv"
+
+
+class CalibrationMismatch(RefusedInput, RuntimeError):
+    """A calibration store made from other inputs, settings or version."""
+
+
+def _sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _movements_digest(archive_url: str) -> str:
+    log = archive.read_movements(archive_url)
+    return _sha(pd.util.hash_pandas_object(log.astype(str), index=False).to_numpy().tobytes())
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A calibration store, read.
+
+    Attributes
+    ----------
+    path : the folder
+    meta : ``calibration.json``
+    geometry_yaml : the calibrated geometry (the forward model to simulate with)
+    factors : ``types.csv``
+    """
+
+    path: Path
+    meta: dict
+    geometry_yaml: Path
+    factors: pd.DataFrame
+
+    @property
+    def fingerprint(self) -> str:
+        return str(self.meta["fingerprint"])
+
+    @property
+    def site(self) -> dict:
+        return dict(self.meta["site"])
+
+
+def read_calibration(path: str | Path) -> Calibration:
+    """A calibration store.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` holds no complete calibration.
+    CalibrationMismatch
+        If it was written in another format.
+    """
+    p = Path(path)
+    if not (p / META).exists():
+        raise FileNotFoundError(f"{p}: no calibration (no {META}); make one with "
+                                "cavebank calibrate")
+    meta = json.loads((p / META).read_text())
+    if meta.get("format") != FORMAT:
+        raise CalibrationMismatch(f"{p}: format {meta.get('format')!r}, not {FORMAT}; "
+                                  "rerun cavebank calibrate --overwrite")
+    return Calibration(p, meta, p / GEOMETRY, pd.read_csv(p / TYPES))
+
+
+def plan_fingerprint(events_url: str, archive_url: str, models_dir: str, space_path: str,
+                     settings: dict, geometry_yaml: Path) -> tuple[str, dict]:
+    """The fingerprint of a calibration and the inputs it is made of."""
+    catalog = sorted([CATALOG / "aircraft.csv", CATALOG / "vehicles.csv", Path(geometry_yaml)],
+                     key=lambda f: f.name)
+    objects = load_objects(geometry_yaml=Path(geometry_yaml))
+    inputs = {"events": eventstore.fingerprint_of(events_url),
+              "labels": _sha((Path(models_dir) / LABELS_FILE).read_bytes()),
+              "movements": _movements_digest(archive_url),
+              "catalog": _sha(b"".join(f.name.encode() + f.read_bytes() for f in catalog)),
+              "space": _sha(load_space(space_path, objects).canonical().encode())}
+    return versioning.fingerprint("calibrate", VERSION, settings, inputs), inputs
+
+
+def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: str,
+              out: str, settings_path: str | Path = CATALOG / "calibrate.yaml",
+              geometry_yaml: str | Path = CATALOG / "geometry.yaml",
+              overwrite: bool = False) -> Calibration:
+    """Fit the forward model on the training split of an archive and write the store.
+
+    A store of the same fingerprint is kept as it is (nothing to do); one of another is
+    refused, or replaced with ``overwrite``.
+
+    Raises
+    ------
+    CalibrationMismatch
+        If ``out`` holds a calibration of other inputs and not ``overwrite``.
+    ValueError
+        If the training split has no passes.
+    """
+    settings = calibration_settings(settings_path)
+    geometry_yaml = Path(geometry_yaml)
+    fp, inputs = plan_fingerprint(events_url, archive_url, models_dir, space_path,
+                                  settings.model_dump(), geometry_yaml)
+    target = Path(out)
+    if (target / META).exists():
+        old = read_calibration(target)
+        if old.fingerprint == fp:
+            return old
+        if not overwrite:
+            raise CalibrationMismatch(
+                f"{target} holds a calibration with fingerprint {old.fingerprint[:12]}, not "
+                f"{fp[:12]} (other events, split, log, catalog, space, settings or version); "
+                "rerun with --overwrite to replace it")
+    objects = load_objects(geometry_yaml=geometry_yaml)
+    space = load_space(space_path, objects)
+    layout, model = load_layout(space.layout), sensor_model(space, geometry_yaml)
+    passes, rejected = training_passes(
+        events_url, archive_url, models_dir, set(space.types), space.start_position, space.dt,
+        settings.margin_s, settings.max_per_type, settings.max_events, settings.seed)
+    if not passes:
+        raise ValueError(f"{events_url}: the training split has no labelled aircraft events "
+                         f"of the space's types to calibrate on ({len(rejected)} rejected)")
+    prior = yaml.safe_load(geometry_yaml.read_text())
+    fit = calibrate_passes(passes, geometry_yaml, layout, model, prior["magnetics"],
+                           settings.scale_nT, settings.row_step, settings.max_cells,
+                           (settings.gear_height_m.min, settings.gear_height_m.max),
+                           settings.seed)
+    meta = {"format": FORMAT, "fingerprint": fp, "fingerprint_scheme": versioning.SCHEME,
+            "version": VERSION, "inputs": inputs, "settings": settings.model_dump(),
+            "site": {"archive": str(Path(archive_url).resolve()) if "://" not in archive_url
+                     else archive_url, "layout": layout.name},
+            "prior": str(geometry_yaml), "laws": fit.laws.magnetics(),
+            "fit": {"n_passes": len(passes), "n_rejected": len(rejected),
+                    "n_cells": fit.n_cells, "rms_log_residual": fit.rms,
+                    "gear_height_profile": fit.profile,
+                    "motion_source": pd.Series([p.motion_source for p in passes])
+                    .value_counts().to_dict(),
+                    "type_factor_variance": dict(fit.factors.attrs)}}
+    _write(target, meta, fit, prior, rejected)
+    return read_calibration(target)
+
+
+def calibrated_geometry(prior: dict, fit: Fit) -> dict:
+    """The prior geometry with the fitted magnetics and the types' factors."""
+    factors = {str(r.type): round(float(r.factor), 6) for r in fit.factors.itertuples()}
+    return {**prior, "magnetics": {**prior["magnetics"], **fit.laws.magnetics(),
+                                   "type_factor": factors}}
+
+
+def _write(target: Path, meta: dict, fit: Fit, prior: dict, rejected: pd.DataFrame) -> None:
+    tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    header = (f"# The forward model calibrated by cavebank calibrate (fingerprint "
+              f"{meta['fingerprint'][:12]}) on {meta['site']['archive']}:\n# the prior "
+              f"{meta['prior']} with the fitted magnetics. Written, not edited.\n")
+    (tmp / GEOMETRY).write_text(header + yaml.safe_dump(calibrated_geometry(prior, fit),
+                                                        sort_keys=False))
+    fit.factors.to_csv(tmp / TYPES, index=False)
+    rejected.to_csv(tmp / REJECTED, index=False)
+    (tmp / META).write_text(json.dumps(meta, indent=1, sort_keys=True, default=float) + "\n")
+    old = target.with_name(f".{target.name}.old-{os.getpid()}")
+    if target.exists():
+        os.replace(target, old)
+    os.replace(tmp, target)
+    shutil.rmtree(old, ignore_errors=True)
