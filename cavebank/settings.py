@@ -508,6 +508,9 @@ class PipelineSettings(Schema):
         of its own and the report's second view of the group ranks); None: not run
     shared_bank : YAML key ``bank``: a bank store of another pipeline of the same space to
         use instead of ``DATA/bank.zarr`` (several worlds, one bank)
+    calibrate : calibration settings (``catalog/calibrate.yaml``): fit the forward model
+        on this archive's training split into ``DATA/calibration`` after training, and
+        build the bank from it; None: the bank of the catalog's prior geometry, first
     """
 
     name: str
@@ -519,9 +522,21 @@ class PipelineSettings(Schema):
     inbox: str | None = None
     motion_match: str | None = None
     shared_bank: str | None = Field(None, alias="bank")
+    calibrate: str | None = None
 
     _paths = field_validator("space", "world", "data", "match", "probabilistic_match",
-                             "inbox", "motion_match", "shared_bank")(_absolute)
+                             "inbox", "motion_match", "shared_bank", "calibrate")(_absolute)
+
+    @model_validator(mode="after")
+    def _own_bank_when_calibrated(self) -> PipelineSettings:
+        if self.calibrate is not None and self.shared_bank is not None:
+            raise ValueError("a calibrated bank belongs to the site whose archive fitted "
+                             "it: calibrate and a shared bank exclude each other")
+        return self
+
+    @property
+    def calibration(self) -> str:
+        return self.store("calibration")
 
     def store(self, name: str) -> str:
         """Path of one store of the run."""
@@ -771,4 +786,6 @@ def pipeline_files(path: str | Path) -> PipelineSettings:
             match_settings(m)
     inverse_settings()
     train_settings()
+    if c.calibrate is not None:
+        calibration_settings(c.calibrate)
     return c

@@ -21,8 +21,9 @@ from cavebank.scene.objects import load_objects
 from flows.retries import RETRIES
 
 
-@task(cache_policy=NO_CACHE, **RETRIES)
-def plan(space_file: str, calibration: str | None) -> bank.BankPlan:
+def bank_plan(space_file: str, calibration: str | None = None) -> bank.BankPlan:
+    """The plan of the bank of ``space_file``: the catalog's prior forward model, or
+    the one a calibration store fitted (recorded in the bank)."""
     if calibration is None:
         objects = load_objects()
         space = load_space(space_file, objects)
@@ -33,6 +34,11 @@ def plan(space_file: str, calibration: str | None) -> bank.BankPlan:
     return bank.plan_bank(space, objects, space_file=space_file,
                           geometry_yaml=fitted.geometry_yaml,
                           calibration={"fingerprint": fitted.fingerprint, "site": fitted.site})
+
+
+@task(cache_policy=NO_CACHE, **RETRIES)
+def plan(space_file: str, calibration: str | None) -> bank.BankPlan:
+    return bank_plan(space_file, calibration)
 
 
 @task(cache_policy=NO_CACHE, **RETRIES)

@@ -1,5 +1,6 @@
 """CavePerception end to end (the paper's Algorithm 1) as one flow of subflows: bank,
-history, inverse, train, match (the classifier's answer, the probabilistic reduction and
+history, inverse, train (then, where the pipeline calibrates, the calibration and its
+bank), match (the classifier's answer, the probabilistic reduction and
 the motion only), fit the combination, identify, report. Every stage is resumable; the flow
 only wires them."""
 
@@ -14,6 +15,7 @@ from cavebank.compute import flow_cluster
 from cavebank.lock import data_slot
 from cavebank.settings import PipelineSettings, pipeline_files
 from flows.bank import build_bank
+from flows.calibrate import calibrate_forward_model
 from flows.history import generate_history
 from flows.identify import identify_events
 from flows.inverse import run_inverse
@@ -57,6 +59,19 @@ def match_identify_report(c: PipelineSettings, scheduler: str | None, overwrite:
     return figures
 
 
+def calibrated_bank(c: PipelineSettings, scheduler: str | None) -> None:
+    """Where the pipeline calibrates: fit the forward model on the saved split's training
+    events and build the bank from that calibration. Both stores are the pipeline's own,
+    derived from its archive and split: a changed input (a retrained split) replaces them."""
+    if c.calibrate is None:
+        return
+    calibrate_forward_model(events=c.events, archive=c.archive, models=c.models,
+                            space=c.space, out=c.calibration, settings=c.calibrate,
+                            overwrite=True)
+    build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=True,
+               calibration=c.calibration)
+
+
 def _identification(c: PipelineSettings) -> dict[str, str]:
     return {row: getattr(c, ident) for row, (_, _, ident) in rows(c).items()}
 
@@ -78,12 +93,14 @@ def pipeline(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None 
     t0 = time.perf_counter()
     c = pipeline_files(config)     # every settings file, before the cluster starts
     with data_slot(c.data, "pipeline"), flow_cluster(scheduler) as scheduler:
-        build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=overwrite)
+        if c.calibrate is None:
+            build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=overwrite)
         generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
                          overwrite=overwrite)
         run_inverse(archive=c.archive, events=c.events, scheduler=scheduler,
                     overwrite=overwrite)
         train_models(events=c.events, archive=c.archive, out=c.models)
+        calibrated_bank(c, scheduler)
         figures = match_identify_report(c, scheduler, overwrite, refit=True)
     figures["wall_s"] = round(time.perf_counter() - t0, 1)
     figures["flow_run_id"] = flow_run.id

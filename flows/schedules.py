@@ -21,17 +21,15 @@ from prefect import flow, get_run_logger, serve
 
 from cavebank.compute import flow_cluster
 from cavebank.forward import bank
-from cavebank.forward.hypotheses import load_space
 from cavebank.lock import data_slot
 from cavebank.prefect_server import prefect_server
-from cavebank.scene.objects import load_objects
 from cavebank.settings import pipeline_files
 from cavebank.world import archive
 from cavebank.world.ingest import import_readings
-from flows.bank import build_bank
+from flows.bank import bank_plan, build_bank
 from flows.history import generate_history
 from flows.inverse import run_inverse
-from flows.pipeline import match_identify_report
+from flows.pipeline import calibrated_bank, match_identify_report
 from flows.train import classify_events, train_models
 
 #: cron strings (UTC): nightly after midnight, weekly on Sunday night, refresh hourly
@@ -67,12 +65,14 @@ def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None =
 
 @flow(name="weekly")
 def weekly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = None) -> dict:
-    """Retrain phi(E) on every labelled event (a new split, saved), then rematch (windows
-    whose classes changed are redone), refit the combination, identify and update the
-    reports."""
+    """Retrain phi(E) on every labelled event (a new split, saved), recalibrate the
+    forward model and rebuild its bank where the pipeline calibrates, then rematch
+    (windows whose classes changed are redone), refit the combination, identify and
+    update the reports."""
     c = pipeline_files(config)
     with data_slot(c.data, "weekly"), flow_cluster(scheduler) as scheduler:
         train_models(events=c.events, archive=c.archive, out=c.models)
+        calibrated_bank(c, scheduler)
         return match_identify_report(c, scheduler, overwrite=False, refit=True)
 
 
@@ -86,8 +86,8 @@ def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
     cluster (:func:`cavebank.compute.flow_cluster`)."""
     c = pipeline_files(config)
     with data_slot(c.data, "bank-refresh"), flow_cluster(scheduler) as scheduler:
-        objects = load_objects()
-        wanted = bank.plan_bank(load_space(c.space, objects), objects, space_file=c.space)
+        calibration = c.calibration if c.calibrate and Path(c.calibration).exists() else None
+        wanted = bank_plan(c.space, calibration)
         try:
             current = bank.read_fingerprint(c.bank)
         except (FileNotFoundError, zarr.errors.GroupNotFoundError, KeyError):
@@ -95,7 +95,8 @@ def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
         if current == wanted.fingerprint and not bank.pending_chunks(c.bank):
             get_run_logger().info("bank %s is up to date", c.bank)
             return {"rebuilt": False}
-        build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=True)
+        build_bank(space=c.space, out=c.bank, scheduler=scheduler, overwrite=True,
+                   calibration=calibration)
         if Path(c.models).exists() and Path(c.events).exists():
             match_identify_report(c, scheduler, overwrite=True, refit=True)
         return {"rebuilt": True}

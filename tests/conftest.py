@@ -139,6 +139,21 @@ def demo_world_events(tmp: Path, name: str, days: int, movements: tuple[int, int
     return archive_url, events_url
 
 
+def saved_split(events_url: str, archive_url: str, models: Path,
+                min_type_count: int = 2) -> Path:
+    """A models folder holding only the split that ``cavebank train`` saves (the
+    labelled events, by day), for the stages that read it."""
+    from cavebank.classify.dataset import label_events, save_labels
+    from cavebank.inverse import eventstore
+    from cavebank.world import archive
+
+    models.mkdir(parents=True, exist_ok=True)
+    _, labels = label_events(eventstore.read_events(events_url),
+                             archive.read_movements(archive_url), min_type_count)
+    save_labels(labels, models)
+    return models
+
+
 @pytest.fixture(scope="session")
 def demo_bank(objects, tmp_path_factory):
     """The demo bank (catalog/spaces/demo.yaml), built in process; yields its URL."""

@@ -11,6 +11,7 @@ from cavebank.errors import CatalogError
 from cavebank.settings import (
     CATALOG,
     ROOT,
+    CalibrationSettings,
     InverseSettings,
     MatchSettings,
     PipelineSettings,
@@ -32,7 +33,8 @@ def write(path: Path, doc: dict | str) -> Path:
 
 @pytest.mark.parametrize("pattern, schema", [
     ("inverse.yaml", InverseSettings), ("match*.yaml", MatchSettings),
-    ("train.yaml", TrainSettings), ("worlds/*.yaml", WorldSettings),
+    ("train.yaml", TrainSettings), ("calibrate.yaml", CalibrationSettings),
+    ("worlds/*.yaml", WorldSettings),
     ("pipelines/*.yaml", PipelineSettings)])
 def test_every_catalog_file_is_valid(pattern, schema):
     files = sorted(CATALOG.glob(pattern))
@@ -116,6 +118,21 @@ def test_pipeline_paths_are_absolute_and_bank_is_the_shared_bank():
     assert Path(c.space).is_absolute() and Path(c.space).is_file()
     demo = pipeline_settings(CATALOG / "pipelines" / "demo.yaml")
     assert demo.shared_bank is None and demo.bank == demo.store("bank.zarr")
+
+
+def test_a_calibrating_pipeline_owns_its_bank(tmp_path):
+    base = yaml.safe_load((CATALOG / "pipelines" / "demo.yaml").read_text())
+    own = pipeline_settings(write(tmp_path / "own.yaml", {
+        **base, "calibrate": "catalog/calibrate.yaml"}))
+    assert own.calibrate == str(CATALOG / "calibrate.yaml")
+    assert own.calibration == own.store("calibration") and own.bank == own.store("bank.zarr")
+    with pytest.raises(CatalogError, match="calibrate and a shared bank exclude each other"):
+        pipeline_settings(write(tmp_path / "shared.yaml", {
+            **base, "calibrate": "catalog/calibrate.yaml", "bank": "data/default/bank.zarr"}))
+    bad = write(tmp_path / "bad.yaml", (CATALOG / "calibrate.yaml").read_text().replace(
+        "max: 1.2", "max: 0.1"))
+    with pytest.raises(CatalogError, match="must exceed min"):
+        settings.calibration_settings(bad)
 
 
 def test_settings_are_immutable():

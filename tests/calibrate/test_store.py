@@ -12,13 +12,10 @@ import pytest
 import yaml
 
 from cavebank.calibrate import store
-from cavebank.classify.dataset import label_events, save_labels
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import load_space
-from cavebank.inverse import eventstore
 from cavebank.scene.objects import CATALOG, load_objects
-from cavebank.world import archive
-from tests.conftest import demo_world_events
+from tests.conftest import demo_world_events, saved_split
 
 SPACE = str(CATALOG / "spaces" / "demo.yaml")
 _OPENED: list[str] | None = None
@@ -36,11 +33,7 @@ sys.addaudithook(_audit)
 def inputs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("calibrate")
     archive_url, events_url = demo_world_events(tmp, "calworld", 4, (30, 40))
-    models = tmp / "models"
-    models.mkdir()
-    _, labels = label_events(eventstore.read_events(events_url),
-                             archive.read_movements(archive_url), 2)
-    save_labels(labels, models)
+    models = saved_split(events_url, archive_url, tmp / "models")
     settings = tmp / "calibrate.yaml"
     settings.write_text(yaml.safe_dump({
         "max_per_type": 4, "max_events": 40, "seed": 0, "margin_s": 2.0, "row_step": 3,
