@@ -139,6 +139,15 @@ def demo_world_events(tmp: Path, name: str, days: int, movements: tuple[int, int
     return archive_url, events_url
 
 
+def small_calibration(path: Path, **over) -> Path:
+    """Calibration settings for a small test world (few passes and cells), written to
+    ``path`` with ``over`` replacing keys."""
+    doc = {"max_per_type": 4, "max_events": 40, "seed": 0, "margin_s": 2.0, "row_step": 3,
+           "max_cells": 100_000, "scale_nT": 40.0, "gear_height_m": {"min": 0.2, "max": 1.0}}
+    path.write_text(yaml.safe_dump({**doc, **over}))
+    return path
+
+
 def saved_split(events_url: str, archive_url: str, models: Path,
                 min_type_count: int = 2) -> Path:
     """A models folder holding only the split that ``cavebank train`` saves (the

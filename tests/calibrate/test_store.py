@@ -9,13 +9,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
 from cavebank.calibrate import store
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import load_space
 from cavebank.scene.objects import CATALOG, load_objects
-from tests.conftest import demo_world_events, saved_split
+from tests.conftest import demo_world_events, saved_split, small_calibration
 
 SPACE = str(CATALOG / "spaces" / "demo.yaml")
 _OPENED: list[str] | None = None
@@ -34,10 +33,7 @@ def inputs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("calibrate")
     archive_url, events_url = demo_world_events(tmp, "calworld", 4, (30, 40))
     models = saved_split(events_url, archive_url, tmp / "models")
-    settings = tmp / "calibrate.yaml"
-    settings.write_text(yaml.safe_dump({
-        "max_per_type": 4, "max_events": 40, "seed": 0, "margin_s": 2.0, "row_step": 3,
-        "max_cells": 100_000, "scale_nT": 40.0, "gear_height_m": {"min": 0.2, "max": 1.0}}))
+    settings = small_calibration(tmp / "calibrate.yaml")
     return tmp, archive_url, events_url, str(models), settings
 
 

@@ -2,12 +2,11 @@
 bank flow built from it records it."""
 
 import pytest
-import yaml
 
 from cavebank.calibrate import store
 from cavebank.forward import bank
 from cavebank.scene.objects import CATALOG
-from tests.conftest import demo_world_events, saved_split
+from tests.conftest import demo_world_events, saved_split, small_calibration
 
 pytestmark = pytest.mark.slow
 
@@ -18,10 +17,7 @@ def test_calibration_flow_and_its_bank(prefect_api, tmp_path):
 
     archive_url, events_url = demo_world_events(tmp_path, "flowcal", 3, (25, 30))
     models = saved_split(events_url, archive_url, tmp_path / "models")
-    settings = tmp_path / "calibrate.yaml"
-    settings.write_text(yaml.safe_dump({
-        "max_per_type": 3, "max_events": 20, "seed": 0, "margin_s": 2.0, "row_step": 3,
-        "max_cells": 50_000, "scale_nT": 40.0, "gear_height_m": {"min": 0.3, "max": 0.9}}))
+    settings = small_calibration(tmp_path / "calibrate.yaml", max_per_type=3, max_events=20)
     space = str(CATALOG / "spaces" / "demo.yaml")
     ref = store.calibrate(events_url, archive_url, str(models), space, str(tmp_path / "ref"),
                           settings)
