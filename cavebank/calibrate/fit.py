@@ -13,10 +13,15 @@ scale: nT per unit of the reporting model times the wheel's moment), the exponen
 and a_e, the nose share n, one c_e per engine class of the passes, and h. They are fitted
 by robust least squares (soft-L1, scipy's ``least_squares``) on the residuals
 
-    r = ln(1 + x / scale) - ln(1 + s / scale)
+    r = ln(1 + clip(s, lo, hi) / scale) - ln(1 + s / scale)
 
-of every selected cell's recorded held deviation x (nT): a logarithmic amplitude axis,
-since the deviations span 40-4000 nT and a moment error is a factor. The moments are
+of every selected cell: a logarithmic amplitude axis, since the deviations span
+40-4000 nT and a moment error is a factor, and a censored one, since the sensors report
+on a deadband. A cell that holds a report made in its row knows the deviation, x (nT):
+lo = hi = x. Any other cell holds an older report x and knows only that the deviation
+moved less than the deadband d since (the report is sent on the change of the field
+vector, so its magnitude moved less too): lo = x - d, hi = x + d. Read as exact values,
+the held cells would pull the model toward the lag of the reports. The moments are
 linear in the data only through the logarithms, so the Jacobian is analytic; h enters
 through the unit signals and is profiled (a bounded scalar search of the least-squares
 cost, each step re-simulating the unit signals).
@@ -37,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares, minimize_scalar
+from tqdm import tqdm
 
 from cavebank.calibrate.passes import PART_CLASSES, UNIT_MAGNETICS, Pass, align, aligned, unit_bases
 from cavebank.forward.simulate import SensorModel, unit_signal
@@ -50,15 +56,18 @@ class Signals:
 
     Attributes
     ----------
-    observed : (N,) recorded held deviation, nT
-    bases : (3, N) unit signals (main, nose, engine), nT per unit moment
+    low, high : (N,) the interval the recorded deviation lies in, nT (float32): the
+        report where the cell holds one made in its row, else the held value within the
+        deadband
+    bases : (3, N) unit signals (main, nose, engine), nT per unit moment (float32)
     passes : (N,) the pass of each cell (index into the pass list)
     load_ratio, diameter_ratio : per pass, L_t / L_ref and D_t / 2 m
     engine_class : per pass, index into ``classes``
     classes : the engine classes of the passes
     """
 
-    observed: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
     bases: np.ndarray
     passes: np.ndarray
     load_ratio: np.ndarray
@@ -92,7 +101,7 @@ def select(passes: list[Pass], prior: dict[str, ObjectType], layout: Layout,
     """Align every pass to the prior forward model and choose its cells: the sensors
     whose recorded or prior deviation exceeds the deadband, every ``row_step``-th row."""
     shifts, sensors, rows = [], [], []
-    for p in passes:
+    for p in tqdm(passes, desc="aligning passes", unit="pass"):
         _, sig = unit_signal(prior[p.type], layout, p.motion, model)
         pred = nT_per_unit * sig
         o = align(p.recorded, pred, scale_nT)
@@ -105,19 +114,22 @@ def select(passes: list[Pass], prior: dict[str, ObjectType], layout: Layout,
 
 
 def signals(passes: list[Pass], selection: Selection, geometry_yaml, layout: Layout,
-            model: SensorModel, nT_per_unit: float, gear_height_m: float) -> Signals:
-    """The selected cells' recorded deviations and unit signals at gear height
+            model: SensorModel, nT_per_unit: float, gear_height_m: float,
+            deadband_nT: float) -> Signals:
+    """The selected cells' recorded deviation intervals and unit signals at gear height
     ``gear_height_m`` (m)."""
     unit = _unit_objects(geometry_yaml, gear_height_m)
     at_h = dataclasses.replace(model, gear_height=gear_height_m)
-    obs, bases, which = [], [], []
+    low, high, bases, which = [], [], [], []
     load, diam, eclass = [], [], []
     for i, p in enumerate(passes):
         obj = unit[p.type]
         _, b = unit_bases(obj, layout, p.motion, at_h, nT_per_unit)
         on = aligned(np.moveaxis(b, 0, -1), p.recorded.shape[0], int(selection.shifts[i]))
         r, j = np.meshgrid(selection.rows[i], selection.sensors[i], indexing="ij")
-        obs.append(p.recorded[r, j].ravel())
+        x, exact = p.recorded[r, j].ravel(), p.reported[r, j].ravel()
+        low.append(np.where(exact, x, np.maximum(x - deadband_nT, 0.0)))
+        high.append(np.where(exact, x, x + deadband_nT))
         bases.append(on[r, j].reshape(-1, len(PART_CLASSES)).T)
         which.append(np.full(r.size, i, dtype=np.int64))
         wheels = sum(q.moment for q in obj.parts if q.name.startswith(("main_gear", "body_gear")))
@@ -126,7 +138,9 @@ def signals(passes: list[Pass], selection: Selection, geometry_yaml, layout: Lay
         diam.append(float(rec["nacelle_diameter_m"]) / 2.0)
         eclass.append(str(rec.get("engine_class", "")).strip())
     classes = tuple(sorted(set(eclass)))
-    return Signals(np.concatenate(obs), np.concatenate(bases, axis=1), np.concatenate(which),
+    return Signals(np.concatenate(low).astype(np.float32),
+                   np.concatenate(high).astype(np.float32),
+                   np.concatenate(bases, axis=1).astype(np.float32), np.concatenate(which),
                    np.array(load), np.array(diam),
                    np.array([classes.index(c) for c in eclass], dtype=np.int64), classes)
 
@@ -185,22 +199,23 @@ def fit_laws(s: Signals, prior: dict, scale_nT: float, max_cells: int, seed: int
     """The law parameters theta = [ln c_w, a_w, ln n, a_e, ln c_e...] that minimise the
     robust cost over (at most ``max_cells`` of) the cells, and that cost."""
     load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
-    pick = np.arange(s.observed.size)
+    pick = np.arange(s.low.size)
     if pick.size > max_cells:
         pick = np.sort(np.random.default_rng(seed).choice(pick.size, max_cells, replace=False))
-    sub = Signals(s.observed[pick], s.bases[:, pick], s.passes[pick], s.load_ratio,
+    sub = Signals(s.low[pick].astype(np.float64), s.high[pick].astype(np.float64),
+                  s.bases[:, pick].astype(np.float64), s.passes[pick], s.load_ratio,
                   s.diameter_ratio, s.engine_class, s.classes)
-    y = np.log1p(sub.observed / scale_nT)
     ln_load = np.log(load_ratio)[sub.passes]
     ln_diam = np.log(s.diameter_ratio)[sub.passes]
 
     def residual(theta):
         pred, *_ = predicted(theta, sub, load_ratio)
-        return y - np.log1p(pred / scale_nT)
+        return censored(pred, sub, scale_nT)
 
     def jacobian(theta):
         pred, wc, ec, nose = predicted(theta, sub, load_ratio)
-        g = -1.0 / (scale_nT + pred)                     # d residual / d pred
+        outside = (pred < sub.low) | (pred > sub.high)
+        g = np.where(outside, -1.0 / (scale_nT + pred), 0.0)     # d residual / d pred
         wheel = wc * (sub.bases[0] + nose * sub.bases[1])
         engine = ec * sub.bases[2]
         cols = [g * wheel, g * wheel * ln_load, g * wc * nose * sub.bases[1],
@@ -214,17 +229,24 @@ def fit_laws(s: Signals, prior: dict, scale_nT: float, max_cells: int, seed: int
     return fit.x, float(fit.cost)
 
 
+def censored(pred: np.ndarray, s: Signals, scale_nT: float) -> np.ndarray:
+    """The residuals ln(1 + clip(pred, lo, hi) / scale) - ln(1 + pred / scale): 0 where
+    the model lies in the cell's interval."""
+    return np.log1p(np.clip(pred, s.low, s.high) / scale_nT) - np.log1p(pred / scale_nT)
+
+
 def pass_scales(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float,
                 iterations: int = 20) -> np.ndarray:
-    """Each pass's log-factor b (Gauss-Newton on its cells' residuals, within +-3)."""
+    """Each pass's log-factor b (Gauss-Newton on its cells' censored residuals, within
+    +-3; a pass the model already explains everywhere keeps 0)."""
     load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
     pred, *_ = predicted(theta, s, load_ratio)
-    y = np.log1p(s.observed / scale_nT)
     b = np.zeros(s.load_ratio.size)
     for _ in range(iterations):
         q = np.exp(b)[s.passes] * pred
+        y = np.log1p(np.clip(q, s.low, s.high) / scale_nT)
         f = np.log1p(q / scale_nT)
-        d = q / (scale_nT + q)
+        d = np.where((q < s.low) | (q > s.high), q / (scale_nT + q), 0.0)
         num = np.bincount(s.passes, weights=(y - f) * d, minlength=b.size)
         den = np.bincount(s.passes, weights=d * d, minlength=b.size)
         b = np.clip(b + np.where(den > 0, num / np.maximum(den, 1e-12), 0.0), -3.0, 3.0)
@@ -259,15 +281,22 @@ def type_factors(types: list[str], b: np.ndarray) -> pd.DataFrame:
 @dataclass(frozen=True)
 class Fit:
     """A calibration's result: the laws, the per-type factors and how well each
-    explains the cells (``rms``: root mean square log-residual at the prior, the laws,
-    and the laws with the type factors; ``profile``: the gear heights tried and their
-    costs)."""
+    explains the cells (``rms``: root mean square censored log-residual at the prior, the
+    laws, and the laws with the type factors; ``profile``: the gear heights tried and
+    their costs; ``bounds``: the profile's interval, m)."""
 
     laws: Laws
     factors: pd.DataFrame
     rms: dict[str, float]
     profile: list[tuple[float, float]]
     n_cells: int
+    bounds: tuple[float, float]
+
+    @property
+    def at_bound(self) -> bool:
+        """Whether the gear height ended within 2 cm of the profile's interval: the data
+        wanted a height beyond it, and the laws compensate."""
+        return min(abs(self.laws.gear_height_m - b) for b in self.bounds) < 0.02
 
 
 def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: SensorModel,
@@ -285,22 +314,26 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
         raise ValueError("no passes to calibrate on")
     if model.reporting is None:
         raise ValueError("calibration needs a sensor model with a reporting section (nT)")
-    a = model.reporting.nT_per_unit
+    a, deadband = model.reporting.nT_per_unit, model.reporting.deadband_nT
     prior_objects = load_objects(geometry_yaml=geometry_yaml)
-    selection = select(passes, prior_objects, layout, model, a, scale_nT,
-                       model.reporting.deadband_nT, row_step)
-    profile: dict[float, tuple[float, np.ndarray, Signals]] = {}
+    selection = select(passes, prior_objects, layout, model, a, scale_nT, deadband, row_step)
+    profile: dict[float, tuple[float, np.ndarray]] = {}    # the cells are not kept
+    bar = tqdm(desc="gear-height profile", unit="fit")
 
     def cost(h: float) -> float:
-        s = signals(passes, selection, geometry_yaml, layout, model, a, h)
+        s = signals(passes, selection, geometry_yaml, layout, model, a, h, deadband)
         theta, c = fit_laws(s, prior, scale_nT, max_cells, seed)
-        profile[h] = (c, theta, s)
+        profile[h] = (c, theta)
+        bar.set_postfix(h_m=f"{h:.3f}", cost=f"{c:.1f}")
+        bar.update()
         return c
 
     lo, hi = gear_height_bounds
     best = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 0.02})
+    bar.close()
     h = float(best.x) if float(best.x) in profile else min(profile, key=lambda k: profile[k][0])
-    c, theta, s = profile[h]
+    c, theta = profile[h]
+    s = signals(passes, selection, geometry_yaml, layout, model, a, h, deadband)
     b = pass_scales(theta, s, prior, scale_nT)
     factors = type_factors([p.type for p in passes], b)
     laws = Laws(float(np.exp(theta[0])), float(theta[1]), float(np.exp(theta[2])),
@@ -311,26 +344,24 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
     rms = _rms(passes, selection, geometry_yaml, layout, model, prior, s, theta, factors,
                scale_nT)
     return Fit(laws, factors, rms, sorted((k, v[0]) for k, v in profile.items()),
-               int(s.observed.size))
+               int(s.low.size), (lo, hi))
 
 
 def _rms(passes, selection, geometry_yaml, layout, model, prior, s, theta, factors,
          scale_nT) -> dict[str, float]:
-    """Root mean square log-residual of every cell: at the prior, the laws, and with
-    the type factors."""
-    y = np.log1p(s.observed / scale_nT)
+    """Root mean square censored log-residual of every cell: at the prior, the laws,
+    and with the type factors."""
     load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
     law, *_ = predicted(theta, s, load_ratio)
     f = factors.set_index("type")["factor"]
     per_pass = np.array([f.get(p.type, 1.0) for p in passes])
-    a = model.reporting.nT_per_unit
-    at_prior = signals(passes, selection, geometry_yaml, layout, model, a,
-                       prior["gear_height_m"])
-    prior_theta = _theta0(prior, at_prior)
-    prior_pred, *_ = predicted(prior_theta, at_prior, load_ratio)
+    at_prior = signals(passes, selection, geometry_yaml, layout, model,
+                       model.reporting.nT_per_unit, prior["gear_height_m"],
+                       model.reporting.deadband_nT)
+    prior_pred, *_ = predicted(_theta0(prior, at_prior), at_prior, load_ratio)
 
-    def rms(pred):
-        return float(np.sqrt(np.mean((y - np.log1p(pred / scale_nT)) ** 2)))
+    def rms(pred, cells):
+        return float(np.sqrt(np.mean(censored(pred, cells, scale_nT) ** 2)))
 
-    return {"prior": rms(prior_pred), "laws": rms(law),
-            "laws_and_types": rms(law * per_pass[s.passes])}
+    return {"prior": rms(prior_pred, at_prior), "laws": rms(law, s),
+            "laws_and_types": rms(law * per_pass[s.passes], s)}

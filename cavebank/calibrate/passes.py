@@ -7,7 +7,10 @@ the logged one (direction, speed at the field, angle, offset); where the log has
 the event's own estimate stands in (offset 0). Its recorded signal is the held deviation
 |s| of every sensor (:func:`cavebank.inverse.detect.event_deviation`, nT) on the bank's
 time grid from ``margin_s`` before the event's first activated sample to ``margin_s``
-after its last, so that quiet rows on both sides count too.
+after its last, so that quiet rows on both sides count too, and which of its cells hold a
+report made in that row (``reported``): a sensor reports when its reading moved more
+than the deadband from its last report, so between reports its true deviation lies
+within the deadband of the held one, and only at a report is it the held value.
 
 The forward model's signal is linear in the parts' moments, so for each pass the fit
 needs only three unit signals (:func:`unit_bases`): the main and body gears with a moment
@@ -68,6 +71,8 @@ class Pass:
     motion_source : ``log`` or ``estimate``
     recorded : float (n_rows, n_sensors) held deviation of every sensor, nT, rows dt
         apart from ``margin_s`` before the event to ``margin_s`` after it
+    reported : bool (n_rows, n_sensors), the cells whose held value was reported in that
+        row (the row is the first that holds it)
     """
 
     event_id: str
@@ -76,6 +81,7 @@ class Pass:
     motion: Motion
     motion_source: str
     recorded: np.ndarray
+    reported: np.ndarray
 
 
 def training_passes(events_url: str, archive_url: str, models_dir: str,
@@ -139,6 +145,7 @@ def training_passes(events_url: str, archive_url: str, models_dir: str,
             hi = np.searchsorted(t, tk, side="right")
             recorded = detect.event_deviation(t0, tk, t[lo:hi], s[lo:hi], dev[lo:hi],
                                               n_sensors, dt_s)
+            reported = report_cells(t0, t[lo:hi], s[lo:hi], recorded.shape, dt_s)
             m = moves.iloc[i]
             logged = all(np.isfinite(float(m[c])) for c in ("speed", "angle", "offset"))
             motion = Motion(int(m["direction"]), float(m["speed"]), float(m["angle"]),
@@ -146,8 +153,21 @@ def training_passes(events_url: str, archive_url: str, models_dir: str,
                 Motion(int(chosen["direction"][i]), float(chosen["speed"][i]),
                        float(chosen["angle"][i]), 0.0, start_position)
             passes.append(Pass(str(chosen["event_id"][i]), day, str(m["object"]), motion,
-                               "log" if logged else "estimate", recorded))
+                               "log" if logged else "estimate", recorded, reported))
     return passes, rejected
+
+
+def report_cells(t0_ns: int, time_ns: np.ndarray, sensor: np.ndarray, shape: tuple[int, int],
+                 dt_s: float) -> np.ndarray:
+    """The cells of a held matrix (rows t0 + r dt, :func:`cavebank.inverse.detect.event_deviation`)
+    that first hold a reading: a reading at t is held from row ceil((t - t0) / dt) on."""
+    dt_ns = int(round(dt_s * 1e9))
+    out = np.zeros(shape, dtype=bool)
+    after = time_ns >= t0_ns
+    row = -(-(time_ns[after] - t0_ns) // dt_ns)
+    ok = row < shape[0]
+    out[row[ok], sensor[after][ok]] = True
+    return out
 
 
 def unit_bases(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,

@@ -172,6 +172,7 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
             "fit": {"n_passes": len(passes), "n_rejected": len(rejected),
                     "n_cells": fit.n_cells, "rms_log_residual": fit.rms,
                     "gear_height_profile": fit.profile,
+                    "gear_height_at_bound": fit.at_bound,
                     "motion_source": pd.Series([p.motion_source for p in passes])
                     .value_counts().to_dict(),
                     "type_factor_variance": dict(fit.factors.attrs)}}

@@ -41,7 +41,8 @@ def _passes(magnetics: dict, factors: dict[str, float], n: int, seed: int):
         rec = model.reporting.nT_per_unit * sig
         rec = np.concatenate([np.zeros((int(rng.integers(5, 30)), rec.shape[1])), rec,
                               np.zeros((20, rec.shape[1]))])
-        out.append(Pass(f"e{i}", dt.date(2024, 1, 1), t, m, "log", rec))
+        out.append(Pass(f"e{i}", dt.date(2024, 1, 1), t, m, "log", rec,
+                        np.ones(rec.shape, bool)))
     return out, layout, model
 
 
@@ -103,10 +104,28 @@ def test_pass_scales_find_a_known_factor():
     rng = np.random.default_rng(1)
     bases = np.abs(rng.normal(0, 300, (3, 400)))
     passes = np.repeat([0, 1], 200)
-    s = Signals(np.zeros(400), bases, passes, np.array([1.0, 1.0]), np.array([1.0, 1.0]),
-                np.array([0, 0]), ("Jet",))
+    s = Signals(np.zeros(400), np.zeros(400), bases, passes, np.array([1.0, 1.0]),
+                np.array([1.0, 1.0]), np.array([0, 0]), ("Jet",))
     prior = {"wheel_load_share": 1.0, "wheel_load_ref_kg": 1.0}
     theta = np.array([0.0, 0.0, 0.0, 0.0, 0.0])              # every moment 1
     pred = bases[0] + bases[1] + bases[2]
-    s = dataclasses.replace(s, observed=pred * np.where(passes == 0, 1.5, 0.8))
+    exact = pred * np.where(passes == 0, 1.5, 0.8)
+    s = dataclasses.replace(s, low=exact, high=exact)
     assert pass_scales(theta, s, prior, 40.0) == pytest.approx(np.log([1.5, 0.8]), abs=1e-6)
+    # held cells (within the deadband of a report): any factor inside explains them
+    wide = dataclasses.replace(s, low=pred * 0.5, high=pred * 2.0)
+    assert pass_scales(theta, wide, prior, 40.0) == pytest.approx([0.0, 0.0])
+
+
+def test_a_held_cell_counts_only_outside_the_deadband():
+    """The censored residual by hand: a reported cell of 200 nT is exact; a held cell of
+    200 nT with a 40 nT deadband holds anything in 160-240 nT."""
+    from cavebank.calibrate.fit import censored
+
+    s = Signals(np.array([200.0, 160.0]), np.array([200.0, 240.0]), np.zeros((3, 2)),
+                np.array([0, 0]), np.ones(1), np.ones(1), np.zeros(1, int), ("Jet",))
+    r = censored(np.array([230.0, 230.0]), s, 40.0)
+    assert r[0] == pytest.approx(np.log1p(200 / 40) - np.log1p(230 / 40))
+    assert r[1] == 0.0
+    assert censored(np.array([100.0, 100.0]), s, 40.0)[1] == pytest.approx(
+        np.log1p(160 / 40) - np.log1p(100 / 40))
