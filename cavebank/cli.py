@@ -312,7 +312,8 @@ def _fidelity(args: argparse.Namespace) -> int:
         distances = true_motion_distances(
             args.events, args.archive, args.space, args.n, args.seed, args.geometry,
             args.before, args.after, args.min_overlap, lines, args.world,
-            args.true_kinematics, tuple(args.levels), tuple(args.scores), args.scale_nt)
+            args.true_kinematics, tuple(args.levels), tuple(args.scores), args.scale_nt,
+            args.on_grid)
         ranks = ranks_of(distances, radii)
     except ValueError as e:
         raise CommandError(str(e)) from None
@@ -625,6 +626,8 @@ def _fidelity_command(stages: argparse._SubParsersAction) -> None:
                     help="nearest events a radius averages (default: 10)")
     fi.add_argument("--radii", metavar="CSV",
                     help="radii of other events (--radii-out): rank with CSLS too")
+    fi.add_argument("--on-grid", action="store_true",
+                    help="simulate at the bank grid's point nearest the true motion")
     fi.add_argument("--min-overlap", type=int, metavar="ROWS",
                     help="partial matching (default: the paper's full-length diagonals)")
     fi.add_argument("--settings", default="catalog/match.yaml",

@@ -215,7 +215,7 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
                           true_kinematics: bool = False,
                           levels_nT: tuple[float, ...] = (),
                           scores: tuple[str, ...] = ("sdist",),
-                          scale_nT: float = 40.0) -> Distances:
+                          scale_nT: float = 40.0, on_grid: bool = False) -> Distances:
     """Distances of each sampled event to every catalog type simulated at its true
     motion, by each score.
 
@@ -236,6 +236,8 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
         (:mod:`cavebank.levels`; empty: binary, as the bank)
     scores : ``sdist`` and any of :data:`cavebank.match.overlap.SCORES`
     scale_nT : the ``signal`` score's log-deviation scale (:func:`log_deviation`), nT
+    on_grid : simulate at the bank's grid point nearest the true motion (its nearest
+        speed, angle and offset of the space) instead: what the grid costs
 
     Raises
     ------
@@ -249,6 +251,8 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
                          f"sdist or one of {', '.join(SCORES)}")
     if true_kinematics and world_path is None:
         raise ValueError("true_kinematics needs a world (world_path)")
+    if on_grid and (true_kinematics or world_path is not None):
+        raise ValueError("on_grid simulates the bank's grid: not with the world's physics")
     objects = load_objects(geometry_yaml=Path(geometry_yaml))
     space = load_space(space_path, objects)
     layout, model = load_layout(space.layout), sensor_model(space, Path(geometry_yaml))
@@ -275,6 +279,8 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
     for k, m in enumerate(rows):
         motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
                         space.start_position)
+        if on_grid:
+            motion = nearest_grid_motion(motion, space.speeds, space.angles, space.offsets)
         movement = world_movement(w, str(m.movement_id), objects, days) \
             if true_kinematics else None
         if needs_deviation:
@@ -307,6 +313,17 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
     table = pd.DataFrame({"event_id": ev["event_id"].to_numpy(), "day": ev["day"].to_numpy(),
                           "type": mv["object"].to_numpy(), "n_ones": n_ones})
     return Distances(table, types, labels, out)
+
+
+def nearest_grid_motion(motion: Motion, speeds: tuple[float, ...], angles: tuple[float, ...],
+                        offsets: tuple[float, ...]) -> Motion:
+    """``motion`` with its speed, angle and offset moved to the nearest grid values."""
+    def near(values, x):
+        return float(values[int(np.argmin(np.abs(np.asarray(values) - x)))])
+
+    return dataclasses.replace(motion, speed=near(speeds, motion.speed),
+                               angle=near(angles, motion.angle),
+                               offset=near(offsets, motion.offset))
 
 
 def _cleared(deviation: np.ndarray, columns: np.ndarray | None) -> np.ndarray:

@@ -22,6 +22,7 @@ from cavebank.report.fidelity import (
     Distances,
     hub_radii,
     labelled_aircraft,
+    nearest_grid_motion,
     ranks_of,
     recorded_deviation,
     recorded_levels,
@@ -308,3 +309,10 @@ def test_csls_removes_a_hub_by_hand():
     assert s.loc["none", "top3_type"] == 1.0            # three types: every rank <= 3
     with pytest.raises(ValueError, match="lack type H"):
         ranks_of(dist, hub_radii(dist).query("type != 'H'"))
+
+
+def test_the_nearest_grid_motion_by_hand():
+    m = Motion(1, 4.6, 1.2, -0.4, 120.0)
+    g = nearest_grid_motion(m, (2.0, 4.0, 5.0, 6.0), (-2.0, 0.0, 2.0), (-0.5, 0.5))
+    assert (g.direction, g.speed, g.angle, g.offset, g.start_position) == \
+        (1, 5.0, 2.0, -0.5, 120.0)
