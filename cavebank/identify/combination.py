@@ -14,7 +14,7 @@ over the classes that H_red holds (H_red = H_sim ∩ H_real: the others are rule
 mu = 0 is the classifier restricted to H_red; large mu is the calibrated matching's best
 class. mu is chosen on the validation split (days apart from training and test) by
 weighted F1, never on the test. An event with an empty H_red keeps the classifier's
-answer.
+answer (the matching alone then has none: :func:`matching_alone`).
 
 The coarser tasks (cat17, ARC) also hear the type task: the combined type answer as a
 distribution q(type) (:func:`type_posterior`), summed over the types of each coarse class
@@ -221,13 +221,12 @@ def log_from_types(q: np.ndarray, shares: np.ndarray) -> np.ndarray:
     return np.log(np.maximum(q @ shares, 1e-12))
 
 
-def matching_alone(proba: np.ndarray, log_evidence: np.ndarray, classes: list[str]
-                   ) -> pd.Series:
-    """The calibrated matching's best class (the classifier's where H_red is empty)."""
-    logp = _log_classifier(proba)
+def matching_alone(log_evidence: np.ndarray, classes: list[str]) -> pd.Series:
+    """The calibrated matching's best class, and no answer ('') where H_red is empty:
+    the matching alone never hears the classifier."""
     held = np.isfinite(log_evidence).any(axis=1)
-    best = np.where(held, np.argmax(log_evidence, axis=1), np.argmax(logp, axis=1))
-    return pd.Series(np.array(classes, dtype=object)[best])
+    best = np.array(classes, dtype=object)[np.argmax(log_evidence, axis=1)]
+    return pd.Series(np.where(held, best, ""), dtype=object)
 
 
 def truth_index(truth: np.ndarray, classes: list[str]) -> np.ndarray:
@@ -303,10 +302,17 @@ class Combination:
             out[t] = posterior(proba[t], log_ev, f.mu, log_types, f.lam)
         return out
 
-    def matching_alone(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
-                       ) -> dict[str, pd.Series]:
-        """The calibrated matching's best class of every task."""
-        return {t: matching_alone(proba[t], f.evidence.log_proba(distances[t]), f.classes)
+    def matching_alone(self, distances: dict[str, np.ndarray]) -> dict[str, pd.Series]:
+        """The calibrated matching's best class of every task ('' where H_red is empty)."""
+        return {t: matching_alone(f.evidence.log_proba(distances[t]), f.classes)
+                for t, f in self.tasks.items()}
+
+    def restricted(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
+                   ) -> dict[str, pd.Series]:
+        """phi(E) restricted to H_red (mu = lambda = 0) for every task: the classifier's
+        best class among those H_red holds (its own where H_red is empty, as the
+        combination). What CavePerception gains above it is the bank's."""
+        return {t: predictions(proba[t], f.evidence.log_proba(distances[t]), f.classes, 0.0)
                 for t, f in self.tasks.items()}
 
     def save(self, path: str | Path) -> Path:

@@ -58,7 +58,9 @@ COLUMNS = {
     "<task>": "CavePerception's answer (type, cat17, arc)", "<task>_p": "its probability",
     "<task>_2, <task>_3": "the next two classes", "<task>_2_p, <task>_3_p": "theirs",
     "phi_<task>, phi_<task>_p": "phi(E)'s own answer and probability",
-    "matching_<task>": "the calibrated matching's best class (the classifier unheard)",
+    "matching_<task>": "the calibrated matching's best class (the classifier unheard; '' "
+                       "where H_red is empty)",
+    "restricted_<task>": "phi(E) restricted to H_red (mu = lambda = 0)",
     "hred_class": "the class(es) that cut H_red ('' every type)", "n_hred": "size of H_red",
     "top_hypotheses": "bank indices of the best hypotheses", "top_types": "their types",
     "top_distances": "their sdist", "top_groups": "their dissimilarity group ranks",
@@ -163,7 +165,8 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
             raise ValueError(f"{events_url}: {t} classified with other classes than the "
                              f"combination's; run cavebank classify with {models_dir}")
     q = combination.posteriors(proba, dists)
-    alone = combination.matching_alone(proba, dists)
+    alone = combination.matching_alone(dists)
+    restricted = combination.restricted(proba, dists)
     events = everything.set_index("event_id").loc[ranked["event_id"]]
     types = coords["type"].to_numpy().astype(str)
     table = pd.DataFrame({
@@ -182,6 +185,7 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
         pn, pp = _top(np.nan_to_num(proba[t], nan=0.0), classes[t], 1)
         table[f"phi_{t}"], table[f"phi_{t}_p"] = pn[:, 0], pp[:, 0]
         table[f"matching_{t}"] = alone[t].to_numpy()
+        table[f"restricted_{t}"] = restricted[t].to_numpy()
     table["hred_class"] = ranked["hred_class"].to_numpy()
     table["n_hred"] = ranked["n_hred"].to_numpy()
     table["top_hypotheses"] = ranked["top_hypotheses"].map(list)

@@ -11,7 +11,13 @@ The protocol:
   class)": every answer would be right.
 - CavePerception's answers are read from identification stores
   (:mod:`cavebank.identify.identification`); phi(E) alone is a row of its own, so that a
-  mixture's own gain is not credited to the matching.
+  mixture's own gain is not credited to the matching, and so is phi(E) restricted to
+  H_red (mu = lambda = 0), so that the restriction's gain is not either: the bank is
+  credited only with CavePerception's gain above that row, given with a paired 95 %
+  interval resampled by day (:mod:`cavebank.report.bootstrap`).
+- The matching-alone rows come from the motion-only store where there is one (H_red
+  from the motion only), and an empty H_red is a wrong answer there, not the
+  classifier's.
 - Group ranks are shown for every results store: after H_red as the paper does (H_red
   cut by phi(E)'s class: that class's rank is then decided by the classifier, 1 or 0)
   and with H_red from the motion only (every type), which measures the matching itself.
@@ -37,12 +43,14 @@ from cavebank.classify.metrics import weighted_prf  # noqa: E402
 from cavebank.classify.training import PHI, read_phi, table1  # noqa: E402
 from cavebank.identify import identification as identify
 from cavebank.match import matching  # noqa: E402
+from cavebank.report.bootstrap import day_bootstrap, interval  # noqa: E402
 from cavebank.settings import TASKS  # noqa: E402
 
 TASK_NAMES = {"type": "aircraft type", "cat17": "17 geometric categories", "arc": "ARC"}
 MAX_RANK = 20
 NOT_SCORED = "not scored (one class)"
 METRICS = ("precision", "recall", "f1")
+BOOTSTRAP_REPLICATES = 2000
 
 
 def as_type_classes(predicted: np.ndarray, type_classes: list[str]) -> np.ndarray:
@@ -176,6 +184,34 @@ def _group_ranks(test: pd.DataFrame, ranked: pd.DataFrame, name: str, out: Path,
     return f
 
 
+def _answer(column: pd.Series, task: str, classes: dict[str, list[str]]) -> np.ndarray:
+    """An answer column as scored: a type outside the classifiers' classes is Unknown."""
+    a = column.to_numpy()
+    return (as_type_classes(a, classes[task]) if task == "type" else a).astype(str)
+
+
+def _gains(name: str, test: pd.DataFrame, answers: pd.DataFrame,
+           classes: dict[str, list[str]]) -> list[dict]:
+    """CavePerception's weighted-F1 gain over phi(E) restricted to H_red (what the bank
+    adds) and over phi(E), per task, with paired 95 % intervals resampled by test day
+    (:mod:`cavebank.report.bootstrap`)."""
+    out = []
+    for t in TASKS:
+        y = test[t].to_numpy().astype(str)
+        if len(set(y)) < 2 or len(classes[t]) < 2:
+            continue
+        cp = _answer(answers[t], t, classes)
+        for other, col in (("phi(E) restricted to H_red", f"restricted_{t}"),
+                           ("phi(E)", f"phi_{t}")):
+            b = _answer(answers[col], t, classes)
+            g = day_bootstrap(y, cp, b, test["day"].to_numpy(), BOOTSTRAP_REPLICATES)
+            lo, hi = interval(g)
+            out.append({"results": name, "task": t, "over": other,
+                        "gain": weighted_prf(y, cp)[2] - weighted_prf(y, b)[2],
+                        "low": lo, "high": hi})
+    return out
+
+
 def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
           pngs: list[tuple[str, str, str]], last_day, models_dir: str | Path,
           identification: dict[str, str]) -> list[str]:
@@ -197,6 +233,15 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
         lines.append(f"| {name} | " + " | ".join(f"{f[f'top3_{t}']:.1%}" for t in TASKS)
                      + f" | {f['mean_hred']:,.0f} |")
     lines += [""] + [f"- {c}" for c in caveats] + [""]
+    lines += ["## What the bank adds", "",
+              "CavePerception's weighted-F1 gain on the test split over phi(E) restricted to "
+              "H_red (mu = lambda = 0: the same pipeline without the matching's evidence; "
+              "only a gain above it is the bank's) and over phi(E) alone, with paired 95 % "
+              f"intervals from {BOOTSTRAP_REPLICATES:,} replicates resampled by test day.",
+              "", "| results | task | over | gain | 95 % interval |", "|---|---|---|---|---|"]
+    lines += [f"| {g['results']} | {g['task']} | {g['over']} | {g['gain']:+.3f} | "
+              f"[{g['low']:+.3f}, {g['high']:+.3f}] |" for g in figures["gains"]]
+    lines += [""]
     for name, t, png in pngs:
         lines += [f"### {name}: {TASK_NAMES[t]}", "", f"![{name} {t}]({png})", ""]
     lines += ["## Days since training (not in Table 1)", ""]
@@ -245,21 +290,30 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                      "phi": {t: v["name"] for t, v in phi["tasks"].items()}, "stores": {}}
     pngs, caveats, alone_rows = [], [], []
     last_day = labels["day"].max()
-    for k, (name, url) in enumerate(identification.items()):
-        ident = identify.read_identification(url)
-        meta = identify.read_meta(url)
+    idents = {name: (identify.read_identification(url), identify.read_meta(url))
+              for name, url in identification.items()}
+    own = [n for n, (_, m) in idents.items() if not m["inputs"]["reduction"].get("category")]
+    alone_from = own[0] if own else next(iter(idents))
+    if not own:
+        caveats.append(f"The matching-alone rows come from {alone_from}, whose H_red is cut "
+                       "by phi(E): its class decides them in part (no motion-only store).")
+    gains = []
+    for name, (ident, meta) in idents.items():
         ranked = matching.read_matches(meta["inputs"]["matches"])
-        ans = test[["event_id"]].merge(ident, on="event_id", how="left", validate="1:1")
-        rows += score(name, test, ans.fillna({t: "" for t in TASKS}), classes)
-        if k == 0:
+        ans = test[["event_id", "day"]].merge(ident.drop(columns="day"), on="event_id",
+                                              how="left", validate="1:1")
+        answers = ans.fillna({c: "" for c in ans.columns if ans[c].dtype == object})
+        rows += score(name, test, answers, classes)
+        restricted = answers[[f"restricted_{t}" for t in TASKS]].set_axis(list(TASKS), axis=1)
+        rows += score(f"{name}: phi(E) restricted to H_red", test, restricted, classes)
+        gains += _gains(name, test, answers, classes)
+        if name == alone_from:
             m = test[["event_id"]].merge(ranked, on="event_id", how="left", validate="1:1")
             alone_rows += score(f"{name}: matching alone", test, m.rename(
                 columns={f"predicted_{t}": t for t in TASKS}).fillna(
                 {t: "" for t in TASKS}), classes)
-            alone_rows += score(f"{name}: matching alone, calibrated", test, ans.rename(
-                columns={t: f"cp_{t}" for t in TASKS}).rename(
-                columns={f"matching_{t}": t for t in TASKS}).fillna({t: "" for t in TASKS}),
-                classes)
+            alone_rows += score(f"{name}: matching alone, calibrated", test, answers[
+                [f"matching_{t}" for t in TASKS]].set_axis(list(TASKS), axis=1), classes)
         r = meta["inputs"]["reduction"]
         if r.get("category") and r.get("probability_mass") is None:
             caveats.append(f"{name}: H_red is cut by phi(E)'s {r['category']}, so the "
@@ -273,6 +327,7 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
         f.update({"combination": meta["combination"], "reduction": r,
                   "since_training": since_training(ident, ranked, last_day, classes["type"])})
         figures["stores"][name] = f
+    figures["gains"] = gains
     rows += alone_rows
     table = table1(rows)
     flat = table.copy()

@@ -30,8 +30,8 @@ def test_weight_moves_from_classifier_to_matching():
     # Unknown once mu > log 2 / log 19 = 0.235
     assert combination.combine(proba, log_ev, 0.2)[1] == 1
     assert combination.combine(proba, log_ev, 0.3)[1] == 2
-    assert combination.matching_alone(proba, log_ev, CLASSES).tolist() == [
-        "B738", "Unknown", "A320"]
+    # the matching alone: its own best class, and none where H_red is empty
+    assert combination.matching_alone(log_ev, CLASSES).tolist() == ["B738", "Unknown", ""]
 
 
 def test_class_distances_are_minima_over_the_score_files(tmp_path):
@@ -60,7 +60,7 @@ def test_the_weight_is_the_best_on_the_labelled_events():
     dist[:, 2] -= 30                                       # ... biased towards class 2
     names = np.array(CLASSES)
     raw = evidence.fit(dist[:0], truth[:0], 3)             # no fit: the nearest class
-    assert (combination.matching_alone(proba, raw.log_proba(dist), CLASSES) == "Unknown").all()
+    assert (combination.matching_alone(raw.log_proba(dist), CLASSES) == "Unknown").all()
     model = evidence.fit(dist[:200], truth[:200], 3)       # the bias is learnt away
     log_ev = model.log_proba(dist[200:])
     mu, trials = combination.choose_weight(proba[200:], log_ev, names[truth[200:]], CLASSES)
