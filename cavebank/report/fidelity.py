@@ -362,7 +362,9 @@ def ranks_of(distances: Distances, radii: pd.DataFrame | None = None) -> pd.Data
     DataFrame, one row per event, score and ``hubness`` (``none``, ``csls``):
     ``event_id``, ``day``, ``type``, ``n_ones``, ``d_true``, ``d_min``, ``nearest`` (the
     type of smallest distance), ``n_top3`` (types in group ranks 1-3: sdist's ties make
-    groups of many) and ``rank_<task>`` (1 = the nearest group).
+    groups of many) and ``rank_<task>`` (1 = the nearest group; 0 and no ``nearest`` for
+    an event whose distances are all equal, which tells the types apart not at all: an
+    event without a counted cell, say, none on the matching's lines).
 
     Raises
     ------
@@ -384,13 +386,16 @@ def ranks_of(distances: Distances, radii: pd.DataFrame | None = None) -> pd.Data
             true_type = ev["type"][k]
             truth = {task: labels[task][types == true_type][0] for task in TASKS}
             r = rank_event(np.arange(types.size), d[k], labels, truth, top_k=1)
+            # every type at one distance (no counted cell on either side): no answer
+            informative = bool(np.ptp(d[k]) > 0)
             out.append({"event_id": ev["event_id"][k], "day": ev["day"][k],
                         "type": true_type, "n_ones": int(ev["n_ones"][k]), "score": name,
                         "hubness": hub, "d_true": float(d[k][types == true_type][0]),
                         "d_min": float(d[k].min()),
                         "n_top3": int((d[k] <= np.unique(d[k])[:3].max()).sum()),
-                        "nearest": str(types[r.top_hypotheses[0]]),
-                        **{f"rank_{t}": r.group_rank[t] for t in TASKS}})
+                        "nearest": str(types[r.top_hypotheses[0]]) if informative else "",
+                        **{f"rank_{t}": r.group_rank[t] if informative else 0
+                           for t in TASKS}})
     return pd.DataFrame(out)
 
 
@@ -415,8 +420,13 @@ def summary(ranks: pd.DataFrame) -> pd.DataFrame:
             row[f"top3_{t}"] = float(((g[f"rank_{t}"] >= 1) & (g[f"rank_{t}"] <= 3)).mean())
         row["median_rank_type"] = float(g["rank_type"].median())
         row["mean_n_top3"] = float(g["n_top3"].mean())
-        nearest = g["nearest"].value_counts()
-        row["hub_rate"] = float(nearest.iloc[0] / len(g))
+        answered = g[g["nearest"] != ""]
+        row["n_uninformative"] = len(g) - len(answered)
+        nearest = answered["nearest"].value_counts()
+        if nearest.empty:
+            rows.append({**row, "hub_rate": np.nan, "hub_type": "", "hub_ratio": np.nan})
+            continue
+        row["hub_rate"] = float(nearest.iloc[0] / len(answered))
         truth = g["type"].value_counts()
         ratio = nearest / np.maximum(truth.reindex(nearest.index).fillna(0), 1)
         row["hub_type"], row["hub_ratio"] = str(ratio.idxmax()), float(ratio.max())

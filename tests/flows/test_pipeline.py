@@ -60,12 +60,21 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space, monkeypatch):
     page = Path(figures["report"])
     assert page.exists() and "CavePerception (probabilistic H_red)" in page.read_text()
     table = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
+    restricted = ": phi(E) restricted to H_red"
     assert list(table.index) == ["Random", "RF", "XGBoost", "Transformer", "phi(E)",
-                                 "CavePerception", "CavePerception (probabilistic H_red)",
+                                 "CavePerception", "CavePerception" + restricted,
+                                 "CavePerception (probabilistic H_red)",
+                                 "CavePerception (probabilistic H_red)" + restricted,
                                  "CavePerception (motion-only H_red)",
-                                 "CavePerception: matching alone",
-                                 "CavePerception: matching alone, calibrated"]
+                                 "CavePerception (motion-only H_red)" + restricted,
+                                 "CavePerception (motion-only H_red): matching alone",
+                                 "CavePerception (motion-only H_red): matching alone, "
+                                 "calibrated"]
     assert ((table.isna()) | ((table >= 0) & (table <= 1))).all().all()
+    # the bank's gain over phi(E) restricted to H_red, with its interval, per scored task
+    assert "## What the bank adds" in page.read_text()
+    gains = [g for g in figures["gains"] if g["over"] == "phi(E) restricted to H_red"]
+    assert gains and all(g["low"] <= g["gain"] <= g["high"] for g in gains)
     for png in page.parent.glob("group-rank-*.png"):
         assert png.stat().st_size > 5000
     assert len(list(page.parent.glob("group-rank-*.png"))) == 9      # 3 stores, 3 tasks

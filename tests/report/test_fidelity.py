@@ -316,3 +316,13 @@ def test_the_nearest_grid_motion_by_hand():
     g = nearest_grid_motion(m, (2.0, 4.0, 5.0, 6.0), (-2.0, 0.0, 2.0), (-0.5, 0.5))
     assert (g.direction, g.speed, g.angle, g.offset, g.start_position) == \
         (1, 5.0, 2.0, -0.5, 120.0)
+
+
+def test_an_event_that_tells_no_type_apart_is_a_miss():
+    """All types at one distance (no counted cell): rank 0 and no nearest type, a miss in
+    the top-3 shares, left out of the hub rate; not a tie of every type in group 1."""
+    d = np.array([[0.2, 0.9, 0.5], [1.0, 1.0, 1.0]])
+    ranks = ranks_of(_distances(d, ["A", "B"]))
+    assert ranks["rank_type"].tolist() == [1, 0] and ranks["nearest"].tolist() == ["A", ""]
+    s = summary(ranks).iloc[0]
+    assert s["top3_type"] == 0.5 and s["n_uninformative"] == 1 and s["hub_rate"] == 1.0
