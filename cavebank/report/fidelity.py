@@ -418,7 +418,7 @@ def summary(ranks: pd.DataFrame) -> pd.DataFrame:
         row = {"score": name, "hubness": hub, "n_events": len(g)}
         for t in TASKS:
             row[f"top3_{t}"] = float(((g[f"rank_{t}"] >= 1) & (g[f"rank_{t}"] <= 3)).mean())
-        row["median_rank_type"] = float(g["rank_type"].median())
+        row["median_rank_type"] = float(g.loc[g["rank_type"] > 0, "rank_type"].median())
         row["mean_n_top3"] = float(g["n_top3"].mean())
         answered = g[g["nearest"] != ""]
         row["n_uninformative"] = len(g) - len(answered)
