@@ -133,10 +133,10 @@ def training_passes(events_url: str, archive_url: str, models_dir: str,
     chosen = events.iloc[keep].reset_index(drop=True)
     moves = mv.iloc[keep].reset_index(drop=True)
     margin_ns = int(round(margin_s * 1e9))
+    n_sensors = len(archive.sensor_ids(archive_url))
     days = tqdm(chosen.groupby("day").groups.items(), desc="calibration days", unit="day")
     for day, rows in days:
         t, s, xyz = archive.read_day(archive_url, day)
-        n_sensors = len(archive.sensor_ids(archive_url))
         dev, _ = detect.day_deviation(t, s, xyz, n_sensors)
         for i in rows:
             t0 = int(chosen["t_start"][i]) - margin_ns
