@@ -36,7 +36,7 @@ from tqdm import tqdm
 from cavebank.classify.dataset import read_labels
 from cavebank.forward.simulate import Motion, SensorModel, unit_signal
 from cavebank.inverse import detect, eventstore
-from cavebank.inverse.evaluation import assign
+from cavebank.inverse.evaluation import single_aircraft
 from cavebank.scene.field import Layout
 from cavebank.scene.objects import ObjectType
 from cavebank.world import archive
@@ -107,16 +107,7 @@ def training_passes(events_url: str, archive_url: str, models_dir: str,
     events = eventstore.read_events(events_url)
     events = events[events["event_id"].isin(train)].reset_index(drop=True)
     log = archive.read_movements(archive_url)
-    a = assign(events, log)
-    reason = np.full(len(events), "", dtype=object)
-    reason[(a["movement"] < 0).to_numpy()] = "overlaps no movement"
-    reason[(a["n_overlapping"] > 1).to_numpy()] = "overlaps more than one movement"
-    row = np.clip(a["movement"].to_numpy(), 0, None)
-    mv = log.iloc[row].reset_index(drop=True)
-    ok = reason == ""
-    reason[ok & (mv["kind"] != "aircraft").to_numpy()] = "not an aircraft"
-    ok = reason == ""
-    reason[ok & ~mv["object"].isin(types).to_numpy()] = "type not in the hypothesis space"
+    mv, reason = single_aircraft(events, log, types)
     ok = np.flatnonzero(reason == "")
     rng = np.random.default_rng(seed)
     picked = []

@@ -49,6 +49,29 @@ def assign(events: pd.DataFrame, log: pd.DataFrame, slack_s: float = 2.0) -> pd.
     return pd.DataFrame({"movement": best, "n_overlapping": count}, index=events.index)
 
 
+def single_aircraft(events: pd.DataFrame, log: pd.DataFrame, types: set[str] | None = None
+                    ) -> tuple[pd.DataFrame, np.ndarray]:
+    """The movement of each event that overlaps exactly one movement of an aircraft (of
+    ``types``, if given): labelled events whose object is known, one per event.
+
+    Returns
+    -------
+    movements : the log row of each event's movement (its nearest row where there is none)
+    reason : per event, '' where it qualifies, else why not
+    """
+    a = assign(events, log)
+    reason = np.full(len(events), "", dtype=object)
+    reason[(a["movement"] < 0).to_numpy()] = "overlaps no movement"
+    reason[(a["n_overlapping"] > 1).to_numpy()] = "overlaps more than one movement"
+    mv = log.iloc[np.clip(a["movement"].to_numpy(), 0, None)].reset_index(drop=True) \
+        if len(log) else log.reindex(range(len(events))).reset_index(drop=True)
+    reason[(reason == "") & (mv["kind"] != "aircraft").to_numpy()] = "not an aircraft"
+    if types is not None:
+        reason[(reason == "") & ~mv["object"].isin(types).to_numpy()] = \
+            "type not in the hypothesis space"
+    return mv, reason
+
+
 def _overlapped(log: pd.DataFrame, events: pd.DataFrame, slack_s: float = 2.0) -> np.ndarray:
     """Whether each movement overlaps some event."""
     starts = np.sort(events["t_start"].to_numpy())

@@ -33,7 +33,7 @@ from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
 from cavebank.forward.simulate import Motion, SensorModel, simulate, simulate_deviation
 from cavebank.inverse import detect, eventstore
-from cavebank.inverse.evaluation import assign
+from cavebank.inverse.evaluation import single_aircraft
 from cavebank.levels import thermometer
 from cavebank.match.matching import line_columns, masked
 from cavebank.match.overlap import SCORES, log_deviation, score_many
@@ -58,15 +58,9 @@ def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
         events = events[events["day"] < before].reset_index(drop=True)
     if after is not None:
         events = events[events["day"] >= after].reset_index(drop=True)
-    log = archive.read_movements(archive_url)
-    a = assign(events, log)
-    ok = ((a["movement"] >= 0) & (a["n_overlapping"] == 1)).to_numpy()
-    ev = events[ok].reset_index(drop=True)
-    mv = log.iloc[a["movement"].to_numpy()[ok]].reset_index(drop=True)
-    keep = (mv["kind"] == "aircraft").to_numpy().copy()
-    if types is not None:
-        keep &= mv["object"].isin(types).to_numpy()
-    ev, mv = ev[keep].reset_index(drop=True), mv[keep].reset_index(drop=True)
+    moves, reason = single_aircraft(events, archive.read_movements(archive_url), types)
+    keep = reason == ""
+    ev, mv = events[keep].reset_index(drop=True), moves[keep].reset_index(drop=True)
     pick = np.sort(np.random.default_rng(seed).choice(len(ev), min(n, len(ev)), replace=False))
     return ev.iloc[pick].reset_index(drop=True), mv.iloc[pick].reset_index(drop=True)
 
