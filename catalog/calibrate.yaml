@@ -8,3 +8,10 @@ row_step: 2              # every second row of 0.1 s: the field changes over met
 max_cells: 600000        # cells of the laws' least squares (a seeded sample)
 scale_nT: 40.0           # residuals on ln(1 + |s| / 40 nT): the sensors' deadband
 gear_height_m: {min: 0.2, max: 1.2}   # the profile's search interval, m
+# The Earth field's direction the fit starts from (the vector field model of
+# cavebank.forward.simulate) where the prior geometry names none: inclination below the
+# horizontal, declination of its horizontal part from the site's guiding line, degrees.
+# 66 deg is the inclination at 50 deg N in central Europe (IGRF-13, NOAA NCEI's magnetic
+# field calculator); the declination from the guiding line depends on how the apron lies,
+# so the fit starts from 0 and takes it from the recordings.
+earth_field: {inclination_deg: 66.0, declination_deg: 0.0}

@@ -138,9 +138,18 @@ class Reduction(Schema):
     angle_tolerance_deg: NonNegative
 
 
+class Rerank(Schema):
+    """A second score (:mod:`cavebank.match.overlap`) over the ``candidates`` hypotheses of
+    each bank block that sdist puts nearest an event."""
+
+    score: Literal["tanimoto", "dice", "signal"]
+    candidates: Count
+
+
 class MatchSettings(Schema):
     """``catalog/match.yaml``: H_red, the sdist kernel, the bus lines it counts, partial
-    matching, how many hypotheses are kept, and the work units."""
+    matching, how many hypotheses are kept, the work units, and a second score that
+    re-ranks sdist's nearest (null: sdist alone, the paper's)."""
 
     reduction: Reduction
     kernel: Literal["runs", "bits", "torch"]
@@ -149,6 +158,7 @@ class MatchSettings(Schema):
     top_k: Count
     days_per_batch: Count
     bank_block_chunks: Count
+    rerank: Rerank | None = None
 
 
 # --- hypothesis spaces (catalog/spaces/*.yaml) -----------------------------------------
@@ -290,12 +300,22 @@ class HeightBounds(Schema):
         return self
 
 
+class EarthField(Schema):
+    """The direction of the Earth's field at a site: ``inclination_deg`` below the
+    horizontal, ``declination_deg`` of its horizontal part counter-clockwise from the
+    guiding line."""
+
+    inclination_deg: Annotated[float, Field(ge=-90, le=90)]
+    declination_deg: Annotated[float, Field(ge=-180, le=180)]
+
+
 class CalibrationSettings(Schema):
     """``catalog/calibrate.yaml``: which training events a calibration reads
     (``max_per_type`` of each type, ``max_events`` in all, by ``seed``), the quiet
     ``margin_s`` recorded on each side (s), every ``row_step``-th row, at most
     ``max_cells`` cells for the laws' least squares, the residuals' log-deviation
-    ``scale_nT`` (nT) and the ``gear_height_m`` interval the profile searches (m)."""
+    ``scale_nT`` (nT), the ``gear_height_m`` interval the profile searches (m), and the
+    ``earth_field`` the fit starts from where the prior geometry names none."""
 
     max_per_type: Count
     max_events: Count
@@ -305,6 +325,7 @@ class CalibrationSettings(Schema):
     max_cells: Count
     scale_nT: Positive
     gear_height_m: HeightBounds
+    earth_field: EarthField
 
 
 # --- worlds (catalog/worlds/*.yaml) ----------------------------------------------------

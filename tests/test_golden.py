@@ -48,13 +48,15 @@ import cavebank.identify
 import cavebank.inverse
 import cavebank.match
 import cavebank.world
+from cavebank import codes
 from cavebank.bits import pack
 from cavebank.classify.dataset import EventInputs
 from cavebank.classify.estimators import BoostClassifier, ForestClassifier, TransformerClassifier
 from cavebank.forward.bank import plan_bank, simulate_chunk
 from cavebank.forward.hypotheses import load_space
 from cavebank.identify import combination, evidence
-from cavebank.inverse.events import detect_events, event_rows, features, motion_of, tokens
+from cavebank.inverse.events import (detect_events, event_levels, event_rows, features,
+                                     motion_of, tokens)
 from cavebank.match.ranking import rank_event
 from cavebank.match.sdist import sdist_many
 from cavebank.scene.field import load_layout
@@ -111,9 +113,11 @@ def outputs() -> dict[str, str]:
     plan = plan_bank(load_space(CATALOG / "spaces" / "demo.yaml", calibrated), calibrated,
                      geometry_yaml=fixed_geometry)
     chunks = [simulate_chunk(plan, c) for c in range(plan.n_chunks)]
-    bits = np.concatenate([b for b, _ in chunks])
-    n_rows = np.concatenate([n for _, n in chunks])
-    out["forward"] = digest(bits, n_rows.astype(np.int64), plan.fingerprint_parts["space"])
+    bits = np.concatenate([b for b, _, _ in chunks])
+    n_rows = np.concatenate([n for _, n, _ in chunks])
+    coded = np.concatenate([c for _, _, c in chunks])
+    out["forward"] = digest(bits, n_rows.astype(np.int64), coded,
+                            plan.fingerprint_parts["space"])
 
     o = np.lexsort((readings.sensor, readings.time))
     t, s, xyz = readings.time[o], readings.sensor[o], readings.xyz[o]
@@ -127,7 +131,10 @@ def outputs() -> dict[str, str]:
     toks = [tokens(e, t, s, xyz, found.baseline, found.deviation, layout,
                    cfg.sequence.max_tokens) for e in found.events]
     assert len(mats) >= 6, "the fixed day has too few events to say anything"
-    out["inverse"] = digest(*(pack(b, 16) for b in mats), motion, feats, *toks)
+    levels = [codes.encode(event_levels(e, t, s, found.deviation, layout.n_sensors,
+                                        cfg.detection.dt_s), b)
+              for b, e in zip(mats, found.events, strict=True)]
+    out["inverse"] = digest(*(pack(b, 16) for b in mats), motion, feats, *toks, *levels)
 
     sims = [np.unpackbits(b[:n], axis=1, count=layout.n_sensors, bitorder="little")
             .astype(bool) for b, n in zip(bits, n_rows, strict=True)]

@@ -11,4 +11,4 @@ a test checks.
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the
 # output changes for the same input
-VERSION = 2
+VERSION = 3

@@ -1,16 +1,19 @@
-"""The fit: the forward model's moment laws, gear height and per-type factors, on the
-recorded signals of the passes (:mod:`cavebank.calibrate.passes`).
+"""The fit: the forward model's moment laws, Earth-field direction, gear height and
+per-type factors, on the recorded signals of the passes (:mod:`cavebank.calibrate.passes`).
 
-The forward model's field of a type t at a cell (sensor, time step) is linear in its
-parts' moments (:mod:`cavebank.forward.simulate`):
+The forward model's field (its vector model, :mod:`cavebank.forward.simulate`) of a type
+t at a cell (sensor, time step) is linear in its parts' moments and in the direction b of
+the Earth's field that magnetises them; the deviation a sensor reports is its magnitude:
 
-    s = W_t (G_main + n G_nose) + E_t G_engine                                   (nT)
+    v = W_t (G_main b + n G_nose b) + E_t G_engine b,      s = |v|              (nT)
     W_t = c_w (L_t / L_ref)^a_w          one main wheel, L_t its load (kg)
     E_t = c_e[class] (D_t / 2 m)^a_e     one engine, D_t its nacelle diameter (m)
+    b = (cos I cos D, cos I sin D, -sin I)
 
-with G the unit signals of the pass at the gear height h. The parameters are c_w (the
-scale: nT per unit of the reporting model times the wheel's moment), the exponents a_w
-and a_e, the nose share n, one c_e per engine class of the passes, and h. They are fitted
+with G the unit fields of the pass at the gear height h (per axis of b). The parameters
+are c_w (the scale: nT per unit of the reporting model times the wheel's moment), the
+exponents a_w and a_e, the nose share n, one c_e per engine class of the passes, the
+field's inclination I and declination D (from the guiding line), and h. They are fitted
 by robust least squares (soft-L1, scipy's ``least_squares``) on the residuals
 
     r = ln(1 + clip(s, lo, hi) / scale) - ln(1 + s / scale)
@@ -21,13 +24,14 @@ on a deadband. A cell that holds a report made in its row knows the deviation, x
 lo = hi = x. Any other cell holds an older report x and knows only that the deviation
 moved less than the deadband d since (the report is sent on the change of the field
 vector, so its magnitude moved less too): lo = x - d, hi = x + d. Read as exact values,
-the held cells would pull the model toward the lag of the reports. The moments are
-linear in the data only through the logarithms, so the Jacobian is analytic; h enters
-through the unit signals and is profiled (a bounded scalar search of the least-squares
-cost, each step re-simulating the unit signals).
+the held cells would pull the model toward the lag of the reports. The Jacobian is
+analytic (d|v| = v . dv / |v|); h enters through the unit fields and is profiled (a
+bounded scalar search of the least-squares cost, each step re-simulating them).
 
 Per type, the log-factor b that best scales each of its passes (Gauss-Newton on the same
-residuals) is averaged and shrunk toward the law (b = 0) by empirical Bayes: with the
+residuals) is averaged and shrunk toward the law (b = 0) by empirical Bayes (below); the
+laws are then fitted again with each pass's type factor held, and the factors again under
+them (one backfitting step), so that types far off the law do not bend it. Shrinkage: with the
 within-type variance sigma^2 of the passes' b and the between-type variance tau^2 of the
 types' means beyond their noise, a type of n_t passes keeps
 tau^2 / (tau^2 + sigma^2 / n_t) of its mean (a normal-normal model, James and Stein's
@@ -38,14 +42,16 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import yaml
 from scipy.optimize import least_squares, minimize_scalar
 from tqdm import tqdm
 
 from cavebank.calibrate.passes import PART_CLASSES, UNIT_MAGNETICS, Pass, align, aligned, unit_bases
-from cavebank.forward.simulate import SensorModel, unit_signal
+from cavebank.forward.simulate import SensorModel, field_direction, unit_signal
 from cavebank.scene.field import Layout
 from cavebank.scene.objects import ObjectType, load_objects
 
@@ -59,7 +65,8 @@ class Signals:
     low, high : (N,) the interval the recorded deviation lies in, nT (float32): the
         report where the cell holds one made in its row, else the held value within the
         deadband
-    bases : (3, N) unit signals (main, nose, engine), nT per unit moment (float32)
+    bases : (3, 3, 3, N) unit fields, nT per unit moment (float32): part class (main,
+        nose, engine), field-frame axis of the moment, component
     passes : (N,) the pass of each cell (index into the pass list)
     load_ratio, diameter_ratio : per pass, L_t / L_ref and D_t / 2 m
     engine_class : per pass, index into ``classes``
@@ -78,13 +85,27 @@ class Signals:
 
 @dataclass(frozen=True)
 class Selection:
-    """Per pass: the shift that aligns it (rows) and the sensors and rows it
-    contributes (fixed once, under the prior, so that every step of the fit reads the
-    same cells)."""
+    """Per pass: the shift that aligns it (rows: recorded row r faces step
+    ``first[i]`` + r - shift of the simulation) and the sensors and rows it contributes
+    (fixed once, under the prior, so that every step of the fit reads the same cells)."""
 
+    first: np.ndarray
     shifts: np.ndarray
     sensors: list[np.ndarray]
     rows: list[np.ndarray]
+
+
+# the fit evaluates each part as far as a part of this many times the prior's moment
+# reaches (cavebank.forward.simulate.reach): the fitted moments are not known beforehand,
+# and the bases must not cut off a field the recordings hold
+REACH_MARGIN = 4.0
+
+
+def _reach_objects(geometry_yaml) -> dict[str, ObjectType]:
+    prior = yaml.safe_load(Path(geometry_yaml).read_text())["magnetics"]
+    return load_objects(geometry_yaml=geometry_yaml, magnetics={
+        "moment_per_wheel": REACH_MARGIN * prior["moment_per_wheel"],
+        "engine_moment_2m": {k: REACH_MARGIN * v for k, v in prior["engine_moment_2m"].items()}})
 
 
 def _unit_objects(geometry_yaml, gear_height_m: float) -> dict[str, ObjectType]:
@@ -100,9 +121,10 @@ def select(passes: list[Pass], prior: dict[str, ObjectType], layout: Layout,
            row_step: int) -> Selection:
     """Align every pass to the prior forward model and choose its cells: the sensors
     whose recorded or prior deviation exceeds the deadband, every ``row_step``-th row."""
-    shifts, sensors, rows = [], [], []
+    first, shifts, sensors, rows = [], [], [], []
     for p in tqdm(passes, desc="aligning passes", unit="pass"):
-        _, sig = unit_signal(prior[p.type], layout, p.motion, model)
+        k_lo, sig = unit_signal(prior[p.type], layout, p.motion, model)
+        first.append(k_lo)
         pred = nT_per_unit * sig
         o = align(p.recorded, pred, scale_nT)
         on = aligned(pred, p.recorded.shape[0], o)
@@ -110,7 +132,8 @@ def select(passes: list[Pass], prior: dict[str, ObjectType], layout: Layout,
         sensors.append(np.flatnonzero((p.recorded.max(axis=0, initial=0) > deadband_nT)
                                       | (on.max(axis=0, initial=0) > deadband_nT)))
         rows.append(np.arange(0, p.recorded.shape[0], row_step))
-    return Selection(np.array(shifts, dtype=np.int64), sensors, rows)
+    return Selection(np.array(first, dtype=np.int64), np.array(shifts, dtype=np.int64),
+                     sensors, rows)
 
 
 def signals(passes: list[Pass], selection: Selection, geometry_yaml, layout: Layout,
@@ -119,18 +142,25 @@ def signals(passes: list[Pass], selection: Selection, geometry_yaml, layout: Lay
     """The selected cells' recorded deviation intervals and unit signals at gear height
     ``gear_height_m`` (m)."""
     unit = _unit_objects(geometry_yaml, gear_height_m)
+    far = _reach_objects(geometry_yaml)
     at_h = dataclasses.replace(model, gear_height=gear_height_m)
-    low, high, bases, which = [], [], [], []
+    sizes = [len(r) * len(j) for r, j in zip(selection.rows, selection.sensors, strict=True)]
+    ends = np.cumsum([0, *sizes])
+    bases = np.zeros((len(PART_CLASSES), 3, 3, int(ends[-1])), np.float32)  # filled in place
+    low, high, which = [], [], []
     load, diam, eclass = [], [], []
     for i, p in enumerate(passes):
         obj = unit[p.type]
-        _, b = unit_bases(obj, layout, p.motion, at_h, nT_per_unit)
-        on = aligned(np.moveaxis(b, 0, -1), p.recorded.shape[0], int(selection.shifts[i]))
+        k_lo, b = unit_bases(obj, layout, p.motion, at_h, nT_per_unit, far[p.type])
+        shift = int(selection.shifts[i]) + k_lo - int(selection.first[i])   # b's first step
+        on = aligned(np.moveaxis(b, (0, 1), (-3, -2)), p.recorded.shape[0],
+                     shift)                                    # (rows, sensors, 3, 3, 3)
         r, j = np.meshgrid(selection.rows[i], selection.sensors[i], indexing="ij")
         x, exact = p.recorded[r, j].ravel(), p.reported[r, j].ravel()
-        low.append(np.where(exact, x, np.maximum(x - deadband_nT, 0.0)))
-        high.append(np.where(exact, x, x + deadband_nT))
-        bases.append(on[r, j].reshape(-1, len(PART_CLASSES)).T)
+        low.append(np.where(exact, x, np.maximum(x - deadband_nT, 0.0)).astype(np.float32))
+        high.append(np.where(exact, x, x + deadband_nT).astype(np.float32))
+        bases[..., ends[i]:ends[i + 1]] = np.moveaxis(
+            on[r, j].reshape(r.size, len(PART_CLASSES), 3, 3), 0, -1)
         which.append(np.full(r.size, i, dtype=np.int64))
         wheels = sum(q.moment for q in obj.parts if q.name.startswith(("main_gear", "body_gear")))
         rec = obj.record
@@ -138,9 +168,7 @@ def signals(passes: list[Pass], selection: Selection, geometry_yaml, layout: Lay
         diam.append(float(rec["nacelle_diameter_m"]) / 2.0)
         eclass.append(str(rec.get("engine_class", "")).strip())
     classes = tuple(sorted(set(eclass)))
-    return Signals(np.concatenate(low).astype(np.float32),
-                   np.concatenate(high).astype(np.float32),
-                   np.concatenate(bases, axis=1).astype(np.float32), np.concatenate(which),
+    return Signals(np.concatenate(low), np.concatenate(high), bases, np.concatenate(which),
                    np.array(load), np.array(diam),
                    np.array([classes.index(c) for c in eclass], dtype=np.int64), classes)
 
@@ -158,6 +186,8 @@ class Laws:
     engine_moment_2m : c_e per engine class, for a 2 m nacelle
     engine_diameter_exponent : a_e
     gear_height_m : h, m
+    earth_field : (I, D), the field's inclination below the horizontal and the
+        declination of its horizontal part from the guiding line, degrees
     """
 
     moment_per_wheel: float
@@ -166,6 +196,7 @@ class Laws:
     engine_moment_2m: dict[str, float]
     engine_diameter_exponent: float
     gear_height_m: float
+    earth_field: tuple[float, float]
 
     def magnetics(self) -> dict:
         """The geometry's ``magnetics`` values these laws replace."""
@@ -174,56 +205,92 @@ class Laws:
                 "nose_moment_per_wheel": self.nose_moment_per_wheel,
                 "engine_moment_2m": dict(self.engine_moment_2m),
                 "engine_diameter_exponent": self.engine_diameter_exponent,
-                "gear_height_m": self.gear_height_m}
+                "gear_height_m": self.gear_height_m,
+                "earth_field": {"inclination_deg": self.earth_field[0],
+                                "declination_deg": self.earth_field[1]}}
 
 
-def _theta0(prior: dict, s: Signals) -> np.ndarray:
-    """theta of the prior magnetics (an engine class the prior lacks starts at 10)."""
+def _theta0(prior: dict, s: Signals, field: tuple[float, float]) -> np.ndarray:
+    """theta of the prior magnetics and Earth field (degrees); an engine class the prior
+    lacks starts at 10."""
     return np.array([np.log(prior["moment_per_wheel"]), prior["wheel_load_exponent"],
                      np.log(prior["nose_moment_per_wheel"]), prior["engine_diameter_exponent"],
+                     np.radians(field[0]), np.radians(field[1]),
                      *[np.log(prior["engine_moment_2m"].get(c, 10.0)) for c in s.classes]])
 
 
-def predicted(theta: np.ndarray, s: Signals, load_ratio: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The model's deviation per cell (nT) and its parts: W and E per cell."""
+N_LAW = 6   # theta's entries before the engine classes' ln c_e
+
+
+def _direction(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """b and its derivatives by I and D (theta[4], theta[5], radians)."""
+    i, d = theta[4], theta[5]
+    b = field_direction(np.degrees(i), np.degrees(d))
+    db_di = np.array([-np.sin(i) * np.cos(d), -np.sin(i) * np.sin(d), -np.cos(i)])
+    db_dd = np.array([-np.cos(i) * np.sin(d), np.cos(i) * np.cos(d), 0.0])
+    return b, db_di, db_dd
+
+
+def _field(theta: np.ndarray, s: Signals, load_ratio: np.ndarray, b: np.ndarray,
+           scale: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """The field v (3, N) for moments along b, and its wheel and engine parts; ``scale``:
+    a factor per pass on every moment."""
+    g = np.einsum("j,kjcn->kcn", b.astype(s.bases.dtype), s.bases)  # (class, component, N)
     w = np.exp(theta[0]) * load_ratio ** theta[1]
-    e = np.exp(theta[4 + s.engine_class]) * s.diameter_ratio ** theta[3]
+    e = np.exp(theta[N_LAW + s.engine_class]) * s.diameter_ratio ** theta[3]
+    if scale is not None:
+        w, e = w * scale, e * scale
     wc, ec = w[s.passes], e[s.passes]
     nose = np.exp(theta[2])
-    pred = wc * (s.bases[0] + nose * s.bases[1]) + ec * s.bases[2]
-    return pred, wc, ec, nose
+    wheel = wc * (g[0] + nose * g[1])
+    engine = ec * g[2]
+    return wheel + engine, wheel, engine, wc * nose * g[1]
 
 
-def fit_laws(s: Signals, prior: dict, scale_nT: float, max_cells: int, seed: int,
-             ) -> tuple[np.ndarray, float]:
-    """The law parameters theta = [ln c_w, a_w, ln n, a_e, ln c_e...] that minimise the
-    robust cost over (at most ``max_cells`` of) the cells, and that cost."""
+def predicted(theta: np.ndarray, s: Signals, load_ratio: np.ndarray,
+              scale: np.ndarray | None = None) -> np.ndarray:
+    """The model's deviation |v| per cell (nT); ``scale``: a factor per pass."""
+    v, *_ = _field(theta, s, load_ratio, _direction(theta)[0], scale)
+    return np.sqrt(np.sum(v * v, axis=0))
+
+
+def fit_laws(s: Signals, prior: dict, field: tuple[float, float], scale_nT: float,
+             max_cells: int, seed: int, scale: np.ndarray | None = None,
+             start: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """The law parameters theta = [ln c_w, a_w, ln n, a_e, I, D, ln c_e...] (I, D in
+    radians) that minimise the robust cost over (at most ``max_cells`` of) the cells,
+    starting from ``start`` or the prior and the Earth field ``field`` (degrees), and
+    that cost; ``scale``: a fixed factor per pass on its moments (its type's)."""
     load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
     pick = np.arange(s.low.size)
     if pick.size > max_cells:
         pick = np.sort(np.random.default_rng(seed).choice(pick.size, max_cells, replace=False))
     sub = Signals(s.low[pick].astype(np.float64), s.high[pick].astype(np.float64),
-                  s.bases[:, pick].astype(np.float64), s.passes[pick], s.load_ratio,
+                  s.bases[..., pick].astype(np.float64), s.passes[pick], s.load_ratio,
                   s.diameter_ratio, s.engine_class, s.classes)
     ln_load = np.log(load_ratio)[sub.passes]
     ln_diam = np.log(s.diameter_ratio)[sub.passes]
 
     def residual(theta):
-        pred, *_ = predicted(theta, sub, load_ratio)
-        return censored(pred, sub, scale_nT)
+        return censored(predicted(theta, sub, load_ratio, scale), sub, scale_nT)
 
     def jacobian(theta):
-        pred, wc, ec, nose = predicted(theta, sub, load_ratio)
+        b, db_di, db_dd = _direction(theta)
+        v, wheel, engine, nose_part = _field(theta, sub, load_ratio, b, scale)
+        pred = np.sqrt(np.sum(v * v, axis=0))
         outside = (pred < sub.low) | (pred > sub.high)
-        g = np.where(outside, -1.0 / (scale_nT + pred), 0.0)     # d residual / d pred
-        wheel = wc * (sub.bases[0] + nose * sub.bases[1])
-        engine = ec * sub.bases[2]
-        cols = [g * wheel, g * wheel * ln_load, g * wc * nose * sub.bases[1],
-                g * engine * ln_diam]
-        cols += [g * engine * (sub.engine_class[sub.passes] == k) for k in range(len(s.classes))]
+        g = np.where(outside, -1.0 / (scale_nT + pred), 0.0) / np.maximum(pred, 1e-9)
+
+        def d(dv):                                   # d residual from d v
+            return g * np.sum(v * dv, axis=0)
+
+        cols = [d(wheel), d(wheel * ln_load), d(nose_part), d(engine * ln_diam),
+                d(_field(theta, sub, load_ratio, db_di, scale)[0]),
+                d(_field(theta, sub, load_ratio, db_dd, scale)[0])]
+        cols += [d(engine * (sub.engine_class[sub.passes] == k)) for k in range(len(s.classes))]
         return np.stack(cols, axis=1)
 
-    theta0 = _theta0(prior, s)
+    theta0 = _theta0(prior, s, field) if start is None else start
     fit = least_squares(residual, theta0, jac=jacobian, loss="soft_l1", f_scale=0.3,
                         x_scale="jac", max_nfev=200)
     return fit.x, float(fit.cost)
@@ -240,7 +307,7 @@ def pass_scales(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float,
     """Each pass's log-factor b (Gauss-Newton on its cells' censored residuals, within
     +-3; a pass the model already explains everywhere keeps 0)."""
     load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
-    pred, *_ = predicted(theta, s, load_ratio)
+    pred = predicted(theta, s, load_ratio)
     b = np.zeros(s.load_ratio.size)
     for _ in range(iterations):
         q = np.exp(b)[s.passes] * pred
@@ -300,10 +367,12 @@ class Fit:
 
 
 def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: SensorModel,
-                     prior: dict, scale_nT: float, row_step: int, max_cells: int,
-                     gear_height_bounds: tuple[float, float], seed: int) -> Fit:
+                     prior: dict, earth_field: tuple[float, float], scale_nT: float,
+                     row_step: int, max_cells: int, gear_height_bounds: tuple[float, float],
+                     seed: int) -> Fit:
     """Fit the laws (the gear height profiled within ``gear_height_bounds``, m) and the
-    per-type factors on the passes.
+    per-type factors on the passes, in the vector model: from the sensor model's Earth
+    field, or ``earth_field`` (inclination, declination, degrees) where it has none.
 
     Raises
     ------
@@ -315,6 +384,8 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
     if model.reporting is None:
         raise ValueError("calibration needs a sensor model with a reporting section (nT)")
     a, deadband = model.reporting.nT_per_unit, model.reporting.deadband_nT
+    field = model.earth_field or tuple(earth_field)
+    model = dataclasses.replace(model, earth_field=field)
     prior_objects = load_objects(geometry_yaml=geometry_yaml)
     selection = select(passes, prior_objects, layout, model, a, scale_nT, deadband, row_step)
     profile: dict[float, tuple[float, np.ndarray]] = {}    # the cells are not kept
@@ -322,7 +393,7 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
 
     def cost(h: float) -> float:
         s = signals(passes, selection, geometry_yaml, layout, model, a, h, deadband)
-        theta, c = fit_laws(s, prior, scale_nT, max_cells, seed)
+        theta, c = fit_laws(s, prior, field, scale_nT, max_cells, seed)
         profile[h] = (c, theta)
         bar.set_postfix(h_m=f"{h:.3f}", cost=f"{c:.1f}")
         bar.update()
@@ -334,31 +405,48 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
     h = float(best.x) if float(best.x) in profile else min(profile, key=lambda k: profile[k][0])
     c, theta = profile[h]
     s = signals(passes, selection, geometry_yaml, layout, model, a, h, deadband)
-    b = pass_scales(theta, s, prior, scale_nT)
-    factors = type_factors([p.type for p in passes], b)
+    types = [p.type for p in passes]
+    factors = type_factors(types, pass_scales(theta, s, prior, scale_nT))
+    # backfitting: the laws again with each pass's type factor held, then the factors
+    # again under those laws, so that types far off the law do not bend it
+    theta, _ = fit_laws(s, prior, field, scale_nT, max_cells, seed,
+                        _per_pass(factors, types), theta)
+    factors = type_factors(types, pass_scales(theta, s, prior, scale_nT))
     laws = Laws(float(np.exp(theta[0])), float(theta[1]), float(np.exp(theta[2])),
                 {**{k: float(v) * float(np.exp(theta[0])) / prior["moment_per_wheel"]
                     for k, v in prior["engine_moment_2m"].items()},
-                 **{k: float(np.exp(theta[4 + i])) for i, k in enumerate(s.classes)}},
-                float(theta[3]), h)
-    rms = _rms(passes, selection, geometry_yaml, layout, model, prior, s, theta, factors,
-               scale_nT)
+                 **{k: float(np.exp(theta[N_LAW + i])) for i, k in enumerate(s.classes)}},
+                float(theta[3]), h, _degrees(theta))
+    rms = _rms(passes, selection, geometry_yaml, layout, model, prior, field, s, theta,
+               factors, scale_nT)
     return Fit(laws, factors, rms, sorted((k, v[0]) for k, v in profile.items()),
                int(s.low.size), (lo, hi))
 
 
-def _rms(passes, selection, geometry_yaml, layout, model, prior, s, theta, factors,
-         scale_nT) -> dict[str, float]:
-    """Root mean square censored log-residual of every cell: at the prior, the laws,
-    and with the type factors."""
-    load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
-    law, *_ = predicted(theta, s, load_ratio)
+def _per_pass(factors: pd.DataFrame, types: list[str]) -> np.ndarray:
+    """Each pass's type factor (1 for a type without one)."""
     f = factors.set_index("type")["factor"]
-    per_pass = np.array([f.get(p.type, 1.0) for p in passes])
+    return np.array([float(f.get(t, 1.0)) for t in types])
+
+
+def _degrees(theta: np.ndarray) -> tuple[float, float]:
+    """(I, D) of theta in degrees, I in [-90, 90] and D in (-180, 180]."""
+    b = field_direction(np.degrees(theta[4]), np.degrees(theta[5]))
+    return (float(np.degrees(np.arcsin(-b[2]))),
+            float(np.degrees(np.arctan2(b[1], b[0]))))
+
+
+def _rms(passes, selection, geometry_yaml, layout, model, prior, field, s, theta, factors,
+         scale_nT) -> dict[str, float]:
+    """Root mean square censored log-residual of every cell: at the prior moments and
+    Earth field, the laws, and with the type factors."""
+    load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
+    law = predicted(theta, s, load_ratio)
+    per_pass = _per_pass(factors, [p.type for p in passes])
     at_prior = signals(passes, selection, geometry_yaml, layout, model,
                        model.reporting.nT_per_unit, prior["gear_height_m"],
                        model.reporting.deadband_nT)
-    prior_pred, *_ = predicted(_theta0(prior, at_prior), at_prior, load_ratio)
+    prior_pred = predicted(_theta0(prior, at_prior, field), at_prior, load_ratio)
 
     def rms(pred, cells):
         return float(np.sqrt(np.mean(censored(pred, cells, scale_nT) ** 2)))

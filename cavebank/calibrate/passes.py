@@ -12,10 +12,12 @@ report made in that row (``reported``): a sensor reports when its reading moved 
 than the deadband from its last report, so between reports its true deviation lies
 within the deadband of the held one, and only at a report is it the held value.
 
-The forward model's signal is linear in the parts' moments, so for each pass the fit
-needs only three unit signals (:func:`unit_bases`): the main and body gears with a moment
-of one per wheel, the nose gear with one per wheel, and the engines with one each
-(:data:`UNIT_MAGNETICS`), in nT (times the reporting model's ``nT_per_unit``). The
+The forward model's field (its vector model, :mod:`cavebank.forward.simulate`) is linear
+in the parts' moments and in the Earth field's direction, so for each pass the fit needs
+only nine unit fields (:func:`unit_bases`): the main and body gears with a moment of one
+per wheel, the nose gear with one per wheel, and the engines with one each
+(:data:`UNIT_MAGNETICS`), each magnetised along the three axes of the field frame, in nT
+(times the reporting model's ``nT_per_unit``). The
 recorded rows and the simulated steps are aligned once, by the largest cross-correlation
 of their log-deviations under the prior moments (:func:`align`).
 
@@ -34,7 +36,7 @@ from scipy.signal import fftconvolve
 from tqdm import tqdm
 
 from cavebank.classify.dataset import read_labels
-from cavebank.forward.simulate import Motion, SensorModel, unit_signal
+from cavebank.forward.simulate import Motion, SensorModel, unit_field
 from cavebank.inverse import detect, eventstore
 from cavebank.inverse.evaluation import single_aircraft
 from cavebank.scene.field import Layout
@@ -162,22 +164,29 @@ def report_cells(t0_ns: int, time_ns: np.ndarray, sensor: np.ndarray, shape: tup
 
 
 def unit_bases(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
-               nT_per_unit: float) -> tuple[int, np.ndarray]:
-    """The unit signals of ``obj`` (built with :data:`UNIT_MAGNETICS`) per part class.
+               nT_per_unit: float, reach_from: ObjectType) -> tuple[int, np.ndarray]:
+    """The unit fields of ``obj`` (built with :data:`UNIT_MAGNETICS`) per part class and
+    per axis of the Earth field's direction (the vector model,
+    :func:`cavebank.forward.simulate.unit_field`), each part evaluated as far as the
+    same part of ``reach_from`` (the prior's object) reaches.
 
     Returns
     -------
     k_lo : the first time step of the object's window
-    bases : float (3, n_steps, n_sensors), nT per unit moment: main, nose, engine
+    bases : float (3, 3, n_steps, n_sensors, 3), nT per unit moment: part class (main,
+        nose, engine), field-frame axis of the moment, time step, sensor, component
     """
-    k_lo, whole = unit_signal(obj, layout, motion, model)
+    k_lo, whole = unit_field(obj, layout, motion, model, reach_from)
     out = np.zeros((len(PART_CLASSES), *whole.shape))
     for c, name in enumerate(PART_CLASSES):
-        parts = tuple(p for p in obj.parts if part_class(p.name) == name)
-        if not parts:
+        mine = [i for i, p in enumerate(obj.parts) if part_class(p.name) == name]
+        if not mine:
             continue
-        k, sig = unit_signal(dataclasses.replace(obj, parts=parts), layout, motion, model)
-        out[c, k - k_lo:k - k_lo + sig.shape[0]] = sig
+        k, f = unit_field(dataclasses.replace(obj, parts=tuple(obj.parts[i] for i in mine)),
+                          layout, motion, model,
+                          dataclasses.replace(reach_from,
+                                              parts=tuple(reach_from.parts[i] for i in mine)))
+        out[c, :, k - k_lo:k - k_lo + f.shape[1]] = f
     return k_lo, nT_per_unit * out
 
 

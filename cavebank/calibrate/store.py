@@ -160,8 +160,9 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
         raise ValueError(f"{events_url}: the training split has no labelled aircraft events "
                          f"of the space's types to calibrate on ({len(rejected)} rejected)")
     prior = yaml.safe_load(geometry_yaml.read_text())
+    field = settings.earth_field
     fit = calibrate_passes(passes, geometry_yaml, layout, model, prior["magnetics"],
-                           settings.scale_nT, settings.row_step, settings.max_cells,
+                           (field.inclination_deg, field.declination_deg), settings.scale_nT, settings.row_step, settings.max_cells,
                            (settings.gear_height_m.min, settings.gear_height_m.max),
                            settings.seed)
     meta = {"format": FORMAT, "fingerprint": fp, "fingerprint_scheme": versioning.SCHEME,
@@ -173,6 +174,7 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
                     "n_cells": fit.n_cells, "rms_log_residual": fit.rms,
                     "gear_height_profile": fit.profile,
                     "gear_height_at_bound": fit.at_bound,
+                    "earth_field_deg": list(fit.laws.earth_field),
                     "motion_source": pd.Series([p.motion_source for p in passes])
                     .value_counts().to_dict(),
                     "type_factor_variance": dict(fit.factors.attrs)}}

@@ -60,9 +60,32 @@ class LabelledEvents:
     fingerprint: str
 
     def split(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Index arrays of the training, validation and test events."""
+        """Index arrays of the training events, the validation events the classifiers'
+        own choices read (the earlier half of the validation days,
+        :func:`validation_halves`) and the test events."""
         s = self.labels["split"].to_numpy()
-        return tuple(np.flatnonzero(s == name) for name in SPLITS)
+        choices, _ = validation_halves(self.labels)
+        return (np.flatnonzero(s == "train"), np.flatnonzero(choices),
+                np.flatnonzero(s == "test"))
+
+
+def validation_halves(labels: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """The validation events of the earlier half of the validation days and of the later
+    half (bool masks over ``labels``; the earlier half has the middle day of an odd
+    number; a validation of one day is halved by event id, i.e. by time). The classifiers
+    choose their search, temperatures and mixture on the first; the combination chooses
+    its weights mu and lambda on the second, which the classifiers' choices never read,
+    so that the matching is not undersold by a classifier tuned on the same events."""
+    val = (labels["split"] == "validation").to_numpy()
+    days = np.array(sorted(set(labels["day"][val])))
+    if len(days) >= 2:
+        first = set(days[:(len(days) + 1) // 2])
+        early = np.array([d in first for d in labels["day"]], dtype=bool)
+    else:
+        ids = labels["event_id"].astype(str).to_numpy()
+        cut = np.sort(ids[val])[(int(val.sum()) + 1) // 2 - 1] if val.any() else ""
+        early = ids <= cut
+    return val & early, val & ~early
 
 
 def temporal_split(days: np.ndarray, train_share: float = 0.6, val_share: float = 0.15

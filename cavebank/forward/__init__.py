@@ -9,4 +9,4 @@ nor :mod:`cavebank.world`.
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the
 # output changes for the same input, and record the new golden digest
-VERSION = 1
+VERSION = 2

@@ -8,8 +8,12 @@ Layout of the store (one group, Zarr v3, readable by ``xarray.open_zarr``):
   Chunked (chunk_size, max_rows, n_bytes): one chunk per task, never shared.
 - coordinates on ``hypothesis``: ``type``, ``arc``, ``cat17``, ``direction``, ``speed``
   (m/s), ``angle`` (degrees), ``offset`` (m), ``n_rows``.
+- ``deviation`` (hypothesis, row, sensor) uint8, only in a bank whose sensor model has a
+  reporting model (nT): the held deviation of each activated cell of B(D_S), coded
+  (:mod:`cavebank.codes`; 0 where not activated), the simulated side of the ``signal``
+  score; chunked like ``bits``.
 - ``sensor`` (sensor) ids with ``sensor_x``, ``sensor_y`` (m) and ``sensor_line``.
-- ``chunk_done`` (bank_chunk) uint8: 1 once a chunk's bits and n_rows are written
+- ``chunk_done`` (bank_chunk) uint8: 1 once a chunk's bits, deviations and n_rows are written
   (written last, so a killed build knows which chunks to redo).
 - Every variable but ``bits`` is a coordinate (the group's ``coordinates`` attribute, as
   xarray reads it); those written once at creation are one chunk each, ``n_rows`` and
@@ -36,13 +40,14 @@ import yaml
 import zarr
 
 import cavebank
-from cavebank import integrity, stores, versioning
+from cavebank import codes, integrity, stores, versioning
 from cavebank.bits import pack, unpack
 from cavebank.errors import CatalogError, RefusedInput
 from cavebank.forward import VERSION
 from cavebank.forward.emulation import ReportingModel
 from cavebank.forward.hypotheses import HypothesisSpace
-from cavebank.forward.simulate import Motion, SensorModel, _pairs, simulate
+from cavebank.forward.simulate import (Motion, SensorModel, _pairs, simulate,
+                                       simulate_with_deviation)
 from cavebank.scene.field import Layout, load_layout
 from cavebank.scene.objects import CATALOG, ObjectType
 from cavebank.settings import inverse_settings
@@ -117,17 +122,22 @@ def sensor_model(space: HypothesisSpace, geometry_yaml: Path = CATALOG / "geomet
                  inverse_yaml: Path = CATALOG / "inverse.yaml") -> SensorModel:
     """The sensor model of a space with the burial depth and gear height of the catalog;
     a space with a ``reporting`` section emulates the detection of
-    ``catalog/inverse.yaml`` (its smoothed z-score) on the simulated readings."""
+    ``catalog/inverse.yaml`` (its smoothed z-score) on the simulated readings, and a
+    geometry whose ``magnetics`` name an ``earth_field`` (``inclination_deg``,
+    ``declination_deg``) uses the vector field model (:mod:`cavebank.forward.simulate`)."""
     g = yaml.safe_load(Path(geometry_yaml).read_text())
     emulation = None
     if space.reporting is not None:
         z = inverse_settings(inverse_yaml).detection
         emulation = ReportingModel(**dict(space.reporting), lag=z.lag, threshold=z.threshold,
                                    influence=z.influence)
+    field = g["magnetics"].get("earth_field")
     return SensorModel(detection_range=space.detection_range, noise_level=space.noise_level,
                        burial_depth=g["sensor"]["burial_depth_m"],
                        gear_height=g["magnetics"]["gear_height_m"], dt=space.dt,
-                       reporting=emulation)
+                       reporting=emulation,
+                       earth_field=None if field is None else
+                       (float(field["inclination_deg"]), float(field["declination_deg"])))
 
 
 def catalog_files(layout: Layout, geometry_yaml: Path = CATALOG / "geometry.yaml"
@@ -197,7 +207,7 @@ def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
                     calibration)
 
 
-def simulate_chunk(plan: BankPlan, c: int) -> tuple[np.ndarray, np.ndarray]:
+def simulate_chunk(plan: BankPlan, c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Simulate the hypotheses of chunk ``c``.
 
     Returns
@@ -206,20 +216,31 @@ def simulate_chunk(plan: BankPlan, c: int) -> tuple[np.ndarray, np.ndarray]:
         (n, max_rows, n_bytes) uint8, packed and zero-padded.
     n_rows : np.ndarray
         (n,) int32.
+    deviation : np.ndarray or None
+        (n, max_rows, n_sensors) uint8, the coded held deviations (:mod:`cavebank.codes`),
+        zero-padded; None without a reporting model.
     """
     sl = plan.chunk_slice(c)
     h = plan.hypotheses.iloc[sl]
     bits = np.zeros((len(h), plan.max_rows, plan.n_bytes), dtype=np.uint8)
     n_rows = np.zeros(len(h), dtype=np.int32)
+    coded = plan.model.reporting is not None
+    deviation = np.zeros((len(h), plan.max_rows, plan.layout.n_sensors), np.uint8) \
+        if coded else None
     for j, (i, row) in enumerate(zip(range(sl.start, sl.stop), h.itertuples(index=False),
                                      strict=True)):
         motion = Motion(int(row.direction), float(row.speed), float(row.angle),
                         float(row.offset), plan.space.start_position)
         rng = np.random.default_rng([plan.space.seed, i])
-        b = simulate(plan.objects[row.type], plan.layout, motion, plan.model, rng)
+        obj = plan.objects[row.type]
+        if coded:
+            b, dev = simulate_with_deviation(obj, plan.layout, motion, plan.model, rng)
+            deviation[j, :dev.shape[0]] = codes.encode(dev, dev > 0)
+        else:
+            b = simulate(obj, plan.layout, motion, plan.model, rng)
         n_rows[j] = b.shape[0]
         bits[j, :b.shape[0]] = pack(b, plan.n_bytes)
-    return bits, n_rows
+    return bits, n_rows, deviation
 
 
 def create_store(url: str, plan: BankPlan, overwrite: bool = False,
@@ -293,6 +314,14 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
                       compressors=integrity.COMPRESSORS,
                       attributes={"coordinates": " ".join(COORDS),
                                   "long_name": "bit-packed activation matrix B(D_S)"})
+    if plan.model.reporting is not None:
+        root.create_array("deviation", shape=(n, plan.max_rows, lay.n_sensors),
+                          chunks=(cs, plan.max_rows, lay.n_sensors), dtype=np.uint8,
+                          fill_value=0, dimension_names=["hypothesis", "row", "sensor"],
+                          compressors=integrity.COMPRESSORS,
+                          attributes={"coordinates": " ".join(COORDS),
+                                      "long_name": "coded held deviation of B(D_S)'s cells "
+                                                   "(cavebank.codes)"})
     root.create_array("chunk_done", shape=(plan.n_chunks,), chunks=(1,), dtype=np.uint8,
                       fill_value=0, dimension_names=["bank_chunk"],
                       compressors=integrity.COMPRESSORS,
@@ -306,11 +335,14 @@ def pending_chunks(url: str, storage_options: dict | None = None) -> list[int]:
 
 
 def write_chunk(url: str, plan: BankPlan, c: int, bits: np.ndarray, n_rows: np.ndarray,
-                storage_options: dict | None = None) -> None:
-    """Write one chunk's bits and n_rows, then mark it done (the only writer of chunk c)."""
+                deviation: np.ndarray | None, storage_options: dict | None = None) -> None:
+    """Write one chunk's bits, deviations and n_rows, then mark it done (the only writer
+    of chunk c)."""
     root = stores.open_group(url, "r+", storage_options)
     sl = plan.chunk_slice(c)
     root["bits"][sl] = bits
+    if deviation is not None:
+        root["deviation"][sl] = deviation
     root["n_rows"][sl] = n_rows
     root["chunk_done"][c] = 1
 
@@ -334,8 +366,8 @@ def consolidate(url: str, storage_options: dict | None = None) -> None:
 
 def build_chunk(c: int, url: str, plan: BankPlan, storage_options: dict | None = None) -> int:
     """Simulate and write chunk ``c``; returns the number of hypotheses written."""
-    bits, n_rows = simulate_chunk(plan, c)
-    write_chunk(url, plan, c, bits, n_rows, storage_options)
+    bits, n_rows, deviation = simulate_chunk(plan, c)
+    write_chunk(url, plan, c, bits, n_rows, deviation, storage_options)
     return len(n_rows)
 
 
@@ -445,6 +477,33 @@ def read_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = N
         out[mine] = integrity.read(bits, slice(lo, hi), url)[hypotheses[mine] - lo]
         rows[mine] = integrity.read(n_rows, slice(lo, hi), url)[hypotheses[mine] - lo]
     return out, rows
+
+
+def read_deviation_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = None
+                        ) -> np.ndarray:
+    """The coded held deviations (hypothesis, max_rows, sensor) uint8 of some hypotheses
+    (sorted indices), reading only the store chunks that hold them.
+
+    Raises
+    ------
+    BankMismatch
+        If the bank holds no deviations (its sensor model has no reporting model).
+    """
+    root = stores.open_group(url, "r", storage_options)
+    if "deviation" not in root:
+        raise BankMismatch(f"{url}: the bank holds no deviations (a sensor model without "
+                           "a reporting section); the signal score needs one in nT")
+    dev = root["deviation"]
+    cs = dev.chunks[0]
+    hypotheses = np.asarray(hypotheses, dtype=np.int64)
+    out = np.zeros((hypotheses.size, *dev.shape[1:]), np.uint8)
+    chunk_of = hypotheses // cs
+    for c in np.unique(chunk_of):
+        mine = np.flatnonzero(chunk_of == c)
+        lo = int(c) * cs
+        out[mine] = integrity.read(dev, slice(lo, min(lo + cs, dev.shape[0])), url
+                                   )[hypotheses[mine] - lo]
+    return out
 
 
 def read_fingerprint(url: str, storage_options: dict | None = None) -> str:

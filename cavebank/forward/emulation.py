@@ -208,3 +208,11 @@ def emulate_deviation(signal: np.ndarray, eps: np.ndarray, m: ReportingModel) ->
     simulated signal, 0 elsewhere (compiled; equal to :func:`deviation_literal`): the
     recorded side's :func:`cavebank.inverse.detect.event_deviation` on B(E)'s ones."""
     return _trim_deviation(*_held(signal, eps, m, True))
+
+
+def emulate_with_deviation(signal: np.ndarray, eps: np.ndarray, m: ReportingModel
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`emulate` and :func:`emulate_deviation` of one signal from one emulation:
+    the activation matrix and the held deviation (nT) of its cells, the same rows."""
+    held, level, signalled = _held(signal, eps, m, True)
+    return _trim(held, level, signalled, ()), _trim_deviation(held, level, signalled)

@@ -22,6 +22,20 @@ vertical dipole's field magnitude (:func:`dipole_factor`) and scaled to nT, thro
 sensors' deadband reporting and the smoothed z-score, activated reports held to the next
 report; the detection range then only bounds where the signal is evaluated.
 
+With an Earth field direction (``SensorModel.earth_field``) the signal is instead the
+magnitude of the vector sum of point-dipole fields: each part's steel is a set of point
+dipoles (its wheels' centres, an engine's centre; ``Part.points``) sharing its moment,
+magnetised along the Earth's field (induced magnetisation, m = chi V H, points along the
+inducing field; Blakely, *Potential Theory in Gravity and Magnetic Applications*, 1995,
+ch. 4), and a three-axis sensor's deviation is the magnitude of the field they add,
+
+    s(t) = z0^3 / 2 * | sum_q m_q (3 (b . r_q) r_q / |r_q|^5 - b / |r_q|^3) |,
+
+with b the unit vector of the Earth's field and r_q the offset from dipole q to the
+sensor; z0^3 / 2 makes a single unit part right above a sensor give the scalar model's
+value when the field is vertical. Fields of parts on either side of a sensor then cancel
+in part, as they do in the recordings.
+
 The fast path uses that every part is a rectangle aligned with the body axes and that,
 in the body frame, every sensor moves on a straight line parallel to the x axis: the
 lateral gap to each part is constant in time, so only (sensor, part) pairs within range
@@ -99,6 +113,11 @@ class SensorModel:
         None: a sensor is activated where the signal reaches the threshold tau. Given:
         the signal goes through the detection emulation (cavebank.forward.emulation) and the
         detection range is only where the signal is evaluated.
+    earth_field : (inclination, declination) in degrees, or None
+        None: the scalar model (each part's falloff added). Given: the vector model of
+        point dipoles magnetised along the Earth's field, inclined this far below the
+        horizontal, its horizontal part this far counter-clockwise from +x (the guiding
+        line); needs a reporting model.
     """
 
     detection_range: float
@@ -107,6 +126,11 @@ class SensorModel:
     gear_height: float = 0.5
     dt: float = 0.1
     reporting: ReportingModel | None = None
+    earth_field: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.earth_field is not None and self.reporting is None:
+            raise ValueError("the vector field model needs a reporting model (nT)")
 
     @property
     def z0(self) -> float:
@@ -138,13 +162,55 @@ def dipole_factor(zz: np.ndarray, r2: np.ndarray) -> np.ndarray:
     return np.sqrt(1 + 3 * zz ** 2 / r2) / 2
 
 
-def _parts(obj: ObjectType) -> tuple[np.ndarray, ...]:
-    b = np.array([p.polygon.bounds for p in obj.parts])  # minx, miny, maxx, maxy
-    centre = (b[:, :2] + b[:, 2:]) / 2
-    half = (b[:, 2:] - b[:, :2]) / 2
-    height = np.array([p.height_m for p in obj.parts])
-    moment = np.array([p.moment for p in obj.parts])
-    return centre, half, height, moment
+def field_direction(inclination_deg: float, declination_deg: float) -> np.ndarray:
+    """Unit vector of the Earth's field in the field frame (x along the guiding line, y
+    to its left, z up): inclined ``inclination_deg`` below the horizontal, its horizontal
+    part ``declination_deg`` counter-clockwise from +x."""
+    i, d = math.radians(inclination_deg), math.radians(declination_deg)
+    return np.array([math.cos(i) * math.cos(d), math.cos(i) * math.sin(d), -math.sin(i)])
+
+
+REACH_SHARE = 0.25   # the vector model evaluates a dipole out to a quarter of the deadband
+
+
+def reach(model: SensorModel, moment: np.ndarray) -> np.ndarray:
+    """How far (m, horizontally) the field of parts of ``moment`` is evaluated: the
+    detection range; in the vector model at least as far as a dipole's field can exceed
+    REACH_SHARE of the deadband, r = z0 (nT_per_unit m / (share x deadband))^(1/3) (its
+    field is at most z0^3 m / r^3 units, right below or above it), so that a large
+    engine's field is not cut off where it still moves the sensors."""
+    moment = np.asarray(moment, dtype=float)
+    out = np.full(moment.shape, float(model.detection_range))
+    if model.earth_field is None:
+        return out
+    rm = model.reporting
+    far = model.z0 * np.cbrt(rm.nT_per_unit * np.maximum(moment, 0.0)
+                             / (REACH_SHARE * rm.deadband_nT))
+    return np.maximum(out, far)
+
+
+def _parts(obj: ObjectType, model: SensorModel, reach_from: ObjectType | None = None
+           ) -> tuple[np.ndarray, ...]:
+    """Centre (P, 2), half size (P, 2), height, moment and range (m) of what radiates:
+    the parts' rectangles (scalar model), or their point dipoles with half size 0
+    (vector model), each with :func:`reach` of its moment, or of the moment of the same
+    part of ``reach_from`` (an object of the same parts)."""
+    if model.earth_field is None:
+        b = np.array([p.polygon.bounds for p in obj.parts])  # minx, miny, maxx, maxy
+        centre = (b[:, :2] + b[:, 2:]) / 2
+        half = (b[:, 2:] - b[:, :2]) / 2
+        height = np.array([p.height_m for p in obj.parts])
+        moment = np.array([p.moment for p in obj.parts])
+        return centre, half, height, moment, reach(model, moment)
+    points = [p.points or (tuple(p.polygon.centroid.coords[0]),) for p in obj.parts]
+    centre = np.array([xy for q in points for xy in q], dtype=float).reshape(-1, 2)
+    height = np.array([p.height_m for p, q in zip(obj.parts, points) for _ in q])
+    moment = np.array([p.moment / len(q) for p, q in zip(obj.parts, points) for _ in q])
+    ref = obj if reach_from is None else reach_from
+    if [p.name for p in ref.parts] != [p.name for p in obj.parts]:
+        raise ValueError(f"{obj.type}: reach_from has other parts")
+    ref_moment = np.array([p.moment / len(q) for p, q in zip(ref.parts, points) for _ in q])
+    return centre, np.zeros_like(centre), height, moment, reach(model, ref_moment)
 
 
 def _sensor_tracks(layout: Layout, motion: Motion) -> tuple[np.ndarray, np.ndarray]:
@@ -156,19 +222,22 @@ def _sensor_tracks(layout: Layout, motion: Motion) -> tuple[np.ndarray, np.ndarr
     return rel @ e + motion.start_position, rel @ n
 
 
-def _pairs(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel):
-    centre, half, height, moment = _parts(obj)
+def _pairs(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+           reach_from: ObjectType | None = None):
+    centre, half, height, moment, ranges = _parts(obj, model, reach_from)
     u0, w = _sensor_tracks(layout, motion)
     dy = np.maximum(np.abs(w[:, None] - centre[None, :, 1]) - half[None, :, 1], 0.0)
-    s_idx, p_idx = np.nonzero(dy <= model.detection_range + EDGE_M)
-    reach = half[p_idx, 0] + np.sqrt(np.maximum(
-        model.detection_range ** 2 - dy[s_idx, p_idx] ** 2, 0.0)) + EDGE_M
+    s_idx, p_idx = np.nonzero(dy <= ranges[None, :] + EDGE_M)
+    along = half[p_idx, 0] + np.sqrt(np.maximum(
+        ranges[p_idx] ** 2 - dy[s_idx, p_idx] ** 2, 0.0)) + EDGE_M
     rel = u0[s_idx] - centre[p_idx, 0]          # u - x_p at t = 0
-    return s_idx, p_idx, rel, dy[s_idx, p_idx], reach, half, height, moment
+    lateral = w[s_idx] - centre[p_idx, 1]       # signed, sensor left of the part > 0
+    return (s_idx, p_idx, rel, dy[s_idx, p_idx], along, half, height, moment, lateral,
+            ranges)
 
 
 def window(obj: ObjectType, layout: Layout, motion: Motion,
-           model: SensorModel) -> tuple[int, int] | None:
+           model: SensorModel, reach_from: ObjectType | None = None) -> tuple[int, int] | None:
     """Time steps [k_lo, k_hi] outside of which no part is within range of any sensor.
 
     Returns
@@ -181,7 +250,7 @@ def window(obj: ObjectType, layout: Layout, motion: Motion,
     ValueError
         If a part is already within range at t = 0 (the start position is too short).
     """
-    s_idx, _, rel, _, reach, *_ = _pairs(obj, layout, motion, model)
+    s_idx, _, rel, _, reach, *_ = _pairs(obj, layout, motion, model, reach_from)
     if s_idx.size == 0:
         return None
     v, dt = motion.speed, model.dt
@@ -205,12 +274,13 @@ def _trim(active: np.ndarray) -> np.ndarray:
     return active[rows[0]:rows[-1] + 1]
 
 
-def _signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
-            k_lo: int, k_hi: int) -> tuple[np.ndarray, np.ndarray]:
-    """Signal (n_steps, n_sensors) over time steps [k_lo, k_hi] and where a part is in
-    range (the fast path)."""
-    n_steps, n_sensors = k_hi - k_lo + 1, layout.n_sensors
-    s_idx, p_idx, rel, dy, reach, half, height, moment = _pairs(obj, layout, motion, model)
+def _steps(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+           k_lo: int, k_hi: int, reach_from: ObjectType | None = None):
+    """Every (sensor, part, time step) within range over [k_lo, k_hi]: the pair arrays
+    and, per contribution, its pair, step, along-track offset (sensor minus part, m),
+    horizontal distance to the part (m) and the part's range (m)."""
+    s_idx, p_idx, rel, dy, reach, half, height, moment, lateral, ranges = _pairs(
+        obj, layout, motion, model, reach_from)
     step = motion.speed * model.dt                      # metres per time step
     # each (sensor, part) pair is in range only for its own steps [first, last]
     first = np.maximum(np.ceil((rel - reach) / step - 1e-9).astype(np.int64), k_lo)
@@ -218,14 +288,67 @@ def _signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
     count = np.maximum(last - first + 1, 0)
     pair = np.repeat(np.arange(s_idx.size), count)
     k = first[pair] + (np.arange(pair.size) - np.repeat(np.cumsum(count) - count, count))
-    dx = np.maximum(np.abs(rel[pair] - step * k) - half[p_idx[pair], 0], 0.0)
-    contrib = model.response(np.sqrt(dx * dx + dy[pair] ** 2), height[p_idx[pair]],
-                             moment[p_idx[pair]])
+    along = rel[pair] - step * k
+    dx = np.maximum(np.abs(along) - half[p_idx[pair], 0], 0.0)
+    return ((s_idx, p_idx, height, moment, lateral), pair, k, along,
+            np.sqrt(dx * dx + dy[pair] ** 2), ranges[p_idx[pair]])
+
+
+def _signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+            k_lo: int, k_hi: int) -> tuple[np.ndarray, np.ndarray]:
+    """Signal (n_steps, n_sensors) over time steps [k_lo, k_hi] and where a part is in
+    range (the fast path)."""
+    if model.earth_field is not None:
+        f, in_range = _field(obj, layout, motion, model, k_lo, k_hi,
+                             field_direction(*model.earth_field)[None])
+        return np.sqrt(np.sum(f[0] ** 2, axis=-1)), in_range
+    n_steps, n_sensors = k_hi - k_lo + 1, layout.n_sensors
+    (s_idx, p_idx, height, moment, _), pair, k, _, d, _ = _steps(obj, layout, motion, model,
+                                                                 k_lo, k_hi)
+    contrib = model.response(d, height[p_idx[pair]], moment[p_idx[pair]])
     cell = (k - k_lo) * n_sensors + s_idx[pair]
     size = n_steps * n_sensors
     sig = np.bincount(cell, weights=contrib, minlength=size).reshape(n_steps, n_sensors)
     in_range = np.bincount(cell, weights=contrib > 0, minlength=size).reshape(sig.shape) > 0
     return sig, in_range
+
+
+def _field(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+           k_lo: int, k_hi: int, directions: np.ndarray,
+           reach_from: ObjectType | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The vector model's field over time steps [k_lo, k_hi] for moments along each of
+    ``directions`` ((n_dir, 3) field-frame vectors), in the unit of the signal.
+
+    Returns
+    -------
+    field : (n_dir, n_steps, n_sensors, 3), body-frame components (their magnitude is
+        the frame's)
+    in_range : (n_steps, n_sensors) bool
+    """
+    n_steps, n_sensors = k_hi - k_lo + 1, layout.n_sensors
+    (s_idx, p_idx, height, moment, lateral), pair, k, along, d, ranges = _steps(
+        obj, layout, motion, model, k_lo, k_hi, reach_from)
+    within = d <= ranges + EDGE_M
+    pair, k, along = pair[within], k[within], along[within]
+    q = p_idx[pair]
+    r = np.column_stack([along, lateral[pair], -(model.burial_depth + height[q])])
+    r2 = np.sum(r * r, axis=1)
+    th = motion.heading
+    to_body = np.array([[math.cos(th), math.sin(th), 0.0],
+                        [-math.sin(th), math.cos(th), 0.0], [0.0, 0.0, 1.0]])
+    b = np.asarray(directions, dtype=float) @ to_body.T               # (n_dir, 3)
+    w = 0.5 * model.z0 ** 3 * moment[q] / r2 ** 1.5                   # (N,)
+    cell = (k - k_lo) * n_sensors + s_idx[pair]
+    size = n_steps * n_sensors
+    out = np.zeros((len(b), n_steps, n_sensors, 3))
+    for i, bi in enumerate(b):
+        br = (r @ bi) / r2
+        contrib = w[:, None] * (3.0 * br[:, None] * r - bi[None, :])
+        for c in range(3):
+            out[i, ..., c] = np.bincount(cell, weights=contrib[:, c],
+                                         minlength=size).reshape(n_steps, n_sensors)
+    in_range = np.bincount(cell, minlength=size).reshape(n_steps, n_sensors) > 0
+    return out, in_range
 
 
 def _activated(sig: np.ndarray, in_range: np.ndarray, model: SensorModel,
@@ -285,6 +408,10 @@ def simulate_literal(obj: ObjectType, layout: Layout, motion: Motion, model: Sen
     if win is None:
         return np.zeros((0, layout.n_sensors), dtype=bool)
     steps = range(win[0], win[1] + 1)
+    if model.earth_field is not None:
+        sig = _vector_literal(obj, layout, motion, model, steps)
+        eps = emulation.noise(rng, len(steps), layout.n_sensors, model.reporting)
+        return emulation.emulate_literal(sig, eps, model.reporting)
     th = motion.heading
     body = [rotate(p.polygon, th, origin=(0, 0), use_radians=True) for p in obj.parts]
     points = [Point(x, y) for x, y in layout.xy]
@@ -319,6 +446,35 @@ def simulate_literal(obj: ObjectType, layout: Layout, motion: Motion, model: Sen
     return _trim(out)
 
 
+def _vector_literal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+                    steps: range) -> np.ndarray:
+    """Reference of the vector model's signal: every point dipole moved to its world
+    position by shapely per time step, its field (field frame) added per sensor within
+    the detection range, the magnitude taken."""
+    th = motion.heading
+    b = field_direction(*model.earth_field)
+    dipoles = [(Point(x, y), part) for part in obj.parts
+               for x, y in (part.points or (part.polygon.centroid.coords[0],))]
+    body = [(rotate(pt, th, origin=(0, 0), use_radians=True), part) for pt, part in dipoles]
+    sig = np.zeros((len(steps), layout.n_sensors))
+    for row, k in enumerate(steps):
+        along = motion.speed * model.dt * k - motion.start_position
+        cx, cy = along * math.cos(th), motion.offset + along * math.sin(th)
+        world = [(translate(pt, cx, cy), part) for pt, part in body]
+        for j, (sx, sy) in enumerate(layout.xy):
+            total = np.zeros(3)
+            for pt, part in world:
+                n = len(part.points) or 1
+                if math.hypot(sx - pt.x, sy - pt.y) > float(reach(model, part.moment / n)) \
+                        + EDGE_M:
+                    continue
+                r = np.array([sx - pt.x, sy - pt.y, -(model.burial_depth + part.height_m)])
+                d = math.sqrt(float(r @ r))
+                total += part.moment / n * (3.0 * float(b @ r) * r / d ** 5 - b / d ** 3)
+            sig[row, j] = 0.5 * model.z0 ** 3 * math.sqrt(float(total @ total))
+    return sig
+
+
 def simulate_deviation(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
                        rng: np.random.Generator) -> np.ndarray:
     """The held deviation |s| (nT) of every activated cell of B(D_S), 0 elsewhere: the
@@ -340,6 +496,29 @@ def simulate_deviation(obj: ObjectType, layout: Layout, motion: Motion, model: S
     return emulation.emulate_deviation(sig, eps, model.reporting)
 
 
+def simulate_with_deviation(obj: ObjectType, layout: Layout, motion: Motion,
+                            model: SensorModel, rng: np.random.Generator
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`simulate` and :func:`simulate_deviation` from one signal and one emulation
+    (what the bank stores): B(D_S) and the held deviation (nT) of its cells, equal to
+    the two called apart from the same ``rng`` state.
+
+    Raises
+    ------
+    ValueError
+        If the sensor model has no reporting model.
+    """
+    if model.reporting is None:
+        raise ValueError("simulate_with_deviation needs a sensor model with a reporting "
+                         "section")
+    win = window(obj, layout, motion, model)
+    if win is None:
+        return (np.zeros((0, layout.n_sensors), dtype=bool), np.zeros((0, layout.n_sensors)))
+    sig, _ = _signal(obj, layout, motion, model, *win)
+    eps = emulation.noise(rng, *sig.shape, model.reporting)
+    return emulation.emulate_with_deviation(sig, eps, model.reporting)
+
+
 def unit_signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel
                 ) -> tuple[int, np.ndarray]:
     """The forward model's noiseless signal of ``obj`` over its window (the unit: a gear
@@ -355,3 +534,31 @@ def unit_signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorMo
     if win is None:
         return 0, np.zeros((0, layout.n_sensors))
     return win[0], _signal(obj, layout, motion, model, *win)[0]
+
+
+def unit_field(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+               reach_from: ObjectType | None = None) -> tuple[int, np.ndarray]:
+    """The vector model's noiseless field of ``obj`` over its window for moments along
+    each axis of the field frame: the field of any Earth-field direction b is
+    ``sum_j b_j field[j]``, its magnitude :func:`unit_signal`'s signal (the dipole field
+    is linear in the moment). ``reach_from``: an object of the same parts whose moments
+    set how far each is evaluated (:func:`reach`; the calibration's unit moments would
+    cut a large engine off too near).
+
+    Returns
+    -------
+    k_lo : the window's first time step
+    field : float (3, n_steps, n_sensors, 3), body-frame components; (3, 0, n_sensors, 3)
+        if no part comes within range
+
+    Raises
+    ------
+    ValueError
+        If the sensor model has no Earth field (the scalar model).
+    """
+    if model.earth_field is None:
+        raise ValueError("unit_field needs the vector model (a sensor model with earth_field)")
+    win = window(obj, layout, motion, model, reach_from)
+    if win is None:
+        return 0, np.zeros((3, 0, layout.n_sensors, 3))
+    return win[0], _field(obj, layout, motion, model, *win, np.eye(3), reach_from)[0]

@@ -12,8 +12,9 @@ fit on the training split. The combined score is
 
 over the classes that H_red holds (H_red = H_sim ∩ H_real: the others are ruled out).
 mu = 0 is the classifier restricted to H_red; large mu is the calibrated matching's best
-class. mu is chosen on the validation split (days apart from training and test) by
-weighted F1, never on the test. An event with an empty H_red keeps the classifier's
+class. mu is chosen by weighted F1 on the later half of the validation days (apart from
+training and test, and from the earlier half on which the classifiers chose their search,
+temperatures and mixture), never on the test. An event with an empty H_red keeps the classifier's
 answer (the matching alone then has none: :func:`matching_alone`).
 
 The coarser tasks (cat17, ARC) also hear the type task: the combined type answer as a
@@ -45,7 +46,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from cavebank.classify.dataset import UNKNOWN_CLASS
+from cavebank.classify.dataset import UNKNOWN_CLASS, validation_halves
 from cavebank.classify.metrics import weighted_prf
 from cavebank.identify import evidence
 from cavebank.settings import TASKS
@@ -338,7 +339,9 @@ def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarra
                classes: dict[str, list[str]], labels: pd.DataFrame,
                fingerprints: dict[str, str]) -> Combination:
     """Fit the combination on labelled events: the evidence of each task on the training
-    split, mu and then lambda on the validation split (never the test split).
+    split, mu and then lambda on the later half of the validation days (the half the
+    classifiers' own choices did not read, :func:`validation_halves`; never the test
+    split).
 
     Parameters
     ----------
@@ -347,7 +350,7 @@ def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarra
     labels : ``split`` and one column per task (:func:`cavebank.classify.dataset.read_labels`)
     """
     tr = (labels["split"] == "train").to_numpy()
-    va = (labels["split"] == "validation").to_numpy()
+    _, va = validation_halves(labels)       # the days the classifiers' choices left alone
     train, val = labels[tr], labels[va]
     tasks: dict[str, TaskCombination] = {}
     q = None

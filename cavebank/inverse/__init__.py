@@ -10,4 +10,4 @@ never :mod:`cavebank.forward`.
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the
 # output changes for the same input, and record the new golden digest
-VERSION = 1
+VERSION = 2

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cavebank.inverse.cluster import st_dbscan
-from cavebank.inverse.detect import activated_readings, event_matrix, segment_events
+from cavebank.inverse.detect import (activated_readings, event_deviation, event_matrix,
+                                     segment_events)
 from cavebank.inverse.motion import (
     MOMENT_Z_SIGN,
     estimate_motion,
@@ -139,6 +140,16 @@ def event_rows(event: Event, time_ns: np.ndarray, sensor: np.ndarray, n_sensors:
     mine[inside - lo] = True
     return event_matrix(event.t_start, event.t_end, time_ns[lo:hi], sensor[lo:hi], mine,
                         n_sensors, dt_s)
+
+
+def event_levels(event: Event, time_ns: np.ndarray, sensor: np.ndarray,
+                 deviation_nT: np.ndarray, n_sensors: int, dt_s: float) -> np.ndarray:
+    """The held deviation |s^t| (nT) of every cell of the event's B(E) (rows as
+    :func:`event_rows`), from the day's deviation of each reading."""
+    lo = np.searchsorted(time_ns, event.t_start - 120 * 10**9)
+    hi = np.searchsorted(time_ns, event.t_end, side="right")
+    return event_deviation(event.t_start, event.t_end, time_ns[lo:hi], sensor[lo:hi],
+                           deviation_nT[lo:hi], n_sensors, dt_s)
 
 
 def features(b: np.ndarray, event: Event, sensor: np.ndarray, xyz: np.ndarray,

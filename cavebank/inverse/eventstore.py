@@ -10,6 +10,8 @@ Zarr v3, one group per UTC day, written by one task and marked ``complete`` last
         n_rows     (event) int32    rows of B(E) (dt apart)
         row_offset (event) int64    first row of the event in ``bits``
         bits       (row, byte) uint8  B(E) rows, bit-packed like the bank's
+        deviation  (row, sensor) uint8  the held deviation of each activated cell of
+                                     B(E), coded (cavebank.codes; 0 where not activated)
         direction  (event) int8     +1 / -1, 0 unknown
         speed      (event) float32  m/s, NaN unknown
         angle      (event) float32  degrees, NaN unknown
@@ -35,7 +37,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import zarr
 
-from cavebank import integrity, stores, versioning
+from cavebank import codes, integrity, stores, versioning
 from cavebank.bits import pack, unpack
 from cavebank.errors import RefusedInput
 
@@ -104,8 +106,9 @@ def day_complete(url: str, day: dt.date) -> bool:
 def write_day(url: str, day: dt.date, t_start: np.ndarray, t_end: np.ndarray,
               matrices: list[np.ndarray], direction: np.ndarray, speed: np.ndarray,
               angle: np.ndarray, n_points: np.ndarray, features: np.ndarray,
-              tokens: list[np.ndarray]) -> None:
-    """Write the events of one day (replacing an incomplete group), complete last."""
+              tokens: list[np.ndarray], deviations: list[np.ndarray]) -> None:
+    """Write the events of one day (replacing an incomplete group), complete last;
+    ``deviations`` are the held deviations (nT) of each event's B(E) cells."""
     root = _root(url, "r+")
     days = root.require_group("days")
     name = day.isoformat()
@@ -138,6 +141,9 @@ def write_day(url: str, day: dt.date, t_start: np.ndarray, t_end: np.ndarray,
     put("n_rows", n_rows, ["event"])
     put("row_offset", offset, ["event"])
     put("bits", bits, ["row", "byte"])
+    put("deviation", np.concatenate([codes.encode(d, m) for d, m in
+                                     zip(deviations, matrices, strict=True)]) if n else
+        np.zeros((0, n_sensors), np.uint8), ["row", "sensor"])
     put("direction", np.asarray(direction, np.int8), ["event"])
     put("speed", np.asarray(speed, np.float32), ["event"])
     put("angle", np.asarray(angle, np.float32), ["event"])
@@ -355,6 +361,18 @@ def read_probabilities(url: str, task: str) -> tuple[list[str], np.ndarray]:
         else:
             parts.append(integrity.read(a))
     return names, np.concatenate(parts)
+
+
+def read_day_deviations(url: str, day: dt.date) -> tuple[list[str], list[np.ndarray]]:
+    """Event ids and the coded held deviations (uint8 n_rows x n_sensors,
+    :mod:`cavebank.codes`) of every event of one day, rows and cells as B(E)'s."""
+    root = _root(url, "r")
+    g = root[f"days/{day.isoformat()}"]
+    if not g.attrs["n"]:
+        return [], []
+    dev, off, n, ids = (integrity.read(g[k], store=url) for k in ("deviation", "row_offset",
+                                                                   "n_rows", "event_id"))
+    return [str(x) for x in ids.tolist()], [dev[o:o + k] for o, k in zip(off, n, strict=True)]
 
 
 def read_day_activations(url: str, day: dt.date) -> tuple[list[str], list[np.ndarray]]:

@@ -12,6 +12,7 @@ from cavebank.inverse import VERSION, eventstore
 from cavebank.inverse.events import (
     TOKEN_FEATURES,
     detect_events,
+    event_levels,
     event_rows,
     feature_names,
     features,
@@ -68,11 +69,12 @@ def process_day(day: dt.date, plan: InversePlan) -> int:
     found = detect_events(t, s, xyz, plan.layout, plan.settings)
     events = found.events
     det = plan.settings.detection
-    mats, motion, feats, toks = [], [], [], []
+    mats, levels, motion, feats, toks = [], [], [], [], []
     max_tokens = plan.settings.sequence.max_tokens
     for e in events:
         b = event_rows(e, t, s, plan.layout.n_sensors, det.dt_s)
         mats.append(b)
+        levels.append(event_levels(e, t, s, found.deviation, plan.layout.n_sensors, det.dt_s))
         motion.append(motion_of(e, t, s, xyz, found.baseline, plan.layout, plan.settings))
         feats.append(features(b, e, s, xyz, plan.layout, found.deviation))
         toks.append(tokens(e, t, s, xyz, found.baseline, found.deviation, plan.layout,
@@ -85,5 +87,5 @@ def process_day(day: dt.date, plan: InversePlan) -> int:
         np.array([m.speed for m in motion], np.float32),
         np.array([m.angle for m in motion], np.float32),
         np.array([len(e.points) for e in events], np.int32),
-        np.array(feats, np.float32).reshape(len(events), n_feat), toks)
+        np.array(feats, np.float32).reshape(len(events), n_feat), toks, levels)
     return len(events)

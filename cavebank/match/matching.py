@@ -13,7 +13,10 @@ name and renamed, so a killed task leaves nothing half-written)::
     matches/
       matches.json                  format, fingerprint, settings, bank, events
       scores/<batch>/block-NNNN.parquet
-          event_id (string), hypothesis (int32, bank index), distance (int32, sdist)
+          event_id (string), hypothesis (int32, bank index), distance (int32: sdist, or
+          with ``rerank`` the second score's distance in millionths for sdist's nearest
+          ``candidates`` of the block and 10^6 + 1 + sdist for the others; see
+          :func:`rerank`)
       ranked/<batch>.parquet        one row per event, see RANKED_COLUMNS
 
 ``<batch>`` is the window's first day and a digest of the event ids it holds and the
@@ -40,13 +43,15 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from cavebank import versioning
+from cavebank import codes, versioning
+from cavebank.bits import unpack
 from cavebank.classify.dataset import truth
 from cavebank.errors import RefusedInput
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import RealHypothesis
 from cavebank.inverse import eventstore
 from cavebank.match import VERSION
+from cavebank.match.overlap import CellSet, score_many
 from cavebank.match.ranking import Ranker
 from cavebank.match.reduction import BankIndex, Tolerances
 from cavebank.match.sdist import SimulationSet, packed_mask, sdist_many
@@ -57,6 +62,7 @@ from cavebank.world import archive
 FORMAT = "cavebank-matches/1"
 REBUILD = "cavebank match run --events EVENTS --bank BANK --out FOLDER --overwrite"
 NOT_CLASSIFIED = ("", "unclassified", "Unknown")
+RERANK_UNIT = 10**6   # a re-ranked distance in millionths (int32 like sdist's cells)
 RANKED_COLUMNS = {
     "event_id": "string", "day": "date", "scenario": "i..iv, the paper's four scenarios",
     "hred_class": "the class that restricted H_red ('' = every type)",
@@ -335,9 +341,46 @@ def _batch_matrices(events_url: str, fingerprint: str, batch: str,
     return out
 
 
+@lru_cache(maxsize=2)
+def _batch_deviations(events_url: str, fingerprint: str, batch: str,
+                      days: tuple[dt.date, ...]) -> dict[str, np.ndarray]:
+    """The coded held deviations of every event of the batch's days (as
+    :func:`_batch_matrices`)."""
+    out: dict[str, np.ndarray] = {}
+    for day in days:
+        ids, devs = eventstore.read_day_deviations(events_url, day)
+        out.update(zip(ids, devs, strict=True))
+    return out
+
+
+def rerank(kind: str, event: np.ndarray, simulations: list[np.ndarray], sdist: np.ndarray,
+           candidates: int) -> np.ndarray:
+    """Distances of one event to hypotheses after re-ranking sdist's nearest.
+
+    The ``candidates`` hypotheses nearest by sdist (ties broken by position) get the
+    score ``kind``'s distance in millionths (0 .. RERANK_UNIT); every other keeps
+    RERANK_UNIT + 1 + its sdist, behind all of them in sdist's order.
+
+    Parameters
+    ----------
+    event : the event's matrix: log-deviations for ``signal``, B(E) for the binary scores
+    simulations : the hypotheses' matrices, alike (only the candidates' are read)
+    sdist : (n,) int, sdist of each hypothesis
+    """
+    sdist = np.asarray(sdist, dtype=np.int64)
+    out = RERANK_UNIT + 1 + sdist
+    near = np.argsort(sdist, kind="stable")[:candidates]
+    if near.size:
+        cells = CellSet.from_matrices([simulations[k] for k in near], event.shape[1])
+        d = score_many(kind, event, cells)
+        out[near] = np.rint(d * RERANK_UNIT).astype(np.int64)
+    return out
+
+
 def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
-    """sdist of every event of ``batch`` against its H_red within bank block ``block``;
-    writes the unit's scores file and returns the number of pairs scored."""
+    """sdist of every event of ``batch`` against its H_red within bank block ``block``
+    (re-ranked by the settings' second score, if any); writes the unit's scores file and
+    returns the number of pairs scored."""
     path = _unit_path(plan.out, batch, block)
     events = plan.events[plan.events["batch"] == batch]
     lo, hi = plan.blocks[block]
@@ -351,12 +394,26 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
         matrices = _batch_matrices(plan.events_url, plan.fingerprint, batch,
                                    tuple(sorted(set(events["day"]))))
         m = plan.settings.min_overlap_rows
+        second = plan.settings.rerank
+        if second is not None:
+            signal = second.score == "signal"
+            days = tuple(sorted(set(events["day"])))
+            coded = _batch_deviations(plan.events_url, plan.fingerprint, batch, days) \
+                if signal else None
+            rows = _Rows(bank.read_deviation_rows(plan.bank_url, need) if signal else bits,
+                         n_rows, signal, plan.n_sensors, plan.columns)
         for i, (event_id, h) in enumerate(zip(names, hred, strict=True)):
             if not h.size:
                 continue
+            at = np.searchsorted(need, h)
             d = sdist_many(masked(matrices[event_id], plan.columns), sims,
-                           plan.settings.kernel, m,
-                           which=np.searchsorted(need, h))
+                           plan.settings.kernel, m, which=at)
+            if second is not None:
+                event = codes.log_deviation(coded[event_id]) if signal \
+                    else matrices[event_id].astype(np.float64)
+                if plan.columns is not None:
+                    event = event * plan.columns[None, :]
+                d = rerank(second.score, event, rows.subset(at), d, second.candidates)
             ids.append(np.full(h.size, i, dtype=np.int32))
             hyps.append(h)
             dists.append(d)
@@ -370,6 +427,29 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
                       "distance": pa.array(cat(dists, np.int32))})
     _atomic_write_table(path, table)
     return table.num_rows
+
+
+class _Rows:
+    """Padded bank rows of the hypotheses a unit reads (coded deviations, or packed
+    bits), decoded one matrix at a time: float (n_rows, n_sensors), the sensors outside
+    ``columns`` zero."""
+
+    def __init__(self, padded: np.ndarray, n_rows: np.ndarray, signal: bool,
+                 n_sensors: int, columns: np.ndarray | None,
+                 at: np.ndarray | None = None) -> None:
+        self.padded, self.n_rows, self.signal = padded, n_rows, signal
+        self.n_sensors, self.columns, self.at = n_sensors, columns, at
+
+    def subset(self, at: np.ndarray) -> _Rows:
+        """The rows of the hypotheses at positions ``at``, indexed 0 .. len(at) - 1."""
+        return _Rows(self.padded, self.n_rows, self.signal, self.n_sensors, self.columns, at)
+
+    def __getitem__(self, k: int) -> np.ndarray:
+        j = self.at[k] if self.at is not None else k
+        raw = self.padded[j, :self.n_rows[j]]
+        m = codes.log_deviation(raw) if self.signal else \
+            unpack(raw, self.n_sensors).astype(np.float64)
+        return m if self.columns is None else m * self.columns[None, :]
 
 
 def grouped_scores(files: list[Path], event_ids: np.ndarray

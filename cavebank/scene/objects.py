@@ -43,12 +43,17 @@ class Part:
         Height of the part's steel above the ground, metres.
     moment : float
         Magnetic moment relative to one main-gear wheel.
+    points : tuple of (x, y)
+        Body-frame positions (m) of the part's steel as point dipoles that share its
+        moment equally: each wheel's centre on a gear, the centre of an engine (the
+        vector field model of :mod:`cavebank.forward.simulate`).
     """
 
     name: str
     polygon: Polygon
     height_m: float
     moment: float
+    points: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -106,11 +111,17 @@ def _numbers(row: dict, field: str, path: str, record: str, n: int) -> list[floa
 
 
 def _part(name: str, cx: float, cy: float, length: float, width: float, height: float,
-          moment: float, path: str, record: str, field: str) -> Part:
+          moment: float, path: str, record: str, field: str,
+          grid: tuple[int, int, float, float] = (1, 1, 0.0, 0.0)) -> Part:
+    """A rectangle part; ``grid`` = (axles, wheels per axle, axle spacing, wheel spacing
+    in m) places its point dipoles on a bogie's wheel centres (1 x 1: the centre)."""
     poly = box(cx - length / 2, cy - width / 2, cx + length / 2, cy + width / 2)
     if poly.is_empty or not poly.is_valid or poly.area <= 0:
         raise CatalogError(path, record, field, f"part {name} has an empty or invalid polygon")
-    return Part(name, poly, height, moment)
+    nx, ny, px, py = grid
+    points = tuple((cx + (i - (nx - 1) / 2) * px, cy + (j - (ny - 1) / 2) * py)
+                   for i in range(nx) for j in range(ny))
+    return Part(name, poly, height, moment, points)
 
 
 def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) -> tuple[Part, ...]:
@@ -168,6 +179,10 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
             t["diameter_per_width"] * tyre_w
         return length, width
 
+    def wheel_grid(n_axles: int, per_axle: int, tyre_w: float) -> tuple[int, int, float, float]:
+        return (n_axles, per_axle, t["axle_spacing_per_width"] * tyre_w,
+                t["dual_spacing_per_width"] * tyre_w)
+
     parts: list[Part] = []
     wing = groups[0]
     bl, bw = bogie_size(wing.n_axles, wing.wheels_per_axle, tw)
@@ -180,7 +195,8 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
         for side, sign in (("l", 1), ("r", -1)):
             parts.append(_part(f"main_gear_{side}{leg}", x, sign * (gear_w - bw) / 2, bl, bw,
                                z_gear, wheels * wheel, path, record,
-                               "main_gear_width_m"))
+                               "main_gear_width_m",
+                               wheel_grid(wing.n_axles, wing.wheels_per_axle, tw)))
     body = geometry["body_gear"]
     for gi, g in enumerate(groups[1:]):
         gl, gwid = bogie_size(g.n_axles, g.wheels_per_axle, tw)
@@ -189,13 +205,15 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
         for j, y in enumerate(ys):
             parts.append(_part(f"body_gear_{gi}{j}", -body["aft_per_bogie_length"] * bl, y, gl,
                                gwid, z_gear, g.n_axles * g.wheels_per_axle * wheel,
-                               path, record, "main_gear_config"))
+                               path, record, "main_gear_config",
+                               wheel_grid(g.n_axles, g.wheels_per_axle, tw)))
     nose = geometry["nose_gear"]
     if kind == "vehicle":   # a front axle as wide as the rear track
         for side, sign in (("l", 1), ("r", -1)):
             parts.append(_part(f"front_axle_{side}", v["wheelbase_m"], sign * (gear_w - bw) / 2,
                                bl, bw, z_gear, wing.wheels_per_axle * nose_wheel, path,
-                               record, "wheelbase_m"))
+                               record, "wheelbase_m",
+                               wheel_grid(1, wing.wheels_per_axle, tw)))
     else:
         ntw = nose["tyre_width_fraction"] * tw
         n_main = 2 * wing.count * wheels
@@ -203,7 +221,7 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
         nl, nw = bogie_size(1, per_axle, ntw)
         parts.append(_part("nose_gear", v["wheelbase_m"], 0.0, nl, nw, z_gear,
                            per_axle * nose_wheel, path, record,
-                           "wheelbase_m"))
+                           "wheelbase_m", wheel_grid(1, per_axle, ntw)))
     return (*parts, *_engine_parts(row, v, n_eng, mag, factor, path, record))
 
 

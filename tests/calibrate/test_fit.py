@@ -1,5 +1,6 @@
-"""The fit (cavebank.calibrate.fit) recovers a forward model's own magnetics from its
-signals, and shrinks per-type factors as the normal-normal model does by hand."""
+"""The fit (cavebank.calibrate.fit) recovers a forward model's own magnetics and Earth
+field from its signals, and shrinks per-type factors as the normal-normal model does by
+hand."""
 
 import dataclasses
 import datetime as dt
@@ -19,6 +20,8 @@ from cavebank.scene.objects import CATALOG, load_objects
 TRUTH = {"moment_per_wheel": 1.3, "wheel_load_exponent": 0.6, "nose_moment_per_wheel": 0.3,
          "engine_moment_2m": {"Jet": 6.0, "Turboprop": 12.0, "Diesel": 15.0, "Petrol": 10.0},
          "engine_diameter_exponent": 2.5, "gear_height_m": 0.6}
+FIELD = (58.0, 12.0)        # the recordings' Earth field (inclination, declination), deg
+START = (66.0, 0.0)         # where the fit starts (catalog/calibrate.yaml's)
 FACTORS = {"B744": 0.7, "A320": 1.25}
 TYPES = ["A320", "B738", "B77W", "E75L", "AT76", "A333", "DH8D", "B744", "C208", "CRJ9"]
 
@@ -30,7 +33,9 @@ def _passes(magnetics: dict, factors: dict[str, float], n: int, seed: int):
     space = load_space(CATALOG / "spaces" / "default.yaml", objects)
     layout, model = load_layout(space.layout), sensor_model(space)
     true = load_objects(magnetics={**magnetics, "type_factor": factors})
-    at_h = dataclasses.replace(model, gear_height=magnetics["gear_height_m"])
+    # the recordings' field reaches every sensor (a field is not cut off anywhere)
+    at_h = dataclasses.replace(model, gear_height=magnetics["gear_height_m"], earth_field=FIELD,
+                               detection_range=40.0)
     rng = np.random.default_rng(seed)
     out = []
     for i in range(n):
@@ -41,8 +46,8 @@ def _passes(magnetics: dict, factors: dict[str, float], n: int, seed: int):
         rec = model.reporting.nT_per_unit * sig
         rec = np.concatenate([np.zeros((int(rng.integers(5, 30)), rec.shape[1])), rec,
                               np.zeros((20, rec.shape[1]))])
-        out.append(Pass(f"e{i}", dt.date(2024, 1, 1), t, m, "log", rec,
-                        np.ones(rec.shape, bool)))
+        # a deviation within the deadband of the quiet baseline is never reported
+        out.append(Pass(f"e{i}", dt.date(2024, 1, 1), t, m, "log", rec, rec > 40.0))
     return out, layout, model
 
 
@@ -50,17 +55,21 @@ def _passes(magnetics: dict, factors: dict[str, float], n: int, seed: int):
 def recovered():
     passes, layout, model = _passes(TRUTH, FACTORS, 60, 0)
     prior = yaml.safe_load((CATALOG / "geometry.yaml").read_text())["magnetics"]
-    return calibrate_passes(passes, CATALOG / "geometry.yaml", layout, model, prior, 40.0, 2,
-                            400_000, (0.2, 1.2), 0)
+    return calibrate_passes(passes, CATALOG / "geometry.yaml", layout, model, prior, START,
+                            40.0, 2, 400_000, (0.2, 1.2), 0)
 
 
 def test_a_known_forward_model_is_recovered(recovered):
-    """Noise-free recordings made by the forward model itself under other magnetics and
-    two types' factors: the fit finds the gear height (within the profile's 0.02 m),
-    the nose share and the engine exponent, and every type's wheel and engine moment
+    """Noise-free recordings made by the forward model itself (its vector model) under
+    other magnetics, another Earth field and two types' factors: the fit finds the
+    field's direction, the gear height (within the profile's 0.02 m), the nose share and
+    the engine exponent, and every type's wheel and engine moment
     (the law times its factor: how the two share a type's moment is free), and explains
     the cells far better than the prior."""
     laws = recovered.laws
+    # within a few degrees: the rows are aligned once, at whole rows, under the prior, and
+    # the fit's fields end where a part of REACH_MARGIN times the prior's moment fades
+    assert laws.earth_field == pytest.approx(FIELD, abs=4.0)
     assert laws.gear_height_m == pytest.approx(0.6, abs=0.03)
     assert laws.nose_moment_per_wheel == pytest.approx(0.3, rel=0.15)
     assert laws.engine_diameter_exponent == pytest.approx(2.5, abs=0.25)
@@ -77,6 +86,34 @@ def test_a_known_forward_model_is_recovered(recovered):
             high = prefix == "engine_0" and fitted[t].record["engine_class"] == "Turboprop"
             assert got == pytest.approx(want, rel=0.25 if high else 0.12), (t, prefix)
     assert recovered.rms["laws_and_types"] < recovered.rms["laws"] < recovered.rms["prior"] / 3
+
+
+def test_the_laws_and_field_are_exact_on_their_own_model():
+    """Recordings that are the fit's own model (the unit fields of each pass weighted by
+    known laws and magnetised along a known field, magnitude taken): the least squares
+    lands on those laws and that field from the prior's start."""
+    from cavebank.calibrate.fit import N_LAW, _degrees, fit_laws, predicted, signals
+    from cavebank.calibrate.fit import Selection
+
+    passes, layout, model = _passes(TRUTH, {}, 30, 2)
+    prior = yaml.safe_load((CATALOG / "geometry.yaml").read_text())["magnetics"]
+    everything = Selection(np.zeros(len(passes), np.int64), np.zeros(len(passes), np.int64),
+                           [np.arange(layout.n_sensors)] * len(passes),
+                           [np.arange(0, p.recorded.shape[0], 2) for p in passes])
+    s = signals(passes, everything, CATALOG / "geometry.yaml", layout,
+                dataclasses.replace(model, earth_field=START), model.reporting.nT_per_unit,
+                TRUTH["gear_height_m"], 40.0)
+    truth = np.array([np.log(1.3), 0.6, np.log(0.3), 2.5, *np.radians(FIELD),
+                      *[np.log(TRUTH["engine_moment_2m"][c]) for c in s.classes]])
+    load = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
+    x = predicted(truth, s, load)
+    s = dataclasses.replace(s, low=x, high=x)
+    theta, cost = fit_laws(s, prior, START, 40.0, 400_000, 0)
+    assert cost < 1e-8
+    assert _degrees(theta) == pytest.approx(FIELD, abs=1e-4)
+    assert np.exp(theta[[0, 2]]) == pytest.approx([1.3, 0.3], rel=1e-5)
+    assert theta[[1, 3]] == pytest.approx([0.6, 2.5], abs=1e-5)
+    assert np.exp(theta[N_LAW:]) == pytest.approx(np.exp(truth[N_LAW:]), rel=1e-5)
 
 
 def test_the_type_factors_find_the_types_that_differ(recovered):
@@ -102,13 +139,16 @@ def test_type_factors_shrink_by_hand():
 
 def test_pass_scales_find_a_known_factor():
     rng = np.random.default_rng(1)
-    bases = np.abs(rng.normal(0, 300, (3, 400)))
+    unit = np.abs(rng.normal(0, 300, (3, 400)))          # each class's vertical field
+    bases = np.zeros((3, 3, 3, 400))
+    bases[:, 2, 2] = -unit                     # moments along -z give fields along +z
     passes = np.repeat([0, 1], 200)
     s = Signals(np.zeros(400), np.zeros(400), bases, passes, np.array([1.0, 1.0]),
                 np.array([1.0, 1.0]), np.array([0, 0]), ("Jet",))
     prior = {"wheel_load_share": 1.0, "wheel_load_ref_kg": 1.0}
-    theta = np.array([0.0, 0.0, 0.0, 0.0, 0.0])              # every moment 1
-    pred = bases[0] + bases[1] + bases[2]
+    # every moment 1, the field straight down (inclination 90 degrees)
+    theta = np.array([0.0, 0.0, 0.0, 0.0, np.pi / 2, 0.0, 0.0])
+    pred = unit[0] + unit[1] + unit[2]
     exact = pred * np.where(passes == 0, 1.5, 0.8)
     s = dataclasses.replace(s, low=exact, high=exact)
     assert pass_scales(theta, s, prior, 40.0) == pytest.approx(np.log([1.5, 0.8]), abs=1e-6)
@@ -122,7 +162,7 @@ def test_a_held_cell_counts_only_outside_the_deadband():
     200 nT with a 40 nT deadband holds anything in 160-240 nT."""
     from cavebank.calibrate.fit import censored
 
-    s = Signals(np.array([200.0, 160.0]), np.array([200.0, 240.0]), np.zeros((3, 2)),
+    s = Signals(np.array([200.0, 160.0]), np.array([200.0, 240.0]), np.zeros((3, 3, 3, 2)),
                 np.array([0, 0]), np.ones(1), np.ones(1), np.zeros(1, int), ("Jet",))
     r = censored(np.array([230.0, 230.0]), s, 40.0)
     assert r[0] == pytest.approx(np.log1p(200 / 40) - np.log1p(230 / 40))

@@ -8,7 +8,7 @@ import pytest
 import zarr
 
 from cavebank.classify import models, training
-from cavebank.classify.dataset import load_labelled, read_labels
+from cavebank.classify.dataset import load_labelled, read_labels, validation_halves
 from cavebank.classify.metrics import weighted_prf
 from cavebank.inverse import eventstore
 from cavebank.settings import TrainSettings
@@ -36,6 +36,15 @@ def test_temporal_split_keeps_days_apart(small_events):
     train, val, test = data.split()
     days = data.labels["day"].to_numpy()
     assert days[train].max() < days[val].min() <= days[val].max() < days[test].min()
+    # the classifiers' validation is the earlier half of the validation; the combination's
+    # the later half, disjoint, and together all of it
+    choices, weights = validation_halves(data.labels)
+    assert np.array_equal(np.flatnonzero(choices), val)
+    whole = (data.labels["split"] == "validation").to_numpy()
+    assert not (choices & weights).any() and np.array_equal(choices | weights, whole)
+    ids = data.labels["event_id"].to_numpy()
+    assert weights.any() and ids[choices].max() < ids[weights].min()
+    assert abs(int(choices.sum()) - int(weights.sum())) <= 1 or len(set(days[whole])) > 1
     assert set(data.labels["arc"]) <= set("ABCDEF")
     # the type classes are those with >= 3 events in the training split only
     raw = load_labelled(events, arch, min_type_count=1, train_share=0.6, val_share=0.2)

@@ -216,3 +216,46 @@ def test_overwrite_replaces_only_another_fingerprint(objects, small_plan, write_
     other = bank.plan_bank(load_space(write_space(seed=5), objects), objects)
     bank.create_store(url, other, overwrite=True)            # another one: replaced
     assert bank.pending_chunks(url) == list(range(other.n_chunks))
+
+
+@pytest.fixture(scope="module")
+def reporting_bank(objects, tmp_path_factory):
+    import yaml
+
+    from tests.conftest import SMALL_SPACE
+
+    doc = {**{k: v for k, v in SMALL_SPACE.items() if k != "noise_level"}, "detection_range_m": 6.0,
+           "reporting": {"nT_per_unit": 1400.0, "deadband_nT": 40.0, "noise_nT": 2.0}}
+    path = tmp_path_factory.mktemp("space") / "reporting.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    plan = bank.plan_bank(load_space(path, objects), objects)
+    url = str(tmp_path_factory.mktemp("bank") / "reporting.zarr")
+    build_in_process(url, plan)
+    return url, plan
+
+
+def test_the_bank_holds_each_cells_coded_deviation(reporting_bank):
+    """Beside B(D_S), a bank in nT holds the code of every activated cell's held
+    deviation: the simulation's own (simulate_deviation, the same rng), coded."""
+    from cavebank import codes
+    from cavebank.forward.simulate import simulate_deviation
+
+    url, plan = reporting_bank
+    ds = bank.open_bank(url)
+    want = np.arange(len(plan.hypotheses))
+    got = bank.read_deviation_rows(url, want)
+    for i, h in enumerate(plan.hypotheses.itertuples(index=False)):
+        m = Motion(h.direction, float(h.speed), float(h.angle), float(h.offset),
+                   plan.space.start_position)
+        dev = simulate_deviation(plan.objects[h.type], plan.layout, m, plan.model,
+                                 np.random.default_rng([plan.space.seed, i]))
+        n = int(ds.n_rows[i])
+        assert n == dev.shape[0]
+        assert np.array_equal(got[i, :n], codes.encode(dev, dev > 0)), i
+        assert np.array_equal(got[i, :n] > 0, bank.activation(ds, i)), i
+        assert not got[i, n:].any()
+
+
+def test_a_bank_without_nT_holds_no_deviations(small_bank):
+    with pytest.raises(bank.BankMismatch, match="no deviations"):
+        bank.read_deviation_rows(small_bank, np.array([0]))

@@ -19,6 +19,9 @@ from cavebank.forward.simulate import (
     simulate,
     simulate_deviation,
     simulate_literal,
+    simulate_with_deviation,
+    unit_field,
+    unit_signal,
     window,
 )
 from cavebank.scene.field import Layout
@@ -29,6 +32,7 @@ MODEL = SensorModel(detection_range=1.2, noise_level=0.0)
 NOISY = SensorModel(detection_range=1.2, noise_level=0.05)
 REPORTING = SensorModel(detection_range=6.0, noise_level=0.0,
                         reporting=ReportingModel(1400.0, 40.0, 3.0, 10, 3.0, 0.3))
+VECTOR = dataclasses.replace(REPORTING, earth_field=(64.0, 8.0))
 
 
 def rng(seed: int = 0) -> np.random.Generator:
@@ -188,7 +192,7 @@ def test_noise_flips_only_cells_near_threshold(objects, paper):
 @given(t=st.sampled_from(["A320", "A388", "CRJ9", "AT76", "TUG", "BUS", "B744", "MD11"]),
        direction=st.sampled_from([1, -1]), speed=st.floats(2.0, 12.0),
        angle=st.floats(-5.0, 5.0), offset=st.floats(-2.0, 2.0), seed=st.integers(0, 2**16),
-       model=st.sampled_from([NOISY, REPORTING]))
+       model=st.sampled_from([NOISY, REPORTING, VECTOR]))
 def test_fast_equals_literal_shapely(objects, paper, t, direction, speed, angle, offset, seed,
                                      model):
     m = Motion(direction, speed, angle, offset, 120.0)
@@ -229,3 +233,62 @@ def test_deviation_holds_the_simulated_ones_in_nT(objects, paper, t):
     assert dev.max() <= peak + 5 * REPORTING.reporting.noise_nT * np.sqrt(3)
     with pytest.raises(ValueError, match="reporting"):
         simulate_deviation(objects[t], paper, m, MODEL, rng(3))
+
+
+def _points(*ys: float, height: float = 0.5, moment: float = 1.0) -> ObjectType:
+    """A part of point dipoles at (0, y) for each y, sharing ``moment``."""
+    width = max(2 * max(abs(y) for y in ys), 0.2)
+    part = Part("main_gear_l0", box(-0.1, -width / 2, 0.1, width / 2), height, moment,
+                tuple((0.0, y) for y in ys))
+    return ObjectType("PTS", "vehicle", "-", 0, 0, (part,))
+
+
+def test_vector_model_right_above_a_sensor_by_hand():
+    """One dipole of moment 1 at the gear height passing right over the sensor, the field
+    vertical: |B| = 2 m / z0^3 there (cos psi = 1), times z0^3 / 2: the unit, 1."""
+    model = dataclasses.replace(VECTOR, earth_field=(90.0, 0.0))
+    # 120 m at 0.5 m per step: step 240 is right above the sensor
+    k_lo, sig = unit_signal(_points(0.0), one_sensor(), Motion(1, 5.0, 0.0, 0.0, 120.0), model)
+    assert sig[240 - k_lo, 0] == pytest.approx(1.0)
+    assert sig.max() == pytest.approx(1.0)
+
+
+def test_vector_fields_of_two_wheels_cancel_sideways_by_hand():
+    """Two dipoles of moment 1/2 at y = +-d over a sensor at y = 0, the field vertical:
+    their horizontal fields cancel and their vertical ones add, B_z = m (3 cos^2 psi - 1)
+    / r^3 each; the scalar model adds the magnitudes m sqrt(1 + 3 cos^2 psi) / r^3."""
+    d, z = 0.6, 0.3 + 0.5
+    model = dataclasses.replace(VECTOR, earth_field=(90.0, 0.0))
+    k_lo, sig = unit_signal(_points(-d, d), one_sensor(), Motion(1, 5.0, 0.0, 0.0, 120.0), model)
+    r = math.hypot(d, z)
+    cos2 = (z / r) ** 2
+    want = z ** 3 / 2 * abs(2 * 0.5 * (3 * cos2 - 1) / r ** 3)
+    assert sig[240 - k_lo, 0] == pytest.approx(want)
+    scalar = z ** 3 / 2 * 2 * 0.5 * math.sqrt(1 + 3 * cos2) / r ** 3
+    assert want < 0.6 * scalar
+
+
+def test_the_field_of_any_direction_is_the_sum_of_the_axes(objects, paper):
+    """unit_field's three axes, weighted by b, give unit_signal's field for b."""
+    m = Motion(-1, 6.0, 2.0, -0.4, 120.0)
+    for t in ("A320", "B744"):
+        k0, f = unit_field(objects[t], paper, m, VECTOR)
+        k1, sig = unit_signal(objects[t], paper, m, VECTOR)
+        i, dcl = np.radians(VECTOR.earth_field)
+        b = np.array([np.cos(i) * np.cos(dcl), np.cos(i) * np.sin(dcl), -np.sin(i)])
+        assert k0 == k1
+        assert np.allclose(np.linalg.norm(np.tensordot(b, f, axes=(0, 0)), axis=-1), sig)
+
+
+@pytest.mark.parametrize("model", [REPORTING, VECTOR])
+def test_activation_and_deviation_from_one_emulation(objects, paper, model):
+    m = Motion(1, 4.0, -1.0, 0.5, 120.0)
+    for t in ("A320", "E75L", "TUG"):
+        b, dev = simulate_with_deviation(objects[t], paper, m, model, rng(7))
+        assert np.array_equal(b, simulate(objects[t], paper, m, model, rng(7)))
+        assert np.array_equal(dev, simulate_deviation(objects[t], paper, m, model, rng(7)))
+
+
+def test_the_vector_model_needs_a_reporting_model():
+    with pytest.raises(ValueError, match="reporting"):
+        SensorModel(detection_range=1.2, noise_level=0.0, earth_field=(66.0, 0.0))

@@ -21,7 +21,9 @@ def _labelled(n, seed=0):
     dist[np.arange(n), t] -= 15
     arc = np.array(["C", "C", "C"])[t]
     cat = np.array(["3", "3", "5"])[t]
-    labels = pd.DataFrame({"type": types[t], "cat17": cat, "arc": arc,
+    day = [dt.date(2025, 1, 1) + dt.timedelta(days=int(d)) for d in np.arange(n) * 30 // n]
+    labels = pd.DataFrame({"type": types[t], "cat17": cat, "arc": arc, "day": day,
+                           "event_id": [f"{d:%Y%m%d}-{i:04d}" for i, d in enumerate(day)],
                            "split": np.array(["train", "validation", "test"])[
                                np.minimum(np.arange(n) * 3 // n, 2)]})
     cd = np.column_stack([dist[:, :2].min(1), dist[:, 2]])      # cat17 3 = A320 | B738
@@ -40,6 +42,15 @@ def test_the_fusion_is_fitted_on_train_and_validation_and_applied_unchanged(tmp_
     shuffled = labels.copy()
     test = (labels["split"] == "test").to_numpy()
     shuffled.loc[test, "type"] = shuffled.loc[test, "type"].to_numpy()[::-1]
+    g = combination.fit_combination(proba, dists, classes, shuffled, f.fingerprints)
+    assert g.tasks["type"].to_dict() == f.tasks["type"].to_dict()
+    # nor the earlier half of the validation, on which the classifiers chose theirs
+    from cavebank.classify.dataset import validation_halves
+
+    choices, weights = validation_halves(labels)
+    assert choices.sum() > 50 and weights.sum() > 50
+    shuffled = labels.copy()
+    shuffled.loc[choices, "type"] = shuffled.loc[choices, "type"].to_numpy()[::-1]
     g = combination.fit_combination(proba, dists, classes, shuffled, f.fingerprints)
     assert g.tasks["type"].to_dict() == f.tasks["type"].to_dict()
     back = combination.Combination.load(f.save(tmp_path / "combination" / "m.json"))

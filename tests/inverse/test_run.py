@@ -63,6 +63,32 @@ def test_stored_matrices_are_exact(small_archive, tmp_path):
         assert b.shape[0] == (e.t_end - e.t_start) // int(plan.settings.detection.dt_s * 1e9) + 1
 
 
+def test_stored_deviations_are_the_held_readings(small_archive, tmp_path):
+    """Every activated cell's code is that of the magnitude of its sensor's last reading
+    at or before the row's time against the sensor's median reading of the day: the
+    deviation the cell holds (a literal search per cell)."""
+    from cavebank import codes
+
+    url, _ = small_archive
+    out = str(tmp_path / "events.zarr")
+    plan = run_all(url, out)
+    day = archive.days(url)[0]
+    t, s, xyz = archive.read_day(url, day)
+    median = {j: np.median(xyz[s == j], axis=0) for j in np.unique(s)}
+    dt_ns = int(plan.settings.detection.dt_s * 1e9)
+    ids, devs = eventstore.read_day_deviations(out, day)
+    stored = eventstore.read_events(out).set_index("event_id")
+    assert ids
+    for event_id, q in zip(ids[:6], devs[:6], strict=True):
+        b = eventstore.read_activation(out, event_id)
+        assert q.shape == b.shape and np.array_equal(q > 0, b)
+        t0 = int(stored.loc[event_id, "t_start"])
+        for r, j in zip(*np.nonzero(b), strict=True):
+            mine = np.flatnonzero((s == j) & (t <= t0 + r * dt_ns))
+            held = float(np.linalg.norm(xyz[mine[-1]] - median[j]))
+            assert q[r, j] == codes.encode(np.array([held]), np.array([True]))[0]
+
+
 def test_incomplete_day_is_redone_to_the_same_store(small_archive, tmp_path):
     url, _ = small_archive
     ref, out = str(tmp_path / "ref.zarr"), str(tmp_path / "out.zarr")

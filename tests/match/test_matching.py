@@ -120,6 +120,58 @@ def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path, l
             assert r["d_min"] == mine["distance"].min()
 
 
+@pytest.mark.parametrize("score", ["signal", "tanimoto"])
+def test_a_second_score_reranks_sdists_nearest_by_its_definition(matched_inputs, tmp_path,
+                                                                 score):
+    """With ``rerank``, the ``candidates`` hypotheses of each bank block nearest by sdist
+    carry the second score's distance (score_literal on the event's and the bank's coded
+    deviations, or their B), in millionths; every other its sdist behind them."""
+    from cavebank import codes
+    from cavebank.match.overlap import score_literal
+    from cavebank.settings import Rerank
+
+    archive_url, events_url, bank_url = matched_inputs
+    n = 5
+    s, _ = small_settings(tmp_path, lines=["perpendicular"], rerank=Rerank(score=score,
+                                                                           candidates=n))
+    plain, _ = small_settings(tmp_path, lines=["perpendicular"])
+    out, ref = str(tmp_path / "r"), str(tmp_path / "p")
+    for settings, where in ((s, out), (plain, ref)):
+        matching.run_local(matching.plan_matching(events_url, bank_url, where, archive_url,
+                                                  settings))
+    got, base = matching.read_scores(out), matching.read_scores(ref)
+    assert got[["event_id", "hypothesis"]].equals(base[["event_id", "hypothesis"]])
+    counted = bank.read_layout(bank_url).line == "perpendicular"
+    ds = bank.open_bank(bank_url)
+    block = 2 * bank.read_chunk_size(bank_url)
+    days = {str(e): d for e, d in zip(*[eventstore.read_events(events_url)[c]
+                                        for c in ("event_id", "day")], strict=True)}
+    unit = matching.RERANK_UNIT
+    checked = 0
+    for event_id, mine in got.groupby("event_id"):
+        sd = base.loc[mine.index, "distance"].to_numpy()
+        h = mine["hypothesis"].to_numpy()
+        d = mine["distance"].to_numpy()
+        ids, devs = eventstore.read_day_deviations(events_url, days[event_id])
+        e_dev = codes.log_deviation(devs[ids.index(event_id)]) * counted
+        e_bits = eventstore.read_activation(events_url, event_id) * counted
+        for b in np.unique(h // block):
+            inb = np.flatnonzero(h // block == b)
+            near = inb[np.argsort(sd[inb], kind="stable")[:n]]
+            rest = np.setdiff1d(inb, near)
+            assert (d[rest] == unit + 1 + sd[rest]).all()
+            for k in near[:2]:
+                if score == "signal":
+                    sim = codes.log_deviation(bank.read_deviation_rows(
+                        bank_url, h[k:k + 1])[0, :int(ds.n_rows[h[k]])]) * counted
+                    want = score_literal("signal", e_dev, sim)
+                else:
+                    want = score_literal(score, e_bits, bank.activation(ds, int(h[k])) * counted)
+                assert d[k] == round(want * unit), (event_id, h[k])
+                checked += 1
+    assert checked >= 10
+
+
 def test_other_settings_are_refused_then_replaced(matched_inputs, tmp_path):
     archive_url, events_url, bank_url = matched_inputs
     s, _ = small_settings(tmp_path)
