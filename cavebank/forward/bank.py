@@ -479,10 +479,11 @@ def read_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = N
     return out, rows
 
 
-def read_deviation_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = None
-                        ) -> np.ndarray:
+def read_deviation_rows(url: str, hypotheses: np.ndarray, sensors: np.ndarray | None = None,
+                        storage_options: dict | None = None) -> np.ndarray:
     """The coded held deviations (hypothesis, max_rows, sensor) uint8 of some hypotheses
-    (sorted indices), reading only the store chunks that hold them.
+    (sorted indices) and sensors (a bool mask or indices; None: all), reading only the
+    store chunks that hold them.
 
     Raises
     ------
@@ -496,13 +497,16 @@ def read_deviation_rows(url: str, hypotheses: np.ndarray, storage_options: dict 
     dev = root["deviation"]
     cs = dev.chunks[0]
     hypotheses = np.asarray(hypotheses, dtype=np.int64)
-    out = np.zeros((hypotheses.size, *dev.shape[1:]), np.uint8)
+    cols = np.arange(dev.shape[2]) if sensors is None else np.asarray(sensors)
+    if cols.dtype == bool:
+        cols = np.flatnonzero(cols)
+    out = np.zeros((hypotheses.size, dev.shape[1], cols.size), np.uint8)
     chunk_of = hypotheses // cs
     for c in np.unique(chunk_of):
         mine = np.flatnonzero(chunk_of == c)
         lo = int(c) * cs
-        out[mine] = integrity.read(dev, slice(lo, min(lo + cs, dev.shape[0])), url
-                                   )[hypotheses[mine] - lo]
+        block = integrity.read(dev, slice(lo, min(lo + cs, dev.shape[0])), url)
+        out[mine] = block[hypotheses[mine] - lo][:, :, cols]
     return out
 
 

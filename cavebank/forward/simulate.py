@@ -49,6 +49,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from shapely import Point
 from shapely.affinity import rotate, translate
@@ -274,24 +275,56 @@ def _trim(active: np.ndarray) -> np.ndarray:
     return active[rows[0]:rows[-1] + 1]
 
 
-def _steps(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+def _spans(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
            k_lo: int, k_hi: int, reach_from: ObjectType | None = None):
-    """Every (sensor, part, time step) within range over [k_lo, k_hi]: the pair arrays
-    and, per contribution, its pair, step, along-track offset (sensor minus part, m),
-    horizontal distance to the part (m) and the part's range (m)."""
+    """Every (sensor, part) pair within range laterally and the time steps [first, last]
+    within [k_lo, k_hi] in which it may be within range."""
     s_idx, p_idx, rel, dy, reach, half, height, moment, lateral, ranges = _pairs(
         obj, layout, motion, model, reach_from)
     step = motion.speed * model.dt                      # metres per time step
-    # each (sensor, part) pair is in range only for its own steps [first, last]
     first = np.maximum(np.ceil((rel - reach) / step - 1e-9).astype(np.int64), k_lo)
     last = np.minimum(np.floor((rel + reach) / step + 1e-9).astype(np.int64), k_hi)
+    return s_idx, p_idx, rel, dy, half, height, moment, lateral, ranges, step, first, last
+
+
+def _steps(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
+           k_lo: int, k_hi: int):
+    """Every (sensor, part, time step) within range over [k_lo, k_hi]: the pair arrays
+    and, per contribution, its pair, step and horizontal distance to the part (m)."""
+    s_idx, p_idx, rel, dy, half, height, moment, _, _, step, first, last = _spans(
+        obj, layout, motion, model, k_lo, k_hi)
     count = np.maximum(last - first + 1, 0)
     pair = np.repeat(np.arange(s_idx.size), count)
     k = first[pair] + (np.arange(pair.size) - np.repeat(np.cumsum(count) - count, count))
-    along = rel[pair] - step * k
-    dx = np.maximum(np.abs(along) - half[p_idx[pair], 0], 0.0)
-    return ((s_idx, p_idx, height, moment, lateral), pair, k, along,
-            np.sqrt(dx * dx + dy[pair] ** 2), ranges[p_idx[pair]])
+    dx = np.maximum(np.abs(rel[pair] - step * k) - half[p_idx[pair], 0], 0.0)
+    return (s_idx, p_idx, height, moment), pair, k, np.sqrt(dx * dx + dy[pair] ** 2)
+
+
+@numba.njit(cache=True, nogil=True)
+def _dipole_sums(s_idx, p_idx, rel, lateral, first, last, height, moment, ranges, step,
+                 burial, z0, b, k_lo, out, seen):
+    """Add the field of every dipole within range, pair by pair and step by step (the
+    compiled body of :func:`_field`)."""
+    scale = 0.5 * z0 ** 3
+    for q in range(s_idx.size):
+        j, p = s_idx[q], p_idx[q]
+        rz = -(burial + height[p])
+        ly = lateral[q]
+        limit = (ranges[p] + EDGE_M) ** 2
+        for k in range(first[q], last[q] + 1):
+            rx = rel[q] - step * k
+            h2 = rx * rx + ly * ly
+            if h2 > limit:
+                continue
+            r2 = h2 + rz * rz
+            w = scale * moment[p] / (r2 * math.sqrt(r2))
+            row = k - k_lo
+            seen[row, j] = True
+            for i in range(b.shape[0]):
+                br = 3.0 * (b[i, 0] * rx + b[i, 1] * ly + b[i, 2] * rz) / r2
+                out[i, row, j, 0] += w * (br * rx - b[i, 0])
+                out[i, row, j, 1] += w * (br * ly - b[i, 1])
+                out[i, row, j, 2] += w * (br * rz - b[i, 2])
 
 
 def _signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
@@ -303,8 +336,7 @@ def _signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
                              field_direction(*model.earth_field)[None])
         return np.sqrt(np.sum(f[0] ** 2, axis=-1)), in_range
     n_steps, n_sensors = k_hi - k_lo + 1, layout.n_sensors
-    (s_idx, p_idx, height, moment, _), pair, k, _, d, _ = _steps(obj, layout, motion, model,
-                                                                 k_lo, k_hi)
+    (s_idx, p_idx, height, moment), pair, k, d = _steps(obj, layout, motion, model, k_lo, k_hi)
     contrib = model.response(d, height[p_idx[pair]], moment[p_idx[pair]])
     cell = (k - k_lo) * n_sensors + s_idx[pair]
     size = n_steps * n_sensors
@@ -326,29 +358,18 @@ def _field(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
     in_range : (n_steps, n_sensors) bool
     """
     n_steps, n_sensors = k_hi - k_lo + 1, layout.n_sensors
-    (s_idx, p_idx, height, moment, lateral), pair, k, along, d, ranges = _steps(
+    s_idx, p_idx, rel, _, _, height, moment, lateral, ranges, step, first, last = _spans(
         obj, layout, motion, model, k_lo, k_hi, reach_from)
-    within = d <= ranges + EDGE_M
-    pair, k, along = pair[within], k[within], along[within]
-    q = p_idx[pair]
-    r = np.column_stack([along, lateral[pair], -(model.burial_depth + height[q])])
-    r2 = np.sum(r * r, axis=1)
     th = motion.heading
     to_body = np.array([[math.cos(th), math.sin(th), 0.0],
                         [-math.sin(th), math.cos(th), 0.0], [0.0, 0.0, 1.0]])
-    b = np.asarray(directions, dtype=float) @ to_body.T               # (n_dir, 3)
-    w = 0.5 * model.z0 ** 3 * moment[q] / r2 ** 1.5                   # (N,)
-    cell = (k - k_lo) * n_sensors + s_idx[pair]
-    size = n_steps * n_sensors
+    b = np.ascontiguousarray(np.asarray(directions, dtype=float) @ to_body.T)   # (n_dir, 3)
     out = np.zeros((len(b), n_steps, n_sensors, 3))
-    for i, bi in enumerate(b):
-        br = (r @ bi) / r2
-        contrib = w[:, None] * (3.0 * br[:, None] * r - bi[None, :])
-        for c in range(3):
-            out[i, ..., c] = np.bincount(cell, weights=contrib[:, c],
-                                         minlength=size).reshape(n_steps, n_sensors)
-    in_range = np.bincount(cell, minlength=size).reshape(n_steps, n_sensors) > 0
-    return out, in_range
+    seen = np.zeros((n_steps, n_sensors), dtype=bool)
+    _dipole_sums(s_idx.astype(np.int64), p_idx.astype(np.int64), rel, lateral, first, last,
+                 height.astype(float), moment.astype(float), ranges, float(step),
+                 float(model.burial_depth), float(model.z0), b, int(k_lo), out, seen)
+    return out, seen
 
 
 def _activated(sig: np.ndarray, in_range: np.ndarray, model: SensorModel,

@@ -353,28 +353,54 @@ def _batch_deviations(events_url: str, fingerprint: str, batch: str,
     return out
 
 
-def rerank(kind: str, event: np.ndarray, simulations: list[np.ndarray], sdist: np.ndarray,
-           candidates: int) -> np.ndarray:
+def nearest(sdist: np.ndarray, candidates: int) -> np.ndarray:
+    """Positions of the ``candidates`` smallest sdist (ties broken by position)."""
+    return np.argsort(np.asarray(sdist), kind="stable")[:candidates]
+
+
+def rerank(kind: str, event: np.ndarray, cells: CellSet, index: np.ndarray,
+           sdist: np.ndarray, candidates: int) -> np.ndarray:
     """Distances of one event to hypotheses after re-ranking sdist's nearest.
 
-    The ``candidates`` hypotheses nearest by sdist (ties broken by position) get the
-    score ``kind``'s distance in millionths (0 .. RERANK_UNIT); every other keeps
+    The ``candidates`` hypotheses nearest by sdist (:func:`nearest`) get the score
+    ``kind``'s distance in millionths (0 .. RERANK_UNIT); every other keeps
     RERANK_UNIT + 1 + its sdist, behind all of them in sdist's order.
 
     Parameters
     ----------
     event : the event's matrix: log-deviations for ``signal``, B(E) for the binary scores
-    simulations : the hypotheses' matrices, alike (only the candidates' are read)
+    cells : the simulations' cells, alike (at least the candidates')
+    index : (n,) each hypothesis's position in ``cells`` (read only for the candidates)
     sdist : (n,) int, sdist of each hypothesis
     """
     sdist = np.asarray(sdist, dtype=np.int64)
     out = RERANK_UNIT + 1 + sdist
-    near = np.argsort(sdist, kind="stable")[:candidates]
+    near = nearest(sdist, candidates)
     if near.size:
-        cells = CellSet.from_matrices([simulations[k] for k in near], event.shape[1])
-        d = score_many(kind, event, cells)
+        d = score_many(kind, event, cells, which=index[near])
         out[near] = np.rint(d * RERANK_UNIT).astype(np.int64)
     return out
+
+
+def _candidate_cells(plan: MatchPlan, kind: str, need: np.ndarray, bits: np.ndarray,
+                     n_rows: np.ndarray, union: np.ndarray) -> CellSet:
+    """The cells of the bank hypotheses ``need[union]`` for the score ``kind``: their
+    coded deviations as log-deviations (``signal``), else their B(D_S); only the sensors
+    of the settings' lines (:func:`counted`)."""
+    if kind == "signal":
+        padded = bank.read_deviation_rows(plan.bank_url, need[union], plan.columns)
+        decode = codes.log_deviation
+    else:
+        padded, decode = unpack(bits[union], plan.n_sensors), None
+        if plan.columns is not None:
+            padded = padded[:, :, plan.columns]
+    return CellSet.from_padded(padded, n_rows[union], decode)
+
+
+def counted(matrix: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
+    """A matrix cut to the sensors the distance counts (all with ``columns`` None): the
+    second scores are sums over cells, which the other sensors' zeros leave unchanged."""
+    return matrix if columns is None else matrix[:, columns]
 
 
 def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
@@ -395,25 +421,31 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
                                    tuple(sorted(set(events["day"]))))
         m = plan.settings.min_overlap_rows
         second = plan.settings.rerank
+        found = []
+        for event_id, h in zip(names, hred, strict=True):
+            at = np.searchsorted(need, h)
+            found.append((at, sdist_many(masked(matrices[event_id], plan.columns), sims,
+                                         plan.settings.kernel, m, which=at)
+                          if h.size else np.zeros(0, np.int64)))
         if second is not None:
-            signal = second.score == "signal"
-            days = tuple(sorted(set(events["day"])))
-            coded = _batch_deviations(plan.events_url, plan.fingerprint, batch, days) \
-                if signal else None
-            rows = _Rows(bank.read_deviation_rows(plan.bank_url, need) if signal else bits,
-                         n_rows, signal, plan.n_sensors, plan.columns)
-        for i, (event_id, h) in enumerate(zip(names, hred, strict=True)):
+            # the candidates of every event first, so that the bank's cells are read and
+            # laid out once per unit
+            picked = [at[nearest(d, second.candidates)] for at, d in found]
+            union = np.unique(np.concatenate(picked)) if picked else np.zeros(0, np.int64)
+            cells = _candidate_cells(plan, second.score, need, bits, n_rows, union)
+            where = np.full(need.size, -1, dtype=np.int64)
+            where[union] = np.arange(union.size)
+            if second.score == "signal":
+                coded = _batch_deviations(plan.events_url, plan.fingerprint, batch,
+                                          tuple(sorted(set(events["day"]))))
+        for i, (event_id, h, (at, d)) in enumerate(zip(names, hred, found, strict=True)):
             if not h.size:
                 continue
-            at = np.searchsorted(need, h)
-            d = sdist_many(masked(matrices[event_id], plan.columns), sims,
-                           plan.settings.kernel, m, which=at)
             if second is not None:
-                event = codes.log_deviation(coded[event_id]) if signal \
+                event = codes.log_deviation(coded[event_id]) if second.score == "signal" \
                     else matrices[event_id].astype(np.float64)
-                if plan.columns is not None:
-                    event = event * plan.columns[None, :]
-                d = rerank(second.score, event, rows.subset(at), d, second.candidates)
+                d = rerank(second.score, counted(event, plan.columns), cells, where[at], d,
+                           second.candidates)
             ids.append(np.full(h.size, i, dtype=np.int32))
             hyps.append(h)
             dists.append(d)
@@ -427,29 +459,6 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
                       "distance": pa.array(cat(dists, np.int32))})
     _atomic_write_table(path, table)
     return table.num_rows
-
-
-class _Rows:
-    """Padded bank rows of the hypotheses a unit reads (coded deviations, or packed
-    bits), decoded one matrix at a time: float (n_rows, n_sensors), the sensors outside
-    ``columns`` zero."""
-
-    def __init__(self, padded: np.ndarray, n_rows: np.ndarray, signal: bool,
-                 n_sensors: int, columns: np.ndarray | None,
-                 at: np.ndarray | None = None) -> None:
-        self.padded, self.n_rows, self.signal = padded, n_rows, signal
-        self.n_sensors, self.columns, self.at = n_sensors, columns, at
-
-    def subset(self, at: np.ndarray) -> _Rows:
-        """The rows of the hypotheses at positions ``at``, indexed 0 .. len(at) - 1."""
-        return _Rows(self.padded, self.n_rows, self.signal, self.n_sensors, self.columns, at)
-
-    def __getitem__(self, k: int) -> np.ndarray:
-        j = self.at[k] if self.at is not None else k
-        raw = self.padded[j, :self.n_rows[j]]
-        m = codes.log_deviation(raw) if self.signal else \
-            unpack(raw, self.n_sensors).astype(np.float64)
-        return m if self.columns is None else m * self.columns[None, :]
 
 
 def grouped_scores(files: list[Path], event_ids: np.ndarray

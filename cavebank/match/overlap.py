@@ -37,7 +37,7 @@ sensor, every pair of nonzero rows adds its product at its shift), on a
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numba
@@ -152,6 +152,25 @@ class CellSet:
                    np.array(starts, dtype=np.int64).reshape(len(matrices), n_sensors + 1),
                    np.array([np.asarray(m).shape[0] for m in matrices], dtype=np.int64),
                    square, total)
+
+
+    @classmethod
+    def from_padded(cls, padded: np.ndarray, n_rows: np.ndarray,
+                    decode: Callable[[np.ndarray], np.ndarray] | None = None) -> CellSet:
+        """The cells of padded matrices (n, max_rows, n_sensors), rows past each
+        ``n_rows`` zero: :meth:`from_matrices` of each cut to its rows, in one pass.
+        ``decode`` turns the nonzero entries (codes, any dtype) into the cells' values
+        (float64); without it the values are the entries themselves."""
+        n, _, n_sensors = padded.shape
+        k, j, r = np.nonzero(padded.transpose(0, 2, 1))     # by matrix, sensor, row
+        raw = padded[k, r, j]
+        value = np.asarray(decode(raw) if decode is not None else raw, dtype=np.float64)
+        bounds = np.searchsorted(k * n_sensors + j, np.arange(n * n_sensors + 1))
+        start = bounds[np.arange(n)[:, None] * n_sensors + np.arange(n_sensors + 1)[None, :]]
+        return cls(r.astype(np.int32), value, start.astype(np.int64),
+                   np.asarray(n_rows, dtype=np.int64),
+                   np.bincount(k, weights=value * value, minlength=n),
+                   np.bincount(k, weights=value, minlength=n))
 
 
 @numba.njit(cache=True, nogil=True)

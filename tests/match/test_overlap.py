@@ -148,3 +148,24 @@ def test_the_signal_score_grows_with_an_amplitude_error(gain, seed):
     assert d[0] == pytest.approx(0.0, abs=1e-12)
     assert 0 < d[1] < d[2]
     assert score_many("tanimoto", dev > 0, [dev * gain > 0])[0] == 0.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 6), st.integers(1, 12), st.integers(1, 5), st.integers(0, 2**16))
+def test_cells_of_padded_matrices_equal_those_of_each(n, max_rows, n_sensors, seed):
+    """CellSet.from_padded over (n, max_rows, sensors) codes, rows past n_rows zero,
+    equals from_matrices of each matrix cut to its rows and decoded."""
+    rng = np.random.default_rng(seed)
+    n_rows = rng.integers(0, max_rows + 1, n)
+    codes = (rng.random((n, max_rows, n_sensors)) < 0.4) * rng.integers(1, 255, (n, max_rows,
+                                                                                n_sensors))
+    codes = codes.astype(np.uint8)
+    codes[np.arange(max_rows)[None, :] >= n_rows[:, None]] = 0
+
+    def decode(q):
+        return q / 32.0
+
+    got = CellSet.from_padded(codes, n_rows, decode)
+    want = CellSet.from_matrices([decode(codes[k, :n_rows[k]]) for k in range(n)], n_sensors)
+    for name in ("row", "value", "start", "n_rows", "square", "total"):
+        np.testing.assert_allclose(getattr(got, name), getattr(want, name), err_msg=name)
