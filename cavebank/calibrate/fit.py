@@ -292,8 +292,23 @@ def fit_laws(s: Signals, prior: dict, field: tuple[float, float], scale_nT: floa
 
     theta0 = _theta0(prior, s, field) if start is None else start
     fit = least_squares(residual, theta0, jac=jacobian, loss="soft_l1", f_scale=0.3,
-                        x_scale="jac", max_nfev=200)
+                        x_scale="jac", max_nfev=200, bounds=_bounds(_theta0(prior, s, field)))
     return fit.x, float(fit.cost)
+
+
+def _bounds(prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where theta may go: every moment within a factor e^6 (400) of the prior's, the
+    exponents within [-1, 3] (wheels) and [0, 5] (engines), the nose share within
+    [0.01, 3] of a main wheel, the field's inclination within +-90 degrees and its
+    declination within +-180. A few passes of one type cannot then send a moment, and
+    with it the reach of its field, off the scale."""
+    lo, hi = prior - 6.0, prior + 6.0
+    lo[1], hi[1] = -1.0, 3.0
+    lo[2], hi[2] = np.log(0.01), np.log(3.0)
+    lo[3], hi[3] = 0.0, 5.0
+    lo[4], hi[4] = -np.pi / 2, np.pi / 2
+    lo[5], hi[5] = -np.pi, np.pi
+    return lo, hi
 
 
 def censored(pred: np.ndarray, s: Signals, scale_nT: float) -> np.ndarray:

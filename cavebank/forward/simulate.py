@@ -172,6 +172,7 @@ def field_direction(inclination_deg: float, declination_deg: float) -> np.ndarra
 
 
 REACH_SHARE = 0.25   # the vector model evaluates a dipole out to a quarter of the deadband
+MAX_REACH_M = 40.0   # and never beyond this (the default layout spans 68 m)
 
 
 def reach(model: SensorModel, moment: np.ndarray) -> np.ndarray:
@@ -179,7 +180,7 @@ def reach(model: SensorModel, moment: np.ndarray) -> np.ndarray:
     detection range; in the vector model at least as far as a dipole's field can exceed
     REACH_SHARE of the deadband, r = z0 (nT_per_unit m / (share x deadband))^(1/3) (its
     field is at most z0^3 m / r^3 units, right below or above it), so that a large
-    engine's field is not cut off where it still moves the sensors."""
+    engine's field is not cut off where it still moves the sensors; at most MAX_REACH_M."""
     moment = np.asarray(moment, dtype=float)
     out = np.full(moment.shape, float(model.detection_range))
     if model.earth_field is None:
@@ -187,7 +188,7 @@ def reach(model: SensorModel, moment: np.ndarray) -> np.ndarray:
     rm = model.reporting
     far = model.z0 * np.cbrt(rm.nT_per_unit * np.maximum(moment, 0.0)
                              / (REACH_SHARE * rm.deadband_nT))
-    return np.maximum(out, far)
+    return np.maximum(out, np.minimum(far, MAX_REACH_M))
 
 
 def _parts(obj: ObjectType, model: SensorModel, reach_from: ObjectType | None = None
