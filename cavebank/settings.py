@@ -273,9 +273,28 @@ class Split(Schema):
     val_share: Annotated[float, Field(gt=0, lt=1)]
 
 
+class HeldOutTypes(Schema):
+    """Types whose events nothing fitted sees (the training and validation events of
+    those types are set apart; their test events stay): ``names`` given, or ``count``
+    types drawn with ``seed`` across the ARC letters, none among the ``skip_most_frequent``
+    most frequent training types."""
+
+    names: list[str] | None = None
+    count: Annotated[int, Field(ge=0)] = 0
+    seed: int = 0
+    skip_most_frequent: Annotated[int, Field(ge=0)] = 10
+
+    @model_validator(mode="after")
+    def _names_or_count(self) -> HeldOutTypes:
+        if self.names is not None and self.count:
+            raise ValueError("held_out_types: give names or a count, not both")
+        return self
+
+
 class TrainSettings(Schema):
     """``catalog/train.yaml``: the split, the type vocabulary's floor, the confidence
-    below which an event is unclassified, the seed and the hyper-parameter search."""
+    below which an event is unclassified, the seed, the hyper-parameter search and the
+    types held out of every fit."""
 
     split: Split
     min_type_count: Count
@@ -285,6 +304,7 @@ class TrainSettings(Schema):
                  Annotated[list[dict], Field(min_length=1)]]
     search_max_train: Count
     phi_grid_step: Annotated[float, Field(gt=0, le=1)] = 0.1
+    held_out_types: HeldOutTypes = HeldOutTypes()
 
 
 class HeightBounds(Schema):

@@ -54,9 +54,15 @@ from cavebank.classify.dataset import EventInputs
 from cavebank.classify.estimators import BoostClassifier, ForestClassifier, TransformerClassifier
 from cavebank.forward.bank import plan_bank, simulate_chunk
 from cavebank.forward.hypotheses import load_space
-from cavebank.identify import combination, evidence
-from cavebank.inverse.events import (detect_events, event_levels, event_rows, features,
-                                     motion_of, tokens)
+from cavebank.identify import combination, evidence, vocabulary
+from cavebank.inverse.events import (
+    detect_events,
+    event_levels,
+    event_rows,
+    features,
+    motion_of,
+    tokens,
+)
 from cavebank.match.ranking import rank_event
 from cavebank.match.sdist import sdist_many
 from cavebank.scene.field import load_layout
@@ -160,9 +166,15 @@ def outputs() -> dict[str, str]:
     truth = np.arange(len(dist)) % 3
     ev = evidence.fit(dist, truth, 3)
     log_ev = ev.log_proba(dist)
-    out["identify"] = {"log_evidence": log_ev,
-                       "posterior": combination.posterior(proba[0], log_ev, 0.5),
-                       "combined": combination.combine(proba[0], log_ev, 0.5)}
+    q = combination.posterior(proba[0], log_ev, 0.5)
+    # the open vocabulary: DH8D a bank type the classifier (A320, B738, Unknown) lacks
+    names = ["A320", "B738", "Unknown", "DH8D"]
+    opened = vocabulary.OpenVocabulary(["A320", "B738", "DH8D"], names[:2], ev, 0.3).answer(
+        q, names[:3], dist)
+    out["identify"] = {"log_evidence": log_ev, "posterior": q,
+                       "combined": combination.combine(proba[0], log_ev, 0.5),
+                       "open_p": opened.proba[:, 0],
+                       "open": np.array([names.index(a) for a in opened.names[:, 0]])}
     return out
 
 
@@ -171,7 +183,7 @@ def decisions(stage: str, values: dict[str, np.ndarray]) -> dict[str, np.ndarray
     combination's chosen class."""
     if stage == "classify":
         return {k: np.argmax(v, axis=1) for k, v in values.items()}
-    return {"combined": np.asarray(values["combined"])}
+    return {k: np.asarray(values[k]) for k in ("combined", "open")}
 
 
 def clear(values: np.ndarray) -> np.ndarray:

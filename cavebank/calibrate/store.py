@@ -162,7 +162,8 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
     prior = yaml.safe_load(geometry_yaml.read_text())
     field = settings.earth_field
     fit = calibrate_passes(passes, geometry_yaml, layout, model, prior["magnetics"],
-                           (field.inclination_deg, field.declination_deg), settings.scale_nT, settings.row_step, settings.max_cells,
+                           (field.inclination_deg, field.declination_deg), settings.scale_nT,
+                           settings.row_step, settings.max_cells,
                            (settings.gear_height_m.min, settings.gear_height_m.max),
                            settings.seed)
     meta = {"format": FORMAT, "fingerprint": fp, "fingerprint_scheme": versioning.SCHEME,

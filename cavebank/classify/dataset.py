@@ -11,6 +11,7 @@ import pandas as pd
 
 from cavebank.inverse import eventstore
 from cavebank.inverse.evaluation import assign
+from cavebank.settings import HeldOutTypes
 from cavebank.world import archive
 from cavebank.world.traffic import UNKNOWN_TYPE
 
@@ -39,6 +40,8 @@ class EventInputs:
 
 
 SPLITS = ("train", "validation", "test")
+#: the split of a held-out type's training and validation events: no fit reads them
+HELD_OUT = "held out"
 LABELS_FILE = "labels.parquet"
 
 
@@ -49,7 +52,8 @@ class LabelledEvents:
     Attributes
     ----------
     inputs : EventInputs
-    labels : DataFrame with ``arc``, ``cat17``, ``type`` (str), ``day``, ``event_id`` and
+    labels : DataFrame with ``arc``, ``cat17``, ``type`` (str), ``true_type`` (the log's
+        catalog type, also where ``type`` is ``Unknown``), ``day``, ``event_id`` and
         ``split`` (``train``, ``validation``, ``test``)
     fingerprint : str
         sha256 of the events store's fingerprint and the event ids used.
@@ -148,21 +152,59 @@ def vocabulary(train_types: np.ndarray, min_type_count: int) -> set[str]:
     return set(counts.index[counts >= min_type_count])
 
 
+def held_out(types: np.ndarray, arcs: np.ndarray, split: np.ndarray,
+             settings: HeldOutTypes | None) -> list[str]:
+    """The held-out types (sorted): the named ones, or ``count`` drawn with the seed, one
+    ARC letter after another (letters in turn, a type drawn at random within each), among
+    the types of the training split outside its ``skip_most_frequent`` most frequent.
+    Reads only the training split's types and letters."""
+    if settings is None or (settings.names is None and not settings.count):
+        return []
+    if settings.names is not None:
+        return sorted(settings.names)
+    train = pd.DataFrame({"type": np.asarray(types, str)[split == "train"],
+                          "arc": np.asarray(arcs, str)[split == "train"]})
+    counts = train["type"].value_counts(sort=False).sort_index()
+    frequent = set(counts.sort_values(ascending=False, kind="stable")
+                   .index[:settings.skip_most_frequent])
+    letter = train.drop_duplicates("type").set_index("type")["arc"]
+    pool = {a: sorted(t for t in letter.index[letter == a] if t not in frequent)
+            for a in sorted(set(letter))}
+    rng = np.random.default_rng(settings.seed)
+    chosen: list[str] = []
+    while len(chosen) < settings.count and any(pool.values()):
+        for a in sorted(pool):
+            if pool[a] and len(chosen) < settings.count:
+                chosen.append(pool[a].pop(int(rng.integers(len(pool[a])))))
+    if len(chosen) < settings.count:
+        raise ValueError(f"held_out_types: {settings.count} asked, only {len(chosen)} "
+                         f"training types outside the {settings.skip_most_frequent} most "
+                         f"frequent")
+    return sorted(chosen)
+
+
 def label_events(events: pd.DataFrame, log: pd.DataFrame, min_type_count: int = 20,
-                 train_share: float = 0.6, val_share: float = 0.15
+                 train_share: float = 0.6, val_share: float = 0.15,
+                 held_out_types: HeldOutTypes | None = None
                  ) -> tuple[np.ndarray, pd.DataFrame]:
     """The events :func:`truth` knows (their indices) and their labels: ``arc``,
     ``cat17``, ``type`` (``Unknown`` outside the :func:`vocabulary` of the training
-    split), ``day``, ``event_id`` and ``split`` (:func:`temporal_split`)."""
+    split), ``true_type`` (the log's type, whatever the vocabulary), ``day``,
+    ``event_id`` and ``split`` (:func:`temporal_split`; :data:`HELD_OUT` for the training
+    and validation events of the :func:`held_out` types, which no fit reads)."""
     known = truth(events, log)
     idx = np.flatnonzero((known["type"] != "").to_numpy())
     known = known.iloc[idx].reset_index(drop=True)
     ev = events.iloc[idx].reset_index(drop=True)
     split = temporal_split(ev["day"].to_numpy(), train_share, val_share)
+    apart = held_out(known["type"].to_numpy(), known["arc"].to_numpy(), split,
+                     held_out_types)
+    split = np.where(known["type"].isin(apart).to_numpy() & (split != "test"), HELD_OUT,
+                     split).astype(object)
     vocab = vocabulary(known["type"].to_numpy()[split == "train"], min_type_count)
     types = known["type"].where(known["type"].isin(vocab), UNKNOWN_CLASS)
     return idx, pd.DataFrame({"arc": known["arc"], "cat17": known["cat17"], "type": types,
-                              "day": ev["day"].to_numpy(),
+                              "true_type": known["type"], "day": ev["day"].to_numpy(),
                               "event_id": ev["event_id"].to_numpy(), "split": split})
 
 
@@ -186,7 +228,8 @@ def read_labels(models_dir: str | Path) -> pd.DataFrame:
 
 def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20,
                   read: tuple[pd.DataFrame, EventInputs] | None = None,
-                  train_share: float = 0.6, val_share: float = 0.15) -> LabelledEvents:
+                  train_share: float = 0.6, val_share: float = 0.15,
+                  held_out_types: HeldOutTypes | None = None) -> LabelledEvents:
     """Join events to the movement log and keep the unambiguous, labelled aircraft.
 
     An event is kept when :func:`truth` knows it; its split is by day
@@ -196,7 +239,7 @@ def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20,
     """
     events, everything = read or read_inputs(events_url)
     idx, labels = label_events(events, archive.read_movements(archive_url), min_type_count,
-                               train_share, val_share)
+                               train_share, val_share, held_out_types)
     fp = hashlib.sha256((eventstore.fingerprint_of(events_url) or "").encode()
                         + "\n".join(labels["event_id"]).encode()).hexdigest()
     return LabelledEvents(everything.subset(idx), labels, fp)

@@ -221,7 +221,7 @@ def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MO
     out.mkdir(parents=True, exist_ok=True)
     events, inputs = read_inputs(events_url)          # the store is read once
     data = load_labelled(events_url, archive_url, cfg.min_type_count, (events, inputs),
-                         cfg.split.train_share, cfg.split.val_share)
+                         cfg.split.train_share, cfg.split.val_share, cfg.held_out_types)
     save_labels(data.labels, out)
     split = data.split()
     rows, phi = [], {}

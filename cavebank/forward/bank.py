@@ -46,8 +46,7 @@ from cavebank.errors import CatalogError, RefusedInput
 from cavebank.forward import VERSION
 from cavebank.forward.emulation import ReportingModel
 from cavebank.forward.hypotheses import HypothesisSpace
-from cavebank.forward.simulate import (Motion, SensorModel, _pairs, simulate,
-                                       simulate_with_deviation)
+from cavebank.forward.simulate import Motion, SensorModel, _pairs, simulate, simulate_with_deviation
 from cavebank.scene.field import Layout, load_layout
 from cavebank.scene.objects import CATALOG, ObjectType
 from cavebank.settings import inverse_settings

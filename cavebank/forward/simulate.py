@@ -206,12 +206,14 @@ def _parts(obj: ObjectType, model: SensorModel, reach_from: ObjectType | None = 
         return centre, half, height, moment, reach(model, moment)
     points = [p.points or (tuple(p.polygon.centroid.coords[0]),) for p in obj.parts]
     centre = np.array([xy for q in points for xy in q], dtype=float).reshape(-1, 2)
-    height = np.array([p.height_m for p, q in zip(obj.parts, points) for _ in q])
-    moment = np.array([p.moment / len(q) for p, q in zip(obj.parts, points) for _ in q])
+    pairs = list(zip(obj.parts, points, strict=True))
+    height = np.array([p.height_m for p, q in pairs for _ in q])
+    moment = np.array([p.moment / len(q) for p, q in pairs for _ in q])
     ref = obj if reach_from is None else reach_from
     if [p.name for p in ref.parts] != [p.name for p in obj.parts]:
         raise ValueError(f"{obj.type}: reach_from has other parts")
-    ref_moment = np.array([p.moment / len(q) for p, q in zip(ref.parts, points) for _ in q])
+    ref_moment = np.array([p.moment / len(q)
+                           for p, q in zip(ref.parts, points, strict=True) for _ in q])
     return centre, np.zeros_like(centre), height, moment, reach(model, ref_moment)
 
 

@@ -48,7 +48,7 @@ import pyarrow.parquet as pq
 
 from cavebank.classify.dataset import UNKNOWN_CLASS, validation_halves
 from cavebank.classify.metrics import weighted_prf
-from cavebank.identify import evidence
+from cavebank.identify import evidence, vocabulary
 from cavebank.settings import TASKS
 
 WEIGHTS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 5.0)
@@ -281,10 +281,12 @@ class Combination:
     ----------
     tasks : task -> :class:`TaskCombination`
     fingerprints : ``models`` (the training events'), ``matches`` (the results store's)
+    open : the type's open vocabulary (:mod:`cavebank.identify.vocabulary`)
     """
 
     tasks: dict[str, TaskCombination]
     fingerprints: dict[str, str]
+    open: vocabulary.OpenVocabulary
 
     def posteriors(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
                    ) -> dict[str, np.ndarray]:
@@ -308,6 +310,17 @@ class Combination:
         return {t: matching_alone(f.evidence.log_proba(distances[t]), f.classes)
                 for t, f in self.tasks.items()}
 
+    def open_answer(self, q_type: np.ndarray, type_distances: np.ndarray, k: int = 3
+                    ) -> vocabulary.OpenAnswer:
+        """The type's open-vocabulary answer (:mod:`cavebank.identify.vocabulary`).
+
+        Parameters
+        ----------
+        q_type : (n, n_classes) the combined type answer (:meth:`posteriors`)
+        type_distances : (n, n_types) best sdist per bank type (inf: not in H_red)
+        """
+        return self.open.answer(q_type, self.tasks["type"].classes, type_distances, k)
+
     def restricted(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
                    ) -> dict[str, pd.Series]:
         """phi(E) restricted to H_red (mu = lambda = 0) for every task: the classifier's
@@ -321,7 +334,8 @@ class Combination:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps({"fingerprints": self.fingerprints, "tasks": {
-            t: f.to_dict() for t, f in self.tasks.items()}}, indent=1))
+            t: f.to_dict() for t, f in self.tasks.items()},
+            "open": vocabulary.to_dict(self.open)}, indent=1))
         tmp.replace(path)
         return path
 
@@ -331,23 +345,30 @@ class Combination:
         if not path.exists():
             raise FileNotFoundError(f"{path}: no fitted combination; run cavebank combination fit")
         d = json.loads(path.read_text())
+        if "open" not in d:
+            raise ValueError(f"{path}: fitted before the open vocabulary (identify version "
+                             f"3); run cavebank combination fit again")
         return cls({t: TaskCombination.from_dict(f) for t, f in d["tasks"].items()},
-                   d["fingerprints"])
+                   d["fingerprints"], vocabulary.from_dict(d["open"]))
 
 
 def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
-               classes: dict[str, list[str]], labels: pd.DataFrame,
-               fingerprints: dict[str, str]) -> Combination:
+                    classes: dict[str, list[str]], labels: pd.DataFrame,
+                    fingerprints: dict[str, str], type_distances: np.ndarray,
+                    types: list[str]) -> Combination:
     """Fit the combination on labelled events: the evidence of each task on the training
     split, mu and then lambda on the later half of the validation days (the half the
     classifiers' own choices did not read, :func:`validation_halves`; never the test
-    split).
+    split), and the type's open vocabulary (its evidence on the training split's true
+    types, its threshold on the same later half).
 
     Parameters
     ----------
     proba, distances : task -> (n, n_classes) for the labelled events, in ``labels`` order
     classes : task -> the classifier's classes
-    labels : ``split`` and one column per task (:func:`cavebank.classify.dataset.read_labels`)
+    labels : ``split``, ``true_type`` and one column per task
+        (:func:`cavebank.classify.dataset.read_labels`)
+    type_distances : (n, n_types) best sdist per bank type ``types``
     """
     tr = (labels["split"] == "train").to_numpy()
     _, va = validation_halves(labels)       # the days the classifiers' choices left alone
@@ -368,5 +389,7 @@ def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarra
         log_types = log_from_types(q, shares)
         lam, lam_trials = choose_type_weight(p[va], log_ev[va], mu, log_types[va], truth, c)
         tasks[t] = TaskCombination(c, model, mu, lam, shares,
-                              {"mu": trials, "lambda": lam_trials})
-    return Combination(tasks, fingerprints)
+                                   {"mu": trials, "lambda": lam_trials})
+    open_vocabulary = vocabulary.fit_open(q, classes["type"], type_distances, types,
+                                          labels["true_type"].to_numpy(), tr, va)
+    return Combination(tasks, fingerprints, open_vocabulary)

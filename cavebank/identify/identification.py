@@ -41,6 +41,7 @@ from cavebank.classify.training import read_phi
 from cavebank.forward import bank
 from cavebank.identify import VERSION
 from cavebank.identify.combination import Combination, class_codes, class_distances, fit_combination
+from cavebank.identify.vocabulary import type_codes
 from cavebank.inverse import eventstore
 from cavebank.match import matching
 from cavebank.settings import TASKS
@@ -55,16 +56,25 @@ COLUMNS = {
     "direction": "+1 / -1 along x, 0 unknown", "speed_mps": "m/s, NaN unknown",
     "angle_deg": "degrees, NaN unknown",
     "scenario": "i class and motion, ii class only, iii motion only, iv neither",
-    "<task>": "CavePerception's answer (type, cat17, arc)", "<task>_p": "its probability",
+    "<task>": "CavePerception's answer (type, cat17, arc); the type any bank type (the open "
+              "vocabulary, cavebank.identify.vocabulary)", "<task>_p": "its probability",
     "<task>_2, <task>_3": "the next two classes", "<task>_2_p, <task>_3_p": "theirs",
     "phi_<task>, phi_<task>_p": "phi(E)'s own answer and probability",
     "matching_<task>": "the calibrated matching's best class (the classifier unheard; '' "
                        "where H_red is empty)",
     "restricted_<task>": "phi(E) restricted to H_red (mu = lambda = 0)",
+    "type_source": "which side answered the type: classifier, both, bank or neither",
+    "bank_type": "the calibrated matching's best bank type, any catalog type ('' where "
+                 "H_red is empty)",
     "hred_class": "the class(es) that cut H_red ('' every type)", "n_hred": "size of H_red",
     "top_hypotheses": "bank indices of the best hypotheses", "top_types": "their types",
     "top_distances": "their sdist", "top_groups": "their dissimilarity group ranks",
 }
+
+
+#: how :func:`text` says which side answered the type
+SOURCE_WORDS = {"classifier": "phi(E)", "both": "phi(E) and the bank", "bank": "the bank",
+                "neither": "neither side sure"}
 
 
 def combination_path(models_dir: str | Path, matches_dir: str) -> Path:
@@ -72,10 +82,20 @@ def combination_path(models_dir: str | Path, matches_dir: str) -> Path:
     return Path(models_dir) / "combination" / f"{Path(matches_dir.rstrip('/')).name}.json"
 
 
+#: the key of the best distance per bank type among the per-task distances
+BANK_TYPES = "bank_type"
+
+
+def bank_types(coords: pd.DataFrame) -> list[str]:
+    """Every type of a bank, sorted: the open vocabulary's columns."""
+    return sorted(set(coords["type"].astype(str)))
+
+
 def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.DataFrame,
             event_ids: list[str]) -> tuple[dict, dict, dict]:
     """phi(E)'s classes and probabilities and the best distance per class, per task, of
-    ``event_ids``.
+    ``event_ids``, and under :data:`BANK_TYPES` the best distance per bank type
+    (:func:`bank_types`).
 
     Parameters
     ----------
@@ -98,10 +118,12 @@ def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.
     labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
               "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
     files = sorted((Path(matches_dir) / "scores").glob("*/*.parquet"))
+    types = bank_types(coords)
+    codes = {t: class_codes(labels[t], classes[t]) for t in TASKS}
+    codes[BANK_TYPES] = type_codes(labels["type"], types)
+    sizes = {t: len(classes[t]) for t in TASKS} | {BANK_TYPES: len(types)}
     dists = class_distances(tqdm(files, desc="best distance per class", unit="file"),
-                            event_ids,
-                            {t: class_codes(labels[t], classes[t]) for t in TASKS},
-                            {t: len(classes[t]) for t in TASKS})
+                            event_ids, codes, sizes)
     return classes, proba, dists
 
 
@@ -112,14 +134,17 @@ def fit(events_url: str, models_dir: str | Path, matches_dir: str,
     store's bank where it is now (:func:`cavebank.match.matching.bank_of`), else where the
     store recorded it."""
     labels = read_labels(models_dir)
+    if "true_type" not in labels:
+        raise ValueError(f"{Path(models_dir) / 'labels.parquet'}: no true_type column (a "
+                         f"split saved before the open vocabulary); run cavebank train again")
     labels = labels[labels["split"].isin(("train", "validation"))].reset_index(drop=True)
-    classes, proba, dists = _inputs(
-        events_url, eventstore.read_events(events_url), matches_dir,
-        bank.read_coordinates(matching.bank_of(matches_dir, events_url, bank_url)),
-        list(labels["event_id"]))
+    coords = bank.read_coordinates(matching.bank_of(matches_dir, events_url, bank_url))
+    classes, proba, dists = _inputs(events_url, eventstore.read_events(events_url),
+                                    matches_dir, coords, list(labels["event_id"]))
+    type_d = dists.pop(BANK_TYPES)
     combination = fit_combination(proba, dists, classes, labels, {
         "models": read_phi(models_dir)["fingerprint"],
-        "matches": matching.read_meta(matches_dir)["fingerprint"]})
+        "matches": matching.read_meta(matches_dir)["fingerprint"]}, type_d, bank_types(coords))
     return combination.save(combination_path(models_dir, matches_dir))
 
 
@@ -164,7 +189,12 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
         if classes[t] != combination.tasks[t].classes:
             raise ValueError(f"{events_url}: {t} classified with other classes than the "
                              f"combination's; run cavebank classify with {models_dir}")
+    type_d = dists.pop(BANK_TYPES)
+    if combination.open.types != bank_types(coords):
+        raise ValueError(f"{combination_path(models_dir, matches_dir)}: fitted on a bank of "
+                         f"other types; run cavebank combination fit again")
     q = combination.posteriors(proba, dists)
+    opened = combination.open_answer(q["type"], type_d, RANKS)
     alone = combination.matching_alone(dists)
     restricted = combination.restricted(proba, dists)
     events = everything.set_index("event_id").loc[ranked["event_id"]]
@@ -178,7 +208,8 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
         "angle_deg": events["angle"].to_numpy().astype(np.float64),
         "scenario": ranked["scenario"].to_numpy()})
     for t in TASKS:
-        names, p = _top(q[t], classes[t], RANKS)
+        names, p = (opened.names, opened.proba) if t == "type" else _top(q[t], classes[t],
+                                                                          RANKS)
         table[t], table[f"{t}_p"] = names[:, 0], p[:, 0]
         for k in range(1, RANKS):
             table[f"{t}_{k + 1}"], table[f"{t}_{k + 1}_p"] = names[:, k], p[:, k]
@@ -186,6 +217,8 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
         table[f"phi_{t}"], table[f"phi_{t}_p"] = pn[:, 0], pp[:, 0]
         table[f"matching_{t}"] = alone[t].to_numpy()
         table[f"restricted_{t}"] = restricted[t].to_numpy()
+    table["type_source"] = opened.source
+    table["bank_type"] = opened.bank_type
     table["hred_class"] = ranked["hred_class"].to_numpy()
     table["n_hred"] = ranked["n_hred"].to_numpy()
     table["top_hypotheses"] = ranked["top_hypotheses"].map(list)
@@ -200,6 +233,8 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
         "versions": {"cavebank": cavebank.__version__, "identify": VERSION}, "phi": {
             t: v["name"] for t, v in phi["tasks"].items()},
         "combination": {t: {"mu": f.mu, "lambda": f.lam} for t, f in combination.tasks.items()},
+        "open_vocabulary": {"tau": combination.open.tau, "types": len(combination.open.types),
+                            "named": len(combination.open.named)},
         "inputs": {"events": events_url, "models": str(models_dir), "matches": matches_dir,
                    "reduction": meta["settings"]["reduction"]},
         "columns": COLUMNS}
@@ -266,9 +301,11 @@ def text(table: pd.DataFrame, n: int = 5) -> str:
                   f"{'+x' if r.direction > 0 else '-x'} {r.speed_mps:.1f} m/s"
                   + (f" at {r.angle_deg:+.1f} deg" if np.isfinite(r.angle_deg) else ""))
         then = ", ".join(f"{c} {p:.0%}" for c, p in ((r.type_2, r.type_2_p),
-                                                      (r.type_3, r.type_3_p)) if c)
+                                                      (r.type_3, r.type_3_p))
+                         if c and p >= 0.005)
         lines.append(f"{r.event_id} {pd.Timestamp(r.t_start):%Y-%m-%d %H:%M:%S} {motion}, "
-                     f"scenario {r.scenario}: type {r.type} ({r.type_p:.0%}"
+                     f"scenario {r.scenario}: type {r.type} ({r.type_p:.0%}, "
+                     f"{SOURCE_WORDS[r.type_source]}"
                      + (f"; then {then}" if then else "") + f"), cat17 {r.cat17} "
                      f"({r.cat17_p:.0%}), ARC {r.arc} ({r.arc_p:.0%}); phi(E) said "
                      f"{r.phi_type}; H_red {r.n_hred:,}")

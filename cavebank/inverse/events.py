@@ -26,8 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from cavebank.inverse.cluster import st_dbscan
-from cavebank.inverse.detect import (activated_readings, event_deviation, event_matrix,
-                                     segment_events)
+from cavebank.inverse.detect import (
+    activated_readings,
+    event_deviation,
+    event_matrix,
+    segment_events,
+)
 from cavebank.inverse.motion import (
     MOMENT_Z_SIGN,
     estimate_motion,

@@ -21,6 +21,11 @@ The protocol:
 - Group ranks are shown for every results store: after H_red as the paper does (H_red
   cut by phi(E)'s class: that class's rank is then decided by the classifier, 1 or 0)
   and with H_red from the motion only (every type), which measures the matching itself.
+- A second table, "every type", scores the type against the log's true type
+  (``true_type``: ``Unknown`` is wrong where the log knows the type), by how many training
+  events the true type has: phi(E), CavePerception with the open vocabulary
+  (:mod:`cavebank.identify.vocabulary`) and the matching alone (its best bank type, from
+  the motion-only store where there is one).
 - Days after the split's last day are a separate section (counts, class mix, agreement
   with phi(E), and, where the log labels them, their F1), never mixed into Table 1.
 """
@@ -38,10 +43,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from cavebank.classify.dataset import UNKNOWN_CLASS, read_labels  # noqa: E402
+from cavebank.classify.dataset import HELD_OUT, UNKNOWN_CLASS, read_labels  # noqa: E402
 from cavebank.classify.metrics import weighted_prf  # noqa: E402
 from cavebank.classify.training import PHI, read_phi, table1  # noqa: E402
 from cavebank.identify import identification as identify
+from cavebank.identify import vocabulary
 from cavebank.match import matching  # noqa: E402
 from cavebank.report.bootstrap import day_bootstrap, interval  # noqa: E402
 from cavebank.settings import TASKS  # noqa: E402
@@ -212,6 +218,82 @@ def _gains(name: str, test: pd.DataFrame, answers: pd.DataFrame,
     return out
 
 
+#: the groups of the "every type" table: training events of the true type
+SUPPORT_GROUPS = (("20 or more", 20, None), ("1-19", 1, 19), ("none", 0, 0))
+
+
+def support_group(counts: np.ndarray) -> np.ndarray:
+    """The :data:`SUPPORT_GROUPS` name of each training-event count."""
+    c = np.asarray(counts)
+    out = np.full(c.shape, "", dtype=object)
+    for name, lo, hi in SUPPORT_GROUPS:
+        out[(c >= lo) & ((c <= hi) if hi is not None else True)] = name
+    return out
+
+
+def every_type(test: pd.DataFrame, counts: pd.Series, answers: dict[str, np.ndarray]
+               ) -> pd.DataFrame:
+    """The "every type" table: per row of ``answers`` (name -> predicted type of every
+    test event) and per :data:`SUPPORT_GROUPS` group (and "all"), the events, the weighted
+    F1 and the accuracy against ``test["true_type"]``.
+
+    Parameters
+    ----------
+    counts : training events per true type (:func:`cavebank.identify.vocabulary.training_counts`)
+    """
+    y = test["true_type"].to_numpy().astype(str)
+    group = support_group(pd.Series(y).map(counts).fillna(0).to_numpy().astype(int))
+    rows = []
+    for name, pred in answers.items():
+        pred = np.asarray(pred).astype(str)
+        for g in ("all", *(n for n, _, _ in SUPPORT_GROUPS)):
+            m = np.ones(len(y), bool) if g == "all" else group == g
+            rows.append({"model": name, "group": g, "events": int(m.sum()),
+                         "f1": weighted_prf(y[m], pred[m])[2] if m.any() else math.nan,
+                         "accuracy": float((y[m] == pred[m]).mean()) if m.any() else math.nan})
+    return pd.DataFrame(rows)
+
+
+def held_out_accuracy(test: pd.DataFrame, held: list[str],
+                      ranked: dict[str, list[np.ndarray]]) -> list[dict]:
+    """Top-1 and top-3 accuracy against ``test["true_type"]`` on the test events of the
+    held-out types ``held``, per row of ``ranked`` (name -> the answer and the next
+    classes, one array of every test event per rank; fewer than three: top-3 is NaN)."""
+    m = test["true_type"].isin(held).to_numpy()
+    y = test["true_type"].to_numpy().astype(str)[m]
+    out = []
+    for name, cols in ranked.items():
+        hits = [np.asarray(c).astype(str)[m] == y for c in cols]
+        out.append({"model": name, "events": int(m.sum()),
+                    "top1": float(hits[0].mean()) if m.any() else math.nan,
+                    "top3": float(np.any(hits[:3], axis=0).mean())
+                    if m.any() and len(hits) >= 3 else math.nan})
+    return out
+
+
+def distinct_types(top_types: pd.Series, k: int = 3) -> list[np.ndarray]:
+    """The first ``k`` distinct types of each event's ranked hypotheses ('' padding)."""
+    firsts = [list(dict.fromkeys(t))[:k] if isinstance(t, list | np.ndarray) else []
+              for t in top_types]
+    return [np.array([f[i] if i < len(f) else "" for f in firsts], dtype=object)
+            for i in range(k)]
+
+
+def every_type_markdown(table: pd.DataFrame) -> str:
+    """The "every type" table as Markdown: one row per model, weighted F1 (accuracy) per
+    group."""
+    groups = list(dict.fromkeys(table["group"]))
+    n = table.drop_duplicates("group").set_index("group")["events"]
+    lines = ["| model | " + " | ".join(f"{g} ({n[g]:,} events)" for g in groups) + " |",
+             "|---|" + "---|" * len(groups)]
+    for name, t in table.groupby("model", sort=False):
+        t = t.set_index("group")
+        lines.append(f"| {name} | " + " | ".join(
+            "-" if not np.isfinite(t.loc[g, "f1"]) else
+            f"{t.loc[g, 'f1']:.3f} ({t.loc[g, 'accuracy']:.1%})" for g in groups) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
           pngs: list[tuple[str, str, str]], last_day, models_dir: str | Path,
           identification: dict[str, str]) -> list[str]:
@@ -242,6 +324,24 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
     lines += [f"| {g['results']} | {g['task']} | {g['over']} | {g['gain']:+.3f} | "
               f"[{g['low']:+.3f}, {g['high']:+.3f}] |" for g in figures["gains"]]
     lines += [""]
+    if "every_type" in figures:
+        lines += ["## Every type ([CSV](every_type.csv))", "",
+                  "The type against the log's true type (`Unknown` is wrong where the log "
+                  "knows it), by the training events of the true type: weighted F1 "
+                  "(accuracy). CavePerception answers with the open vocabulary (a bank type "
+                  "where its closed answer is `Unknown`; threshold tau "
+                  f"{figures['every_type']['tau']:g}, chosen on validation); the matching "
+                  f"alone is the best bank type of {figures['every_type']['alone_from']}.",
+                  "", figures["every_type"]["markdown"]]
+    if "held_out" in figures:
+        h = figures["held_out"]
+        lines += ["## Held-out types", "",
+                  f"{len(h['types'])} types whose training and validation events no fit read "
+                  f"({', '.join(h['types'])}); their test events, true type first and in the "
+                  "first three:", "", "| model | events | top-1 | top-3 |", "|---|---|---|---|"]
+        lines += [f"| {r['model']} | {r['events']:,} | {r['top1']:.1%} | "
+                  + ("-" if not np.isfinite(r["top3"]) else f"{r['top3']:.1%}") + " |"
+                  for r in h["rows"]] + [""]
     for name, t, png in pngs:
         lines += [f"### {name}: {TASK_NAMES[t]}", "", f"![{name} {t}]({png})", ""]
     lines += ["## Days since training (not in Table 1)", ""]
@@ -328,6 +428,28 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                   "since_training": since_training(ident, ranked, last_day, classes["type"])})
         figures["stores"][name] = f
     figures["gains"] = gains
+    if "true_type" in labels:
+        first, _ = next(iter(idents.values()))
+        alone_ident, _ = idents[alone_from]
+        by_event = {n: test[["event_id"]].merge(i, on="event_id", how="left",
+                                                validate="1:1").fillna("")
+                    for n, i in (("first", first), ("alone", alone_ident))}
+        answers = {"phi(E)": by_event["first"]["phi_type"],
+                   f"{next(iter(idents))}, open vocabulary": by_event["first"]["type"],
+                   f"{alone_from}: matching alone": by_event["alone"]["bank_type"]}
+        et = every_type(test, vocabulary.training_counts(labels), answers)
+        et.to_csv(out / "every_type.csv", index=False, float_format="%.3f")
+        held = sorted(set(labels.loc[labels["split"] == HELD_OUT, "true_type"].astype(str)))
+        if held:
+            fe, al = by_event["first"], by_event["alone"]
+            figures["held_out"] = {"types": held, "rows": held_out_accuracy(test, held, {
+                "phi(E)": [fe["phi_type"]],
+                f"{next(iter(idents))}, open vocabulary": [fe["type"], fe["type_2"],
+                                                           fe["type_3"]],
+                f"{alone_from}: matching alone": distinct_types(al["top_types"])})}
+        figures["every_type"] = {"rows": et.to_dict("records"), "alone_from": alone_from,
+                                 "tau": next(iter(idents.values()))[1]["open_vocabulary"]["tau"],
+                                 "markdown": every_type_markdown(et)}
     rows += alone_rows
     table = table1(rows)
     flat = table.copy()

@@ -92,8 +92,7 @@ def test_the_laws_and_field_are_exact_on_their_own_model():
     """Recordings that are the fit's own model (the unit fields of each pass weighted by
     known laws and magnetised along a known field, magnitude taken): the least squares
     lands on those laws and that field from the prior's start."""
-    from cavebank.calibrate.fit import N_LAW, _degrees, fit_laws, predicted, signals
-    from cavebank.calibrate.fit import Selection
+    from cavebank.calibrate.fit import N_LAW, Selection, _degrees, fit_laws, predicted, signals
 
     passes, layout, model = _passes(TRUTH, {}, 30, 2)
     prior = yaml.safe_load((CATALOG / "geometry.yaml").read_text())["magnetics"]

@@ -13,8 +13,10 @@ import pandas as pd
 import pytest
 import yaml
 
+from cavebank.classify.dataset import read_labels
 from cavebank.forward import bank
 from cavebank.identify import identification as identify
+from cavebank.identify import vocabulary
 from cavebank.match import matching
 from cavebank.prefect_server import prefect_server
 from cavebank.settings import pipeline_settings
@@ -86,6 +88,14 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space, monkeypatch):
     assert set(ident["arc"]) <= set(phi_classes["classes"])
     assert ((ident["arc_p"] >= ident["arc_2_p"].fillna(0)) & (ident["arc_p"] <= 1)).all()
     assert "identification_sample" in figures and figures["identification_sample"]
+    # the open vocabulary: the type is any bank type, scored against the log's true type
+    assert set(ident["type_source"]) <= set(vocabulary.SOURCES)
+    labels = read_labels(c.models)
+    test = labels[labels["split"] == "test"][["event_id", "true_type"]]
+    answered = test.merge(ident[["event_id", "type"]], on="event_id", how="left").fillna("")
+    every = pd.read_csv(Path(c.report) / "every_type.csv").set_index(["model", "group"])
+    assert every.loc[("CavePerception, open vocabulary", "all"), "accuracy"] == \
+        pytest.approx((answered["true_type"] == answered["type"]).mean(), abs=1e-3)
     events = pd.read_parquet(next(Path(c.matches).glob("ranked/*.parquet")))
     assert len(m) >= len(events) > 0 and (m["n_hred"] > 0).mean() > 0.9
     for name, f in figures["stores"].items():

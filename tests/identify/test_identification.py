@@ -8,8 +8,9 @@ import pandas as pd
 import pytest
 
 from cavebank.classify import dataset
-from cavebank.identify import combination
+from cavebank.identify import combination, vocabulary
 from cavebank.identify import identification as identify
+from cavebank.settings import HeldOutTypes
 
 
 def _labelled(n, seed=0):
@@ -22,7 +23,8 @@ def _labelled(n, seed=0):
     arc = np.array(["C", "C", "C"])[t]
     cat = np.array(["3", "3", "5"])[t]
     day = [dt.date(2025, 1, 1) + dt.timedelta(days=int(d)) for d in np.arange(n) * 30 // n]
-    labels = pd.DataFrame({"type": types[t], "cat17": cat, "arc": arc, "day": day,
+    labels = pd.DataFrame({"type": types[t], "true_type": types[t], "cat17": cat, "arc": arc,
+                           "day": day,
                            "event_id": [f"{d:%Y%m%d}-{i:04d}" for i, d in enumerate(day)],
                            "split": np.array(["train", "validation", "test"])[
                                np.minimum(np.arange(n) * 3 // n, 2)]})
@@ -34,25 +36,35 @@ def _labelled(n, seed=0):
     return labels, proba, dists, classes
 
 
+def _fit(proba, dists, classes, labels, fingerprints):
+    """fit_combination with the bank's types those of the classifier (no rare type)."""
+    return combination.fit_combination(proba, dists, classes, labels, fingerprints,
+                                       dists["type"], classes["type"])
+
+
 def test_the_fusion_is_fitted_on_train_and_validation_and_applied_unchanged(tmp_path):
     labels, proba, dists, classes = _labelled(600)
-    f = combination.fit_combination(proba, dists, classes, labels, {"models": "m", "matches": "x"})
+    f = _fit(proba, dists, classes, labels, {"models": "m", "matches": "x"})
     assert f.tasks["type"].mu > 0                      # the matching carries the type
     # nothing of the test split enters: changing its labels changes nothing
     shuffled = labels.copy()
     test = (labels["split"] == "test").to_numpy()
-    shuffled.loc[test, "type"] = shuffled.loc[test, "type"].to_numpy()[::-1]
-    g = combination.fit_combination(proba, dists, classes, shuffled, f.fingerprints)
+    for col in ("type", "true_type"):
+        shuffled.loc[test, col] = shuffled.loc[test, col].to_numpy()[::-1]
+    g = _fit(proba, dists, classes, shuffled, f.fingerprints)
     assert g.tasks["type"].to_dict() == f.tasks["type"].to_dict()
+    assert vocabulary.to_dict(g.open) == vocabulary.to_dict(f.open)
     # nor the earlier half of the validation, on which the classifiers chose theirs
     from cavebank.classify.dataset import validation_halves
 
     choices, weights = validation_halves(labels)
     assert choices.sum() > 50 and weights.sum() > 50
     shuffled = labels.copy()
-    shuffled.loc[choices, "type"] = shuffled.loc[choices, "type"].to_numpy()[::-1]
-    g = combination.fit_combination(proba, dists, classes, shuffled, f.fingerprints)
+    for col in ("type", "true_type"):
+        shuffled.loc[choices, col] = shuffled.loc[choices, col].to_numpy()[::-1]
+    g = _fit(proba, dists, classes, shuffled, f.fingerprints)
     assert g.tasks["type"].to_dict() == f.tasks["type"].to_dict()
+    assert vocabulary.to_dict(g.open) == vocabulary.to_dict(f.open)
     back = combination.Combination.load(f.save(tmp_path / "combination" / "m.json"))
     q, q2 = f.posteriors(proba, dists), back.posteriors(proba, dists)
     for t in q:
@@ -100,19 +112,23 @@ def test_a_missing_fusion_is_named(tmp_path):
         combination.Combination.load(identify.combination_path(tmp_path, "/data/matches"))
 
 
-def test_the_vocabulary_comes_from_the_training_split_only():
-    # days 1-3 train, 4 validation, 5 test (shares 0.6, 0.2); B738 is frequent only in test
-    days = [dt.date(2025, 1, d) for d in (1, 1, 2, 3, 3, 4, 5, 5, 5, 5)]
-    types = ["A320", "A320", "A320", "B738", "E190", "A320", "B738", "B738", "B738", "A320"]
-    t0 = pd.Timestamp("2025-01-01T00:00:00")
+def _crossings(days, types):
+    """One 20 s event per movement, ten minutes apart within each day, and its log."""
     start = [pd.Timestamp(d) + pd.Timedelta(minutes=10 * i) for i, d in enumerate(days)]
-    events = pd.DataFrame({"day": days, "event_id": [f"e{i}" for i in range(10)],
+    events = pd.DataFrame({"day": days, "event_id": [f"e{i}" for i in range(len(days))],
                            "t_start": [s.value for s in start],
                            "t_end": [(s + pd.Timedelta(seconds=20)).value for s in start]})
     log = pd.DataFrame({"t_enter": start, "t_exit": [s + pd.Timedelta(seconds=20)
                                                       for s in start],
                         "kind": "aircraft", "object": types, "cat17": 3, "arc": "C"})
-    assert t0 <= start[0]
+    return events, log
+
+
+def test_the_vocabulary_comes_from_the_training_split_only():
+    # days 1-3 train, 4 validation, 5 test (shares 0.6, 0.2); B738 is frequent only in test
+    days = [dt.date(2025, 1, d) for d in (1, 1, 2, 3, 3, 4, 5, 5, 5, 5)]
+    types = ["A320", "A320", "A320", "B738", "E190", "A320", "B738", "B738", "B738", "A320"]
+    events, log = _crossings(days, types)
     _, labels = dataset.label_events(events, log, min_type_count=2, train_share=0.6,
                                      val_share=0.2)
     assert labels["split"].tolist() == ["train"] * 5 + ["validation"] + ["test"] * 4
@@ -120,3 +136,40 @@ def test_the_vocabulary_comes_from_the_training_split_only():
     assert labels["type"].tolist() == ["A320"] * 3 + ["Unknown"] * 2 + ["A320"] + \
         ["Unknown"] * 3 + ["A320"]
     assert dataset.vocabulary(np.array(["A", "A", "B"]), 2) == {"A"}
+    # the log's type stays beside the vocabulary's
+    assert labels["true_type"].tolist() == types
+
+
+def test_held_out_types_leave_training_and_validation_and_keep_their_test_events():
+    days = [dt.date(2025, 1, d) for d in (1, 1, 2, 3, 3, 4, 5, 5, 5, 5)]
+    types = ["A320", "A320", "B738", "B738", "E190", "B738", "B738", "E190", "B738", "A320"]
+    events, log = _crossings(days, types)
+    held = HeldOutTypes(names=["B738"])
+    _, labels = dataset.label_events(events, log, min_type_count=1, train_share=0.6,
+                                     val_share=0.2, held_out_types=held)
+    h = dataset.HELD_OUT
+    assert labels["split"].tolist() == ["train", "train", h, h, "train", h] + ["test"] * 4
+    # B738 has no training event left: Unknown to the classifiers, its true type kept
+    assert set(labels.loc[labels["true_type"] == "B738", "type"]) == {"Unknown"}
+    assert labels.loc[labels["true_type"] == "A320", "type"].tolist() == ["A320"] * 3
+
+
+def test_held_out_types_drawn_across_arc_letters_outside_the_most_frequent():
+    rng = np.random.default_rng(0)
+    types = np.array([f"T{i:02d}" for i in range(30)])
+    arcs = np.array(list("ABCDE"))[np.arange(30) % 5]
+    n = np.arange(30, 0, -1)                      # T00 the most frequent
+    t = np.repeat(types, n)
+    a = np.repeat(arcs, n)
+    split = np.where(rng.random(t.size) < 0.8, "train", "test").astype(object)
+    s = HeldOutTypes(count=10, seed=4, skip_most_frequent=10)
+    chosen = dataset.held_out(t, a, split, s)
+    assert len(chosen) == 10 and len(set(chosen)) == 10
+    frequent = pd.Series(t[split == "train"]).value_counts().index[:10]
+    assert not set(chosen) & set(frequent)
+    letters = pd.Series(dict(zip(types, arcs, strict=True)))[chosen]
+    assert letters.value_counts().tolist() == [2] * 5        # letter after letter
+    assert dataset.held_out(t, a, split, s) == chosen        # the seed decides
+    assert dataset.held_out(t, a, split, HeldOutTypes(count=10, seed=5)) != chosen
+    with pytest.raises(ValueError, match="only"):
+        dataset.held_out(t, a, split, HeldOutTypes(count=25))

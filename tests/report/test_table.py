@@ -100,3 +100,21 @@ def test_days_since_training_are_counted_apart():
     # the log's C172 is Unknown for the type classes, the answer C172 too: both wrong/right
     # by the same rule as Table 1 (answer C172 is not Unknown here, so wrong)
     assert s["f1"]["arc"] == 1.0 and s["arc_mix"] == {"C": 0.5, "B": 0.5}
+
+
+def test_every_type_scores_the_true_type_by_training_support_by_hand():
+    test = _table(true_type=["A320", "A320", "P180", "SF50"])
+    counts = pd.Series({"A320": 25, "P180": 3})           # SF50: no training event
+    t = report.every_type(test, counts, {"phi": ["A320", "A320", "Unknown", "Unknown"],
+                                         "open": ["A320", "B738", "P180", "P180"]})
+    t = t.set_index(["model", "group"])
+    assert t.loc[("phi", "all"), "events"] == 4 and t.loc[("phi", "1-19"), "events"] == 1
+    # phi: A320 P 1 R 1 (support 2); P180, SF50 recall 0: weighted F1 2/4
+    assert t.loc[("phi", "all"), "f1"] == pytest.approx(0.5)
+    assert t.loc[("phi", "none"), "accuracy"] == 0.0
+    # open: A320 P 1 R 1/2 F 2/3 (2); P180 P 1/2 R 1 F 2/3 (1); SF50 0 (1)
+    assert t.loc[("open", "all"), "f1"] == pytest.approx((2 * 2 / 3 + 2 / 3) / 4)
+    assert t.loc[("open", "1-19"), "accuracy"] == 1.0
+    assert t.loc[("open", "20 or more"), "accuracy"] == 0.5
+    md = report.every_type_markdown(t.reset_index())
+    assert "| open | 0.500 (50.0%) |" in md and "none (1 events)" in md
