@@ -12,7 +12,7 @@ export PREFECT_SERVER_ANALYTICS_ENABLED := false
 # second pipeline beside it) that is too short
 export PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS ?= 120
 
-.PHONY: run serve test bank bench bench-world two-year check-worlds paper-apron sweep catalog \
+.PHONY: run serve test bank bench bench-world two-year two-year-calibrated check-worlds paper-apron sweep catalog \
 	lint lock clean
 
 # torch's CPU build (torch==2.13.0+cpu) is found where pip is told to look for it: on
@@ -82,6 +82,15 @@ two-year: $(STAMP)
 	mkdir -p data
 	/usr/bin/time -v -o data/two-year.time $(BIN)/cavebank pipeline run \
 	    --config catalog/pipelines/default.yaml
+
+## two-year-calibrated: the same world with the forward model fitted on its own archive
+## (cavebank calibrate after training, its bank, both matchings re-ranked by the signal
+## score), into data/default-calibrated; wall time and peak memory in
+## data/default-calibrated.time
+two-year-calibrated: $(STAMP)
+	mkdir -p data
+	/usr/bin/time -v -o data/default-calibrated.time $(BIN)/cavebank pipeline run \
+	    --config catalog/pipelines/default-calibrated.yaml
 
 ## check-worlds: the whole pipeline on three 120-day worlds nothing was tuned on (another
 ## seed, noisier sensors, another traffic mix), sharing the default bank of make two-year

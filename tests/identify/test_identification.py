@@ -173,3 +173,18 @@ def test_held_out_types_drawn_across_arc_letters_outside_the_most_frequent():
     assert dataset.held_out(t, a, split, HeldOutTypes(count=10, seed=5)) != chosen
     with pytest.raises(ValueError, match="only"):
         dataset.held_out(t, a, split, HeldOutTypes(count=25))
+
+
+def test_held_out_events_enter_no_part_of_the_combination():
+    labels, proba, dists, classes = _labelled(600)
+    apart = (labels["type"] == "E190").to_numpy() & (labels["split"] != "test").to_numpy()
+    labels.loc[apart, "split"] = dataset.HELD_OUT
+    f = _fit(proba, dists, classes, labels, {"models": "m", "matches": "x"})
+    shuffled = labels.copy()
+    for col in ("type", "true_type", "cat17", "arc"):
+        shuffled.loc[apart, col] = np.roll(shuffled.loc[apart, col].to_numpy(), 1)
+    shuffled.loc[apart, "true_type"] = "A320"
+    g = _fit(proba, dists, classes, shuffled, f.fingerprints)
+    assert {t: x.to_dict() for t, x in g.tasks.items()} == \
+        {t: x.to_dict() for t, x in f.tasks.items()}
+    assert vocabulary.to_dict(g.open) == vocabulary.to_dict(f.open)

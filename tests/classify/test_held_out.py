@@ -1,0 +1,84 @@
+"""Held-out types: nothing fitted sees their events. Shuffling the labels of the held-out
+types' movements among themselves leaves every fitted artifact byte-equal: the classifiers,
+phi(E) and the calibration."""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from cavebank.calibrate import store
+from cavebank.classify import training
+from cavebank.classify.dataset import HELD_OUT, read_labels
+from cavebank.scene.objects import CATALOG
+from cavebank.settings import TrainSettings
+from tests.classify.test_training import CFG
+from tests.conftest import demo_world_events, small_calibration
+
+pytestmark = pytest.mark.slow
+
+
+def _shuffle_movements(archive: Path, held: list[str]) -> None:
+    """Rotate the object (type, cat17, ARC) of the held-out types' movements by one among
+    themselves, in every day's movement files."""
+    files = sorted(archive.glob("movements/*/*.parquet"))
+    frames = [pd.read_parquet(f) for f in files]
+    allm = pd.concat(frames, keys=range(len(frames)))
+    rows = allm.index[allm["object"].isin(held).to_numpy()]
+    cols = ["object", "cat17", "arc"]
+    allm.loc[rows, cols] = np.roll(allm.loc[rows, cols].to_numpy(), 1, axis=0)
+    for i, f in enumerate(files):
+        allm.loc[i].reset_index(drop=True).astype(frames[i].dtypes.to_dict()).to_parquet(f)
+
+
+def _fitted(models: Path, calibration: Path) -> dict[str, bytes]:
+    """The fitted files of a models folder and a calibration store: everything but the
+    split and the Table 1 rows (test-split scores, which the held-out types' test events
+    enter, and timings)."""
+    scores = ("labels.parquet", "rows.json", "row.json", "table1.md", "table1.csv")
+    out = {str(p.relative_to(models)): p.read_bytes() for p in sorted(models.rglob("*"))
+           if p.is_file() and p.name not in scores}
+    # the fitted geometry (its values: the header names the store's fingerprint and
+    # archive, which the shuffled log changes, as calibration.json does) and type factors
+    out["calibration/geometry.yaml"] = yaml.safe_dump(
+        yaml.safe_load((calibration / "geometry.yaml").read_text())).encode()
+    out["calibration/types.csv"] = (calibration / "types.csv").read_bytes()
+    return out
+
+
+def test_shuffling_held_out_labels_leaves_every_fitted_artifact_byte_equal(tmp_path):
+    archive, events = demo_world_events(tmp_path, "held", 5, (25, 30))
+    first = training.train_all(events, archive, tmp_path / "probe", cfg=CFG)
+    labels = read_labels(tmp_path / "probe")
+    train_types = labels.loc[labels["split"] == "train", "true_type"].value_counts()
+    held = sorted(train_types.index[-2:])            # two of the rarest training types
+    assert first and len(held) == 2
+    cfg = TrainSettings.model_validate({**CFG.model_dump(), "held_out_types": {"names": held}})
+    space = str(CATALOG / "spaces" / "demo.yaml")
+    settings = small_calibration(tmp_path / "calibrate.yaml", max_per_type=3, max_events=20)
+    fitted = []
+    for run in ("a", "b"):
+        arch = tmp_path / f"archive-{run}"
+        shutil.copytree(archive, arch)
+        ev = tmp_path / f"events-{run}.zarr"
+        shutil.copytree(events, ev)
+        if run == "b":
+            _shuffle_movements(arch, held)
+        models = tmp_path / f"models-{run}"
+        training.train_all(str(ev), str(arch), models, cfg=cfg)
+        cal = store.calibrate(str(ev), str(arch), str(models), space,
+                              str(tmp_path / f"cal-{run}"), settings)
+        fitted.append((read_labels(models), _fitted(models, Path(cal.path))))
+    (la, fa), (lb, fb) = fitted
+    # the shuffle reached the held-out events, and they are apart from every fit
+    apart = la["split"] == HELD_OUT
+    assert apart.any() and set(la.loc[apart, "true_type"]) == set(held)
+    assert (la["true_type"] != lb["true_type"]).any()
+    assert not (la.loc[la["split"].isin(["train", "validation"]), "true_type"]
+                .isin(held)).any()
+    assert sorted(fa) == sorted(fb) and len(fa) > 10
+    for name in fa:
+        assert fa[name] == fb[name], name
