@@ -1,4 +1,4 @@
-"""Held-out types: nothing fitted sees their events. Shuffling the labels of the held-out
+"""The labelled split's held-out types: nothing fitted sees their events. Shuffling the labels of the held-out
 types' movements among themselves leaves every fitted artifact byte-equal: the classifiers,
 phi(E) and the calibration."""
 
