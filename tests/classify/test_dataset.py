@@ -1,6 +1,6 @@
-"""The labelled split's held-out types: nothing fitted sees their events. Shuffling the labels of the held-out
-types' movements among themselves leaves every fitted artifact byte-equal: the classifiers,
-phi(E) and the calibration."""
+"""The labelled split's held-out types: nothing fitted sees their events. Shuffling the
+labels of the held-out types' movements among themselves leaves every fitted artifact
+byte-equal: the classifiers, phi(E) and the calibration."""
 
 import shutil
 from pathlib import Path
