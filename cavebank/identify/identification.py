@@ -41,7 +41,6 @@ from cavebank.classify.training import read_phi
 from cavebank.forward import bank
 from cavebank.identify import VERSION
 from cavebank.identify.combination import Combination, class_codes, class_distances, fit_combination
-from cavebank.identify.vocabulary import type_codes
 from cavebank.inverse import eventstore
 from cavebank.match import matching
 from cavebank.settings import TASKS
@@ -120,7 +119,7 @@ def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.
     files = sorted((Path(matches_dir) / "scores").glob("*/*.parquet"))
     types = bank_types(coords)
     codes = {t: class_codes(labels[t], classes[t]) for t in TASKS}
-    codes[BANK_TYPES] = type_codes(labels["type"], types)
+    codes[BANK_TYPES] = class_codes(labels["type"], types)   # every type is there
     sizes = {t: len(classes[t]) for t in TASKS} | {BANK_TYPES: len(types)}
     dists = class_distances(tqdm(files, desc="best distance per class", unit="file"),
                             event_ids, codes, sizes)

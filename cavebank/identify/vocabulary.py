@@ -45,12 +45,6 @@ THRESHOLDS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.01)
 SOURCES = ("classifier", "both", "bank", "neither")
 
 
-def type_codes(bank_types: np.ndarray, types: list[str]) -> np.ndarray:
-    """For every bank hypothesis, the index of its type among ``types`` (-1: not there)."""
-    index = {t: i for i, t in enumerate(types)}
-    return np.array([index.get(str(x), -1) for x in bank_types], dtype=np.int64)
-
-
 @dataclass(frozen=True)
 class OpenAnswer:
     """The open-vocabulary answer of every event.

@@ -12,7 +12,7 @@ import yaml
 
 from cavebank.calibrate import store
 from cavebank.classify import training
-from cavebank.classify.dataset import HELD_OUT, read_labels
+from cavebank.classify.dataset import HELD_OUT, load_labelled, read_labels
 from cavebank.scene.objects import CATALOG
 from cavebank.settings import TrainSettings
 from tests.classify.test_training import CFG
@@ -51,11 +51,11 @@ def _fitted(models: Path, calibration: Path) -> dict[str, bytes]:
 
 def test_shuffling_held_out_labels_leaves_every_fitted_artifact_byte_equal(tmp_path):
     archive, events = demo_world_events(tmp_path, "held", 5, (25, 30))
-    first = training.train_all(events, archive, tmp_path / "probe", cfg=CFG)
-    labels = read_labels(tmp_path / "probe")
+    labels = load_labelled(events, archive, CFG.min_type_count, train_share=0.6,
+                           val_share=0.2).labels
     train_types = labels.loc[labels["split"] == "train", "true_type"].value_counts()
     held = sorted(train_types.index[-2:])            # two of the rarest training types
-    assert first and len(held) == 2
+    assert len(held) == 2
     cfg = TrainSettings.model_validate({**CFG.model_dump(), "held_out_types": {"names": held}})
     space = str(CATALOG / "spaces" / "demo.yaml")
     settings = small_calibration(tmp_path / "calibrate.yaml", max_per_type=3, max_events=20)
