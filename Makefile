@@ -12,7 +12,7 @@ export PREFECT_SERVER_ANALYTICS_ENABLED := false
 # second pipeline beside it) that is too short
 export PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS ?= 120
 
-.PHONY: run serve test bank bench bench-world two-year two-year-calibrated check-worlds paper-apron sweep catalog \
+.PHONY: run serve test bank bench bench-world two-year two-year-calibrated cold-start check-worlds paper-apron sweep catalog \
 	lint lock clean
 
 # torch's CPU build (torch==2.13.0+cpu) is found where pip is told to look for it: on
@@ -91,6 +91,17 @@ two-year-calibrated: $(STAMP)
 	mkdir -p data
 	/usr/bin/time -v -o data/default-calibrated.time $(BIN)/cavebank pipeline run \
 	    --config catalog/pipelines/default-calibrated.yaml
+
+## cold-start: the type answer of the two-year-calibrated world's test days by days of
+## labelled history (catalog/coldstart.yaml), on a bank of the catalog's prior geometry
+## (fitted on no labels) matched motion-only; coldstart.md and .png in data/coldstart/default
+COLD := data/default-calibrated
+cold-start: $(STAMP)
+	$(BIN)/cavebank bank build --space catalog/spaces/default.yaml --out $(COLD)/bank-prior.zarr
+	$(BIN)/cavebank match run --events $(COLD)/events.zarr --bank $(COLD)/bank-prior.zarr \
+	    --out $(COLD)/matches-motion-prior --archive $(COLD)/archive \
+	    --settings catalog/match-motion-signal.yaml
+	$(BIN)/cavebank coldstart --config catalog/coldstart.yaml
 
 ## check-worlds: the whole pipeline on three 120-day worlds nothing was tuned on (another
 ## seed, noisier sensors, another traffic mix), sharing the default bank of make two-year

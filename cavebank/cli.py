@@ -402,6 +402,21 @@ def _pipeline_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _coldstart_run(args: argparse.Namespace) -> int:
+    from cavebank.settings import coldstart_settings, pipeline_settings, resolve
+    from flows.coldstart import cold_start
+
+    args.config = str(resolve(args.config))
+    _require(args.config, "cold-start configuration")
+    s = coldstart_settings(args.config)
+    _require(pipeline_settings(s.pipeline).models, "the pipeline's models folder")
+    _require(s.matches, "results store")
+    out = cold_start(config=args.config)
+    print(Path(out["md"]).read_text())
+    print(f"cold start done in {out['wall_s']:.0f} s: {out['csv']}, {out['png']}")
+    return 0
+
+
 def _sweep_run(args: argparse.Namespace) -> int:
     from cavebank.report.sweep import points, write_point
     from cavebank.settings import resolve, sweep_settings
@@ -591,6 +606,15 @@ def _sweep(stages: argparse._SubParsersAction) -> None:
                  "sweep", "catalog/sweeps/default.yaml", _sweep_run)
 
 
+def _coldstart(stages: argparse._SubParsersAction) -> None:
+    """The learning curve over days of labelled history."""
+    c = stages.add_parser("coldstart", help="the type answer by days of labelled history "
+                          "(0: the bank alone), on one pipeline's stores: a table and a PNG")
+    c.add_argument("--config", default="catalog/coldstart.yaml",
+                   help="cold-start YAML (default: %(default)s)")
+    c.set_defaults(fn=_coldstart_run)
+
+
 def _run_options(p: argparse.ArgumentParser, what: str, config: str, fn) -> None:
     """--config, --scheduler and --overwrite of a command that runs a flow."""
     p.add_argument("--config", default=config, help=f"{what} YAML (default: %(default)s)")
@@ -685,6 +709,7 @@ def parser() -> argparse.ArgumentParser:
     _identify_and_report(stages)
     _pipeline(stages)
     _sweep(stages)
+    _coldstart(stages)
     _fidelity_command(stages)
     _match(stages)
     return p

@@ -799,6 +799,41 @@ class SweepSettings(Schema):
                              "data")(_absolute)
 
 
+class ColdStartSettings(Schema):
+    """``catalog/coldstart.yaml``: the learning curve over days of labelled history
+    (:mod:`cavebank.report.coldstart`) on one pipeline's stores.
+
+    Attributes
+    ----------
+    pipeline : the pipeline file whose events, archive and saved split (its test days)
+        the curve reads
+    matches : a results store of that pipeline's events with a motion-only H_red (no
+        classifier cuts it), best over a bank fitted on no labels
+    days : each point's days of labelled history before the test days (0: none), rising
+    data : the curve's folder: one models folder per point, ``coldstart.csv``,
+        ``coldstart.md`` and ``coldstart.png``
+    """
+
+    pipeline: str
+    matches: str
+    days: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=2)]
+    data: str
+
+    _paths = field_validator("pipeline", "matches", "data")(_absolute)
+
+    @field_validator("days")
+    @classmethod
+    def _rising(cls, v: list[int]) -> list[int]:
+        if any(b <= a for a, b in zip(v, v[1:], strict=False)):
+            raise ValueError(f"days must rise, got {v}")
+        return v
+
+
+def coldstart_settings(path: str | Path) -> ColdStartSettings:
+    """A cold-start file validated."""
+    return load(path, ColdStartSettings)
+
+
 def sweep_settings(path: str | Path) -> SweepSettings:
     """A sweep file validated."""
     return load(path, SweepSettings)

@@ -18,7 +18,7 @@ STAGES = [["catalog", "build"], ["catalog", "check"], ["bank", "build"], ["bank"
           ["archive", "plot"], ["inverse", "run"], ["inverse", "evaluate"], ["train"],
           ["calibrate"], ["classify"], ["combination", "fit"], ["identify"], ["report"],
           ["pipeline", "run"],
-          ["match", "run"], ["match", "show"], ["fidelity"], ["sweep"]]
+          ["match", "run"], ["match", "show"], ["fidelity"], ["sweep"], ["coldstart"]]
 
 
 @pytest.mark.parametrize("argv", STAGES, ids=" ".join)
@@ -60,11 +60,18 @@ def test_the_parser_knows_every_stage():
      "pipeline configuration /no/pipeline.yaml does not exist"),
     (["bank", "info", "/no/bank.zarr"], "bank /no/bank.zarr does not exist"),
     (["bank", "plot", "/no/bank.zarr"], "bank /no/bank.zarr does not exist"),
+    (["coldstart", "--config", "/no/c.yaml"], "cold-start configuration /no/c.yaml does not"),
 ])
-def test_missing_inputs_are_named(argv, named, tmp_path):
-    r = run(argv, tmp_path)
-    assert r.returncode == 2 and named in r.stderr and "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+def test_missing_inputs_are_named(argv, named, tmp_path, monkeypatch, capsys):
+    """In process (the console script itself: the tests below)."""
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2 and named in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
 
 
 def run(argv, cwd, *options):

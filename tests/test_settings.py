@@ -12,6 +12,7 @@ from cavebank.settings import (
     CATALOG,
     ROOT,
     CalibrationSettings,
+    ColdStartSettings,
     InverseSettings,
     MatchSettings,
     PipelineSettings,
@@ -35,12 +36,22 @@ def write(path: Path, doc: dict | str) -> Path:
     ("inverse.yaml", InverseSettings), ("match*.yaml", MatchSettings),
     ("train.yaml", TrainSettings), ("calibrate.yaml", CalibrationSettings),
     ("worlds/*.yaml", WorldSettings),
-    ("pipelines/*.yaml", PipelineSettings)])
+    ("pipelines/*.yaml", PipelineSettings), ("coldstart.yaml", ColdStartSettings)])
 def test_every_catalog_file_is_valid(pattern, schema):
     files = sorted(CATALOG.glob(pattern))
     assert files
     for f in files:
         load(f, schema)
+
+
+def test_a_cold_start_needs_rising_days(tmp_path):
+    doc = {"pipeline": "catalog/pipelines/demo.yaml", "matches": "m", "data": "d"}
+    with pytest.raises(CatalogError, match="days must rise"):
+        load(write(tmp_path / "c.yaml", {**doc, "days": [0, 30, 7]}), ColdStartSettings)
+    with pytest.raises(CatalogError, match="days"):
+        load(write(tmp_path / "c.yaml", {**doc, "days": [-1, 7]}), ColdStartSettings)
+    assert load(write(tmp_path / "c.yaml", {**doc, "days": [0, 7]}), ColdStartSettings).days \
+        == [0, 7]
 
 
 def test_base_merges_mappings_at_every_depth(tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +43,8 @@ class EventInputs:
 SPLITS = ("train", "validation", "test")
 #: the split of a held-out type's training and validation events: no fit reads them
 HELD_OUT = "held out"
+#: the split of a labelled day before the test days but outside a learning curve's history
+OUTSIDE = "outside history"
 LABELS_FILE = "labels.parquet"
 
 
@@ -116,6 +119,41 @@ def temporal_split(days: np.ndarray, train_share: float = 0.6, val_share: float 
     return np.where(d < a, "train", np.where(d < b, "validation", "test")).astype(object)
 
 
+def history(split: np.ndarray, days: np.ndarray, history_days: int | None,
+            train_share: float = 0.6, val_share: float = 0.15) -> np.ndarray:
+    """The split of a learning curve's point (a site with ``history_days`` of labelled
+    history): the test days as :func:`temporal_split` gave them; of the days before, only
+    those less than ``history_days`` calendar days before the first test day train and
+    validate (the earliest in the ratio ``train_share : val_share``, at least one day
+    each), the others are :data:`OUTSIDE`. ``None``: every day (``split`` unchanged);
+    0: no labelled day.
+
+    Raises
+    ------
+    ValueError
+        A history of one labelled day (it cannot both train and validate).
+    """
+    if history_days is None:
+        return split
+    d = np.asarray(days)
+    test = split == "test"
+    first = min(d[test])
+    start = first - dt.timedelta(days=int(history_days))
+    window = ~test & (d >= start) & (d < first)
+    distinct = np.array(sorted(set(d[window])))
+    out = np.where(test, "test", OUTSIDE).astype(object)
+    if distinct.size == 0:
+        return out
+    if distinct.size < 2:
+        raise ValueError(f"a history of {history_days} days holds one labelled day "
+                         f"({distinct[0]}); it needs two, to train and to validate")
+    n_train = min(max(round(distinct.size * train_share / (train_share + val_share)), 1),
+                  distinct.size - 1)
+    cut = distinct[n_train]
+    out[window] = np.where(d[window] < cut, "train", "validation")
+    return out
+
+
 def read_inputs(events_url: str) -> tuple[pd.DataFrame, EventInputs]:
     """Every event of a store (labelled or not): its row of ``read_events`` and its inputs
     (engineered features plus speed and direction, token sequences)."""
@@ -185,18 +223,20 @@ def held_out(types: np.ndarray, arcs: np.ndarray, split: np.ndarray,
 
 def label_events(events: pd.DataFrame, log: pd.DataFrame, min_type_count: int = 20,
                  train_share: float = 0.6, val_share: float = 0.15,
-                 held_out_types: HeldOutTypes | None = None
-                 ) -> tuple[np.ndarray, pd.DataFrame]:
+                 held_out_types: HeldOutTypes | None = None,
+                 history_days: int | None = None) -> tuple[np.ndarray, pd.DataFrame]:
     """The events :func:`truth` knows (their indices) and their labels: ``arc``,
     ``cat17``, ``type`` (``Unknown`` outside the :func:`vocabulary` of the training
     split), ``true_type`` (the log's type, whatever the vocabulary), ``day``,
-    ``event_id`` and ``split`` (:func:`temporal_split`; :data:`HELD_OUT` for the training
-    and validation events of the :func:`held_out` types, which no fit reads)."""
+    ``event_id`` and ``split`` (:func:`temporal_split`, within ``history_days`` by
+    :func:`history`; :data:`HELD_OUT` for the training and validation events of the
+    :func:`held_out` types, which no fit reads)."""
     known = truth(events, log)
     idx = np.flatnonzero((known["type"] != "").to_numpy())
     known = known.iloc[idx].reset_index(drop=True)
     ev = events.iloc[idx].reset_index(drop=True)
-    split = temporal_split(ev["day"].to_numpy(), train_share, val_share)
+    split = history(temporal_split(ev["day"].to_numpy(), train_share, val_share),
+                    ev["day"].to_numpy(), history_days, train_share, val_share)
     apart = held_out(known["type"].to_numpy(), known["arc"].to_numpy(), split,
                      held_out_types)
     split = np.where(known["type"].isin(apart).to_numpy() & (split != "test"), HELD_OUT,
@@ -229,17 +269,19 @@ def read_labels(models_dir: str | Path) -> pd.DataFrame:
 def load_labelled(events_url: str, archive_url: str, min_type_count: int = 20,
                   read: tuple[pd.DataFrame, EventInputs] | None = None,
                   train_share: float = 0.6, val_share: float = 0.15,
-                  held_out_types: HeldOutTypes | None = None) -> LabelledEvents:
+                  held_out_types: HeldOutTypes | None = None,
+                  history_days: int | None = None) -> LabelledEvents:
     """Join events to the movement log and keep the unambiguous, labelled aircraft.
 
     An event is kept when :func:`truth` knows it; its split is by day
-    (:func:`temporal_split`) and types with fewer than ``min_type_count`` training
-    events become ``Unknown``. ``read`` is what :func:`read_inputs` returned for the
-    store, when already at hand.
+    (:func:`temporal_split`, within ``history_days`` by :func:`history`) and types with
+    fewer than ``min_type_count`` training events become ``Unknown``. ``read`` is what
+    :func:`read_inputs` returned for the store, when already at hand.
     """
     events, everything = read or read_inputs(events_url)
     idx, labels = label_events(events, archive.read_movements(archive_url), min_type_count,
-                               train_share, val_share, held_out_types)
+                               train_share, val_share, held_out_types, history_days)
+    within = "" if history_days is None else f"\nhistory {history_days} days"
     fp = hashlib.sha256((eventstore.fingerprint_of(events_url) or "").encode()
-                        + "\n".join(labels["event_id"]).encode()).hexdigest()
+                        + "\n".join(labels["event_id"]).encode() + within.encode()).hexdigest()
     return LabelledEvents(everything.subset(idx), labels, fp)

@@ -185,6 +185,18 @@ def write_table(table: pd.DataFrame, out: Path) -> tuple[Path, Path]:
     return csv, md
 
 
+def predict(models_dir: str | Path, inputs: EventInputs, name: str = PHI,
+            fingerprint: str | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The saved ``name`` models' calibrated probabilities of every event of ``inputs``:
+    task -> (classes, (n, n_classes) probabilities). ``fingerprint`` (the training
+    events') is checked when given."""
+    out = {}
+    for task in TASKS:
+        m = models.load(Path(models_dir) / task / name, fingerprint)
+        out[task] = (m.classes_.astype(str), m.predict_proba(inputs))
+    return out
+
+
 def classify(events_url: str, models_dir: str | Path, name: str = PHI,
              threshold: float | None = None, fingerprint: str | None = None,
              read: tuple[pd.DataFrame, EventInputs] | None = None) -> int:
@@ -199,29 +211,31 @@ def classify(events_url: str, models_dir: str | Path, name: str = PHI,
     threshold = train_settings().confidence_threshold if threshold is None else threshold
     events, inputs = read or read_inputs(events_url)
     results = {}
-    for task in TASKS:
-        m = models.load(Path(models_dir) / task / name, fingerprint)
-        proba = m.predict_proba(inputs)
-        cls = m.classes_[np.argmax(proba, axis=1)].astype(object)
+    for task, (classes, proba) in predict(models_dir, inputs, name, fingerprint).items():
+        cls = classes[np.argmax(proba, axis=1)].astype(object)
         conf = proba.max(axis=1)
         cls[conf < threshold] = "unclassified"
         results[task] = (cls.astype(str), conf.astype(np.float32),
-                         (m.classes_.astype(str), proba.astype(np.float32)))
+                         (classes, proba.astype(np.float32)))
     eventstore.write_classification(events_url, events["day"].to_numpy(), results, name)
     return len(events)
 
 
 def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MODELS),
-              tasks=TASKS, cfg: TrainSettings | None = None, device: str = "cpu") -> list[dict]:
+              tasks=TASKS, cfg: TrainSettings | None = None, device: str = "cpu",
+              history_days: int | None = None, into_events: bool = True) -> list[dict]:
     """Train every model for every task and phi(E) (:func:`train_phi`); write Table 1, the
-    models, the labelled split (``labels.parquet``), ``phi.json`` and phi(E)'s
-    predictions into the events store."""
+    models, the labelled split (``labels.parquet``), ``phi.json`` and, ``into_events``,
+    phi(E)'s predictions into the events store. ``history_days``: train and validate
+    on the labelled days of that many days before the test days only
+    (:func:`cavebank.classify.dataset.history`: a learning curve's point)."""
     cfg = cfg or train_settings()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     events, inputs = read_inputs(events_url)          # the store is read once
     data = load_labelled(events_url, archive_url, cfg.min_type_count, (events, inputs),
-                         cfg.split.train_share, cfg.split.val_share, cfg.held_out_types)
+                         cfg.split.train_share, cfg.split.val_share, cfg.held_out_types,
+                         history_days)
     save_labels(data.labels, out)
     split = data.split()
     rows, phi = [], {}
@@ -243,8 +257,9 @@ def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MO
     (out / "rows.json").write_text(pd.DataFrame(rows).to_json(orient="records", indent=2))
     (out / "phi.json").write_text(json.dumps({"fingerprint": data.fingerprint,
                                               "tasks": phi}, indent=1))
-    classify(events_url, out, PHI, cfg.confidence_threshold, data.fingerprint,
-             (events, inputs))
+    if into_events:
+        classify(events_url, out, PHI, cfg.confidence_threshold, data.fingerprint,
+                 (events, inputs))
     return rows
 
 

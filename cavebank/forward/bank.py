@@ -458,6 +458,12 @@ def read_header(url: str, storage_options: dict | None = None) -> BankHeader:
                       int(root["sensor"].shape[0]))
 
 
+def read_calibration_record(url: str, storage_options: dict | None = None) -> dict | None:
+    """The calibration a bank was built from (its ``fingerprint`` and ``site``), None for a
+    bank of the prior geometry (``catalog/geometry.yaml``, fitted on no labels)."""
+    return stores.open_group(url, "r", storage_options).attrs.get("calibration")
+
+
 def read_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = None
               ) -> tuple[np.ndarray, np.ndarray]:
     """The padded bits (hypothesis, max_rows, bytes) and n_rows of some hypotheses

@@ -97,6 +97,26 @@ def class_distances(score_files: Iterable[Path], event_ids: list[str],
     return {t: v.reshape(len(event_ids), n_classes[t]) for t, v in out.items()}
 
 
+def from_types(type_distances: np.ndarray, type_labels: np.ndarray, classes: list[str]
+               ) -> np.ndarray:
+    """The best sdist per class from the best per bank type: the smallest over the types
+    of each class (``type_labels``: each bank type's class label, :func:`class_codes`
+    maps them; a type of no class is left out). The same as :func:`class_distances` on
+    the classes' codes wherever each type has one class.
+
+    Parameters
+    ----------
+    type_distances : (n_events, n_types) best sdist per bank type (inf: not in H_red)
+    """
+    codes = class_codes(type_labels, classes)
+    out = np.full((type_distances.shape[0], len(classes)), np.inf)
+    for c in range(len(classes)):
+        members = np.flatnonzero(codes == c)
+        if members.size:
+            out[:, c] = type_distances[:, members].min(axis=1)
+    return out
+
+
 def class_distances_reference(score_files: Iterable[Path], event_ids: list[str],
                               codes: dict[str, np.ndarray], n_classes: dict[str, int]
                               ) -> dict[str, np.ndarray]:

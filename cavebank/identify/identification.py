@@ -90,6 +90,28 @@ def bank_types(coords: pd.DataFrame) -> list[str]:
     return sorted(set(coords["type"].astype(str)))
 
 
+def hypothesis_labels(coords: pd.DataFrame) -> dict[str, np.ndarray]:
+    """Every bank hypothesis' class of each task (cat17 as its number's text)."""
+    return {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
+            "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
+
+
+def score_files(matches_dir: str) -> list[Path]:
+    """A results store's score files, in order."""
+    return sorted((Path(matches_dir) / "scores").glob("*/*.parquet"))
+
+
+def type_distances(matches_dir: str, coords: pd.DataFrame, event_ids: list[str]
+                   ) -> np.ndarray:
+    """(n_events, n_types) best sdist per bank type (:func:`bank_types`) of ``event_ids``
+    (inf where H_red holds none), the score files read once."""
+    types = bank_types(coords)
+    return class_distances(tqdm(score_files(matches_dir), desc="best distance per type",
+                                unit="file"), list(event_ids),
+                           {BANK_TYPES: class_codes(coords["type"], types)},
+                           {BANK_TYPES: len(types)})[BANK_TYPES]
+
+
 def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.DataFrame,
             event_ids: list[str]) -> tuple[dict, dict, dict]:
     """phi(E)'s classes and probabilities and the best distance per class, per task, of
@@ -114,9 +136,8 @@ def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.
             raise ValueError(f"{events_url}: no class probabilities for {t}; run "
                              f"cavebank train or cavebank classify first")
         classes[t], proba[t] = names, p[rows].astype(np.float64)
-    labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
-              "cat17": coords["cat17"].astype(int).astype(str).to_numpy()}
-    files = sorted((Path(matches_dir) / "scores").glob("*/*.parquet"))
+    labels = hypothesis_labels(coords)
+    files = score_files(matches_dir)
     types = bank_types(coords)
     codes = {t: class_codes(labels[t], classes[t]) for t in TASKS}
     codes[BANK_TYPES] = class_codes(labels["type"], types)   # every type is there

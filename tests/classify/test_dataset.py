@@ -2,6 +2,7 @@
 labels of the held-out types' movements among themselves leaves every fitted artifact
 byte-equal: the classifiers, phi(E) and the calibration."""
 
+import datetime as dt
 import shutil
 from pathlib import Path
 
@@ -9,10 +10,19 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cavebank.calibrate import store
 from cavebank.classify import training
-from cavebank.classify.dataset import HELD_OUT, load_labelled, read_labels
+from cavebank.classify.dataset import (
+    HELD_OUT,
+    OUTSIDE,
+    history,
+    load_labelled,
+    read_labels,
+    temporal_split,
+)
 from cavebank.scene.objects import CATALOG
 from cavebank.settings import TrainSettings
 from tests.classify.test_training import CFG
@@ -82,3 +92,52 @@ def test_shuffling_held_out_labels_leaves_every_fitted_artifact_byte_equal(tmp_p
     assert sorted(fa) == sorted(fb) and len(fa) > 10
     for name in fa:
         assert fa[name] == fb[name], name
+
+
+def _days(n: int, per_day: int = 3) -> np.ndarray:
+    start = dt.date(2024, 1, 1)
+    return np.array([start + dt.timedelta(days=i) for i in range(n) for _ in range(per_day)])
+
+
+def test_a_history_keeps_the_last_days_before_the_test_days():
+    """20 days: temporal_split tests the last 5 (days 15-19). 7 days of history are days
+    8-14: 7 * 0.6 / 0.75 = 5.6, so 6 train (8-13) and 1 validates (14); days 0-7 are
+    outside."""
+    days = _days(20)
+    split = temporal_split(days, 0.6, 0.15)
+    got = history(split, days, 7, 0.6, 0.15)
+    day = np.array([(d - dt.date(2024, 1, 1)).days for d in days])
+    want = np.where(day >= 15, "test", np.where(day >= 14, "validation",
+                    np.where(day >= 8, "train", OUTSIDE)))
+    assert list(got) == list(want)
+    assert list(history(split, days, None)) == list(split)
+    assert set(history(split, days, 0)) == {"test", OUTSIDE}
+    with pytest.raises(ValueError, match="one labelled day"):
+        history(split, days, 1)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n_days=st.integers(12, 60), n=st.integers(2, 400), gap=st.integers(0, 3))
+def test_a_history_never_moves_the_test_days_and_stays_within_its_window(n_days, n, gap):
+    """Any span (with a few days without events): the test events are the same, every
+    training day precedes every validation day, and both lie in the window."""
+    days = _days(n_days)
+    days = days[(np.arange(days.size) // 3) % (gap + 1) == 0] if gap else days
+    split = temporal_split(days, 0.6, 0.15)
+    first = min(days[split == "test"])
+    for h in (2, n % 90 + 2, n):
+        window = sorted(set(d for d, s in zip(days, split, strict=True)
+                            if s != "test" and (first - d).days <= h))
+        if not window:
+            assert set(history(split, days, h)) <= {"test", OUTSIDE}
+            continue
+        if len(window) == 1:
+            with pytest.raises(ValueError):
+                history(split, days, h)
+            continue
+        got = history(split, days, h)
+        assert list(got == "test") == list(split == "test")
+        train, val = days[got == "train"], days[got == "validation"]
+        assert train.size and val.size and max(train) < min(val)
+        assert min(train) >= first - dt.timedelta(days=h) and max(val) < first
+        assert set(days[got == OUTSIDE]).isdisjoint(window)

@@ -124,6 +124,7 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space, monkeypatch):
     stores_at_file_urls(c, tmp_path)
     real_readings_end_to_end(c, tmp_path)
     moved_bank(c, tmp_path, write_space)
+    cold_start_curve(cfg, c, tmp_path)
 
 
 def plain_xarray_opens_the_stores(c):
@@ -145,6 +146,41 @@ def plain_xarray_opens_the_stores(c):
     assert "event_id" in events and events.sizes["event"] == events.attrs["n"] > 0
     assert events.attrs["complete"] and "class_type" in events    # classified: refinished
     assert readings.sizes["reading"] == readings.attrs["n"] > 0
+
+
+def cold_start_curve(cfg, c, tmp_path):
+    """The cold start on the tiny pipeline's stores (2 training days, 1 validation, 1 test
+    day). At no history the bank alone answers: its nearest type, as the literal loop
+    over the motion-only score files finds it. Three days hold the whole history. A second
+    run scores nothing again and writes the same table."""
+    from cavebank.identify.combination import class_codes, class_distances_reference
+    from flows.coldstart import cold_start
+
+    curve = tmp_path / "coldstart.yaml"
+    curve.write_text(yaml.safe_dump({"pipeline": cfg, "matches": c.store("matches-motion"),
+                                     "days": [0, 3], "data": str(tmp_path / "cold")}))
+    out = cold_start(config=str(curve))
+    table = pd.read_csv(out["csv"])
+    assert list(table["days"]) == [0, 3]
+    labels = read_labels(c.models)
+    test = labels[labels["split"] == "test"]
+    coords = bank.read_coordinates(c.bank)
+    types = sorted(set(coords["type"]))
+    files = sorted(Path(c.store("matches-motion"), "scores").glob("*/*.parquet"))
+    d = class_distances_reference(files, list(test["event_id"]),
+                                  {"t": class_codes(coords["type"], types)}, {"t": len(types)})
+    nearest = np.array([types[int(np.argmin(r))] if np.isfinite(r).any() else ""
+                        for r in d["t"]])
+    zero, whole = table.iloc[0], table.iloc[1]
+    assert zero["phi(E) f1"] == 0 and zero["train_events"] == 0
+    assert zero["CavePerception accuracy"] == pytest.approx(
+        (nearest == test["true_type"].to_numpy()).mean(), abs=1e-4)
+    assert whole["train_events"] > 0 and whole["validation_events"] > 0
+    assert 0 <= whole["CavePerception f1"] <= 1 and 0 <= whole["phi(E) f1"] <= 1
+    assert Path(out["png"]).stat().st_size > 10_000
+    assert "| 0 | 0 / 0 |" in Path(out["md"]).read_text()
+    again = cold_start(config=str(curve))
+    pd.testing.assert_frame_equal(pd.read_csv(again["csv"]), table)
 
 
 def moved_bank(c, tmp_path, write_space):

@@ -145,3 +145,31 @@ def test_class_distances_equal_the_row_by_row_reference(seed, tmp_path_factory):
     want = combination.class_distances_reference(files, asked, codes, {"type": 5, "arc": 3})
     for task in codes:
         np.testing.assert_array_equal(got[task], want[task])
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_class_distances_from_types_equal_the_reference(seed, tmp_path_factory):
+    """The best distance per class taken from the best per bank type is the literal loop
+    over the score files with each hypothesis coded by its type's class (a type outside
+    the classes counts for Unknown)."""
+    rng = np.random.default_rng(seed)
+    tmp = tmp_path_factory.mktemp("scores")
+    types = ["T0", "T1", "T2", "T3", "T4", "T5"]
+    klass = {"T0": "A", "T1": "A", "T2": "B", "T3": "C", "T4": "C", "T5": "D"}
+    classes = ["A", "C", combination.UNKNOWN_CLASS]         # B and D: Unknown
+    n_hyp, events = 30, [f"e{i}" for i in range(8)]
+    hyp_type = rng.integers(0, len(types), n_hyp)
+    n = int(rng.integers(1, 80))
+    pq.write_table(pa.table({
+        "event_id": [events[i] for i in rng.integers(0, len(events), n)],
+        "hypothesis": pa.array(rng.integers(0, n_hyp, n), pa.int32()),
+        "distance": pa.array(rng.integers(0, 500, n), pa.int32())}), tmp / "0.parquet")
+    files = [tmp / "0.parquet"]
+    by_type = combination.class_distances_reference(
+        files, events, {"t": hyp_type}, {"t": len(types)})["t"]
+    got = combination.from_types(by_type, np.array([klass[t] for t in types]), classes)
+    codes = combination.class_codes(np.array([klass[types[h]] for h in hyp_type]), classes)
+    want = combination.class_distances_reference(files, events, {"c": codes},
+                                                 {"c": len(classes)})["c"]
+    np.testing.assert_array_equal(got, want)

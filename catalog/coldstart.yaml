@@ -1,0 +1,8 @@
+# The cold start (cavebank coldstart): the type answer of the two-year default world's test
+# days by days of labelled history before them. The bank is the catalog's prior geometry
+# (fitted on no labels: a new site's), matched motion-only with the signal score, so at 0
+# days the bank alone answers and nothing has read a label.
+pipeline: catalog/pipelines/default-calibrated.yaml
+matches: data/default-calibrated/matches-motion-prior
+days: [0, 7, 30, 90, 365]
+data: data/coldstart/default
