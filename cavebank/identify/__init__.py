@@ -7,4 +7,4 @@ and reports read (:mod:`.identification`). May import every stage below it.
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the
 # output changes for the same input, and record the new golden digest
-VERSION = 4
+VERSION = 5

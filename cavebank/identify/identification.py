@@ -253,7 +253,8 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
         "versions": {"cavebank": cavebank.__version__, "identify": VERSION}, "phi": {
             t: v["name"] for t, v in phi["tasks"].items()},
         "combination": {t: {"mu": f.mu, "lambda": f.lam} for t, f in combination.tasks.items()},
-        "open_vocabulary": {"tau": combination.open.tau, "types": len(combination.open.types),
+        "open_vocabulary": {"tau": combination.open.tau, "beta": combination.open.beta,
+                            "types": len(combination.open.types),
                             "named": len(combination.open.named)},
         "inputs": {"events": events_url, "models": str(models_dir), "matches": matches_dir,
                    "reduction": meta["settings"]["reduction"]},

@@ -16,13 +16,22 @@ The open distribution is
     q_open(t) = q(Unknown) * pi(t),  pi(t) = P_b(t) / sum_{t' rare, in H_red} P_b(t')
                                                        for a type it does not name (rare),
 
-with what H_red holds of no rare type left on ``Unknown``. The answer is the closed one
-where that names a class; where it is ``Unknown``, the rare type of largest pi when
-pi >= tau, else ``Unknown``. tau is chosen on the later half of the validation days (the
-half the classifiers' own choices did not read) by weighted F1 against the log's true type,
-the smallest on ties. Where the closed answer names a class, the open one is that class, so
-the paper's Table 1 (vocabulary from training: a rare type scores as ``Unknown``) is
-unchanged by construction.
+with what H_red holds of no rare type left on ``Unknown``. Let r be the rare type of
+largest pi. The answer is r where pi(r) >= tau and either
+
+- the closed answer is ``Unknown``, or
+- the classifier's thin support shows: q(Unknown) pi(r) >= beta q(closed answer), i.e.
+  the share of "none of the classes it names" that the bank gives r outweighs the named
+  class beta times over (phi(E) puts a type it never saw in the named class it resembles,
+  so its ``Unknown`` mass is the trace it leaves);
+
+else the closed answer. tau and beta are chosen together on the later half of the
+validation days (the half the classifiers' own choices did not read) by weighted F1
+against the log's true type; on ties the largest beta (``None``: never over a named
+class, first) and then the smallest tau. With beta ``None`` a named class is never
+replaced, so the paper's Table 1 (vocabulary from training: a rare type scores as
+``Unknown``) is unchanged; with a beta it can lose where r is wrong, and the report's
+Table 1 shows by how much.
 
 Which side answered (``type_source``): ``classifier`` (a named class the matching's best bank
 type disagrees with), ``both`` (a named class the matching's best bank type agrees with),
@@ -31,7 +40,7 @@ type disagrees with), ``both`` (a named class the matching's best bank type agre
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
@@ -42,6 +51,9 @@ from cavebank.identify import evidence
 
 #: tau tried on validation; above 1: never answer a rare type
 THRESHOLDS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.01)
+#: beta tried on validation, the most cautious first (None: never over a named class; 0:
+#: wherever pi >= tau)
+OVERRIDES = (None, 4.0, 2.0, 1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01, 0.0)
 SOURCES = ("classifier", "both", "bank", "neither")
 
 
@@ -74,13 +86,16 @@ class OpenVocabulary:
     named : the classifier's type classes other than ``Unknown``
     evidence : P_b over ``types``, fit on the training split's true types
     tau : the confidence among the rare types above which the bank answers
-    validation : the thresholds tried and their validation F1 (true types)
+    beta : how far the bank's share of ``Unknown`` must outweigh a named answer to replace
+        it (None: never)
+    validation : the (tau, beta) tried and their validation F1 (true types)
     """
 
     types: list[str]
     named: list[str]
     evidence: evidence.MatchingEvidence
     tau: float
+    beta: float | None = None
     validation: list[dict] = field(default_factory=list)
 
     def _rare(self) -> np.ndarray:
@@ -88,7 +103,7 @@ class OpenVocabulary:
         return np.array([t not in named for t in self.types], dtype=bool)
 
     def answer(self, q_type: np.ndarray, classes: list[str], distances: np.ndarray,
-               k: int = 3, tau: float | None = None) -> OpenAnswer:
+               k: int = 3) -> OpenAnswer:
         """The open answer of every event.
 
         Parameters
@@ -96,9 +111,8 @@ class OpenVocabulary:
         q_type : (n, n_classes) the combined type answer over the classifier's ``classes``
         distances : (n, n_types) best sdist per bank type (inf: not in H_red)
         k : the answer and k - 1 next classes
-        tau : another threshold than the fitted one (the choice on validation)
         """
-        tau = self.tau if tau is None else tau
+        tau, beta = self.tau, self.beta
         n = len(q_type)
         log_ev = self.evidence.log_proba(distances)
         held = np.isfinite(log_ev)
@@ -125,7 +139,11 @@ class OpenVocabulary:
             rare_best, rare_conf = np.argmax(pi_rare, axis=1), pi_rare.max(axis=1)
         else:
             rare_best, rare_conf = np.zeros(n, np.int64), np.zeros(n)
-        by_bank = (closed == unknown) & (mass[:, 0] > 0) & (rare_conf >= tau)
+        over = closed == unknown
+        if beta is not None:
+            q_closed = np.take_along_axis(q_type, closed[:, None], axis=1)[:, 0]
+            over |= q_unknown * rare_conf >= beta * q_closed
+        by_bank = over & (mass[:, 0] > 0) & (rare_conf >= tau)
         first = np.where(by_bank, len(classes) + rare_best, closed)
         # the answer first, then the others by q_open
         order = np.argsort(-q_open, axis=1, kind="stable")
@@ -136,17 +154,17 @@ class OpenVocabulary:
         # Unknown as the answer carries the classifier's mass of "no class it names"
         proba[:, 0] = np.where(names[:, 0] == UNKNOWN_CLASS, q_unknown, proba[:, 0])
         source = np.where(by_bank, "bank", np.where(
-            closed == unknown, "neither",
+            names[:, 0] == UNKNOWN_CLASS, "neither",
             np.where(names[:, 0] == bank_type, "both", "classifier"))).astype(object)
         return OpenAnswer(names, proba, source, bank_type.astype(object))
 
 
 def fit_open(q_type: np.ndarray, classes: list[str], distances: np.ndarray,
              types: list[str], true_type: np.ndarray, train: np.ndarray,
-             validation: np.ndarray, thresholds: tuple[float, ...] = THRESHOLDS
-             ) -> OpenVocabulary:
+             validation: np.ndarray, thresholds: tuple[float, ...] = THRESHOLDS,
+             overrides: tuple[float | None, ...] = OVERRIDES) -> OpenVocabulary:
     """Fit the evidence over every bank type on the training split's true types, then tau
-    on ``validation`` (bool masks over the rows).
+    and beta on ``validation`` (bool masks over the rows).
 
     Parameters
     ----------
@@ -161,19 +179,23 @@ def fit_open(q_type: np.ndarray, classes: list[str], distances: np.ndarray,
     vocab = OpenVocabulary(list(types), named, model, tau=thresholds[-1])
     y = np.asarray(true_type, dtype=str)[validation]
     trials = []
-    for tau in thresholds:
-        a = vocab.answer(q_type[validation], classes, distances[validation], k=1, tau=tau)
-        f1 = weighted_prf(y, a.names[:, 0].astype(str))[2] if y.size else 0.0
-        trials.append({"tau": tau, "f1": f1})
-    vocab.tau = max(trials, key=lambda t: (t["f1"], -t["tau"]))["tau"]
-    vocab.validation = trials
+    for rank, beta in enumerate(overrides):
+        for tau in thresholds:
+            a = replace(vocab, tau=tau, beta=beta).answer(q_type[validation], classes,
+                                                          distances[validation], k=1)
+            f1 = weighted_prf(y, a.names[:, 0].astype(str))[2] if y.size else 0.0
+            trials.append({"tau": tau, "beta": beta, "f1": f1, "rank": rank})
+    best = max(trials, key=lambda t: (t["f1"], -t["rank"], -t["tau"]))
+    vocab.tau, vocab.beta = best["tau"], best["beta"]
+    vocab.validation = [{k: v for k, v in t.items() if k != "rank"} for t in trials]
     return vocab
 
 
 def to_dict(v: OpenVocabulary) -> dict:
     """A saved open vocabulary (JSON-ready)."""
     e = v.evidence
-    return {"types": v.types, "named": v.named, "tau": v.tau, "validation": v.validation,
+    return {"types": v.types, "named": v.named, "tau": v.tau, "beta": v.beta,
+            "validation": v.validation,
             "evidence": {"bias": e.bias.tolist(), "weights": e.weights.tolist(),
                          "n_fit": e.n_fit}}
 
@@ -182,7 +204,8 @@ def from_dict(d: dict) -> OpenVocabulary:
     """:func:`to_dict` read back."""
     e = d["evidence"]
     return OpenVocabulary(d["types"], d["named"], evidence.MatchingEvidence(
-        np.array(e["bias"]), np.array(e["weights"]), e["n_fit"]), d["tau"], d["validation"])
+        np.array(e["bias"]), np.array(e["weights"]), e["n_fit"]), d["tau"], d.get("beta"),
+        d["validation"])
 
 
 def training_counts(labels: pd.DataFrame) -> pd.Series:

@@ -294,6 +294,14 @@ def every_type_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _rule(every: dict) -> str:
+    """The open vocabulary's fitted rule in words."""
+    beta = every.get("beta")
+    return (f"tau {every['tau']:g}, "
+            + ("beta none (a named class is never replaced)" if beta is None
+               else f"beta {beta:g}"))
+
+
 def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
           pngs: list[tuple[str, str, str]], last_day, models_dir: str | Path,
           identification: dict[str, str]) -> list[str]:
@@ -329,8 +337,9 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
                   "The type against the log's true type (`Unknown` is wrong where the log "
                   "knows it), by the training events of the true type: weighted F1 "
                   "(accuracy). CavePerception answers with the open vocabulary (a bank type "
-                  "where its closed answer is `Unknown`; threshold tau "
-                  f"{figures['every_type']['tau']:g}, chosen on validation); the matching "
+                  "where its closed answer is `Unknown`, or where the bank's share of "
+                  "`Unknown` outweighs the named class beta times; "
+                  f"{_rule(figures['every_type'])}, chosen on validation); the matching "
                   f"alone is the best bank type of {figures['every_type']['alone_from']}.",
                   "", figures["every_type"]["markdown"]]
     if "held_out" in figures:
@@ -447,8 +456,9 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                 f"{next(iter(idents))}, open vocabulary": [fe["type"], fe["type_2"],
                                                            fe["type_3"]],
                 f"{alone_from}: matching alone": distinct_types(al["top_types"])})}
+        rule = next(iter(idents.values()))[1]["open_vocabulary"]
         figures["every_type"] = {"rows": et.to_dict("records"), "alone_from": alone_from,
-                                 "tau": next(iter(idents.values()))[1]["open_vocabulary"]["tau"],
+                                 "tau": rule["tau"], "beta": rule.get("beta"),
                                  "markdown": every_type_markdown(et)}
     rows += alone_rows
     table = table1(rows)

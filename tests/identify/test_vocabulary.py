@@ -14,14 +14,14 @@ CLASSES = ["A320", "B738", UNKNOWN_CLASS]
 TYPES = ["A320", "B738", "P180", "SF50"]          # the bank's: two the classifier lacks
 
 
-def _open(tau=0.0, bias=None):
+def _open(tau=0.0, bias=None, beta=None):
     """An open vocabulary of the raw nearest bank type (rank weight 1, no excess)."""
     model = evidence.MatchingEvidence(np.zeros(4) if bias is None else np.asarray(bias),
                                       np.array([0.0, 0.0, 1.0]), 0)
-    return vocabulary.OpenVocabulary(TYPES, ["A320", "B738"], model, tau)
+    return vocabulary.OpenVocabulary(TYPES, ["A320", "B738"], model, tau, beta)
 
 
-def literal(v, q_type, classes, distances, tau):
+def literal(v, q_type, classes, distances, tau, beta=None):
     """The answer, the source and q_open of one event after another, as the module
     docstring writes them."""
     out = []
@@ -37,9 +37,10 @@ def literal(v, q_type, classes, distances, tau):
                 q_open[t] = q_open[UNKNOWN_CLASS] * p / mass
         closed = classes[int(np.argmax(q))]
         answer = closed
-        if closed == UNKNOWN_CLASS and mass > 0:
+        if mass > 0:
             t = max(rare, key=lambda r: (rare[r], -v.types.index(r)))
-            if rare[t] / mass >= tau:
+            outweighs = beta is not None and q_open[t] >= beta * float(q[classes.index(closed)])
+            if (closed == UNKNOWN_CLASS or outweighs) and rare[t] / mass >= tau:
                 answer = t
         source = ("bank" if answer != closed else "neither" if closed == UNKNOWN_CLASS
                   else "both" if closed == bank_type else "classifier")
@@ -68,6 +69,19 @@ def test_hand_cases():
     assert a.names[0, 1] == "P180" and a.proba[2, 0] == 0.7
 
 
+def test_the_bank_replaces_a_named_class_where_its_share_of_unknown_outweighs_it():
+    """q = (A320 0.5, B738 0.1, Unknown 0.4); H_red holds P180 only among the rare types
+    (pi 1), so its q_open is 0.4. beta 0.5: 0.4 >= 0.25, P180 answers; beta 1: 0.4 < 0.5,
+    A320 stays; beta None: a named class stays."""
+    q = np.array([[0.5, 0.1, 0.4]])
+    d = np.array([[1.0, 3.0, 2.0, np.inf]])
+    got = {b: _open(beta=b).answer(q, CLASSES, d, k=2) for b in (0.5, 1.0, None)}
+    assert got[0.5].names[0].tolist() == ["P180", "A320"]
+    assert got[0.5].source[0] == "bank" and got[0.5].proba[0, 0] == 0.4
+    assert got[1.0].names[0, 0] == got[None].names[0, 0] == "A320"
+    assert got[None].source[0] == "both"          # the bank's nearest type is A320 too
+
+
 def test_an_empty_hred_leaves_the_closed_answer():
     v = _open()
     q = np.array([[0.2, 0.1, 0.7]])
@@ -76,23 +90,27 @@ def test_an_empty_hred_leaves_the_closed_answer():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 2**31 - 1), st.sampled_from([0.0, 0.3, 0.6, 1.01]))
-def test_equals_its_literal_twin_and_keeps_table1(seed, tau):
+@given(st.integers(0, 2**31 - 1), st.sampled_from([0.0, 0.3, 0.6, 1.01]),
+       st.sampled_from([None, 0.25, 1.0]))
+def test_equals_its_literal_twin_and_keeps_table1(seed, tau, beta):
     rng = np.random.default_rng(seed)
     n = 25
     q = rng.dirichlet(np.ones(3), n)
     d = rng.integers(0, 12, (n, 4)).astype(float)
     d[rng.random((n, 4)) < 0.3] = np.inf
-    v = _open(tau, bias=rng.normal(0, 1, 4))
+    v = _open(tau, bias=rng.normal(0, 1, 4), beta=beta)
     a = v.answer(q, CLASSES, d, k=2)
-    want = literal(v, q, CLASSES, d, tau)
+    want = literal(v, q, CLASSES, d, tau, beta)
     assert a.names[:, 0].tolist() == [w[0] for w in want]
     assert a.source.tolist() == [w[1] for w in want]
     np.testing.assert_allclose(a.proba[:, 0], [w[2] for w in want])
     assert a.bank_type.tolist() == [w[3] for w in want]
-    # the paper's protocol (a type outside the vocabulary is Unknown) sees the closed answer
+    # the paper's protocol (a type outside the vocabulary is Unknown) sees the closed
+    # answer, unless a beta lets the bank replace a named class
     closed = np.array(CLASSES, dtype=object)[np.argmax(q, axis=1)]
-    assert as_type_classes(a.names[:, 0], CLASSES).tolist() == closed.tolist()
+    seen = as_type_classes(a.names[:, 0], CLASSES)
+    replaced = (seen != closed)
+    assert not replaced.any() if beta is None else (closed[replaced] != UNKNOWN_CLASS).all()
 
 
 def test_fit_reads_the_training_and_later_validation_true_types_only():
@@ -118,7 +136,28 @@ def test_fit_reads_the_training_and_later_validation_true_types_only():
     w = vocabulary.fit_open(q, CLASSES, d, TYPES, other, tr, va)
     assert vocabulary.to_dict(w) == vocabulary.to_dict(v)
     back = vocabulary.from_dict(vocabulary.to_dict(v))
-    assert back.tau == v.tau and np.array_equal(back.evidence.bias, v.evidence.bias)
+    assert (back.tau, back.beta) == (v.tau, v.beta)
+    assert np.array_equal(back.evidence.bias, v.evidence.bias)
+
+
+def test_fit_chooses_beta_where_the_classifier_hides_rare_types_in_a_named_class():
+    """A classifier that puts every P180 in A320 with its Unknown mass as the trace (0.55
+    A320, 0.45 Unknown), the bank that finds P180: a beta must let the bank answer; where
+    the classifier is right and sure (A320 0.9), no beta moves it."""
+    rng = np.random.default_rng(5)
+    n = 1200
+    true = rng.choice(["A320", "B738", "P180"], n, p=[0.45, 0.4, 0.15])
+    d = 20 + rng.random((n, 4)) * 5
+    d[np.arange(n), [TYPES.index(t) for t in true]] -= 10
+    q = np.array([{"A320": [0.9, 0.05, 0.05], "B738": [0.05, 0.9, 0.05],
+                   "P180": [0.55, 0.0, 0.45]}[t] for t in true])
+    split = np.array(["train", "validation", "test"])[np.minimum(np.arange(n) * 3 // n, 2)]
+    v = vocabulary.fit_open(q, CLASSES, d, TYPES, true, split == "train",
+                            split == "validation")
+    assert v.beta is not None and v.beta <= 0.45 / 0.55
+    test = split == "test"
+    a = v.answer(q[test], CLASSES, d[test])
+    assert (a.names[:, 0] == true[test]).mean() > 0.95
 
 
 def test_training_counts_group_by_the_true_type():
