@@ -47,7 +47,7 @@ serve: $(STAMP)
 
 ## test: the whole test suite
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 ## bank: build the default hypothesis bank (>= 100,000 hypotheses)
 bank: $(STAMP)

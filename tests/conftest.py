@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -210,10 +211,11 @@ def dask_worker_processes():
         for p in [*workers, scheduler]:
             if p.poll() is None:
                 p.terminate()
+        deadline = time.monotonic() + 5      # a worker still closing after 5 s: stop it
         for p in [*workers, scheduler]:
             try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:      # a worker still closing: stop it
+                p.wait(timeout=max(deadline - time.monotonic(), 0.1))
+            except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
 

@@ -3,6 +3,7 @@ writes, that a rerun and a killed run end with the same bytes, that other inputs
 refused, that it opens no world file, and that a bank built from it records it."""
 
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -109,7 +110,7 @@ def test_other_inputs_are_refused_unless_overwritten(calibrated, inputs):
     other = tmp / "other.yaml"
     other.write_text(settings.read_text().replace("seed: 0", "seed: 1"))
     target = tmp / "replaced"
-    store.calibrate(events_url, archive_url, models, SPACE, str(target), settings)
+    shutil.copytree(cal.path, target)          # the store of the settings, as written
     with pytest.raises(store.CalibrationMismatch, match="--overwrite"):
         store.calibrate(events_url, archive_url, models, SPACE, str(target), other)
     replaced = store.calibrate(events_url, archive_url, models, SPACE, str(target), other,
