@@ -294,12 +294,14 @@ def every_type_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _rule(every: dict) -> str:
-    """The open vocabulary's fitted rule in words."""
-    beta = every.get("beta")
-    return (f"tau {every['tau']:g}, "
-            + ("beta none (a named class is never replaced)" if beta is None
-               else f"beta {beta:g}"))
+def _rules(every: dict) -> str:
+    """Each store's fitted open-vocabulary rule in words."""
+    def one(rule: dict) -> str:
+        beta = rule.get("beta")
+        return (f"tau {rule['tau']:g}, "
+                + ("beta none (a named class is never replaced)" if beta is None
+                   else f"beta {beta:g}"))
+    return "; ".join(f"{n}: {one(r)}" for n, r in every["rules"].items())
 
 
 def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
@@ -339,7 +341,7 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
                   "(accuracy). CavePerception answers with the open vocabulary (a bank type "
                   "where its closed answer is `Unknown`, or where the bank's share of "
                   "`Unknown` outweighs the named class beta times; "
-                  f"{_rule(figures['every_type'])}, chosen on validation); the matching "
+                  f"{_rules(figures['every_type'])}; chosen on validation); the matching "
                   f"alone is the best bank type of {figures['every_type']['alone_from']}.",
                   "", figures["every_type"]["markdown"]]
     if "held_out" in figures:
@@ -438,27 +440,26 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
         figures["stores"][name] = f
     figures["gains"] = gains
     if "true_type" in labels:
-        first, _ = next(iter(idents.values()))
-        alone_ident, _ = idents[alone_from]
         by_event = {n: test[["event_id"]].merge(i, on="event_id", how="left",
                                                 validate="1:1").fillna("")
-                    for n, i in (("first", first), ("alone", alone_ident))}
-        answers = {"phi(E)": by_event["first"]["phi_type"],
-                   f"{next(iter(idents))}, open vocabulary": by_event["first"]["type"],
-                   f"{alone_from}: matching alone": by_event["alone"]["bank_type"]}
+                    for n, (i, _) in idents.items()}
+        first, alone = by_event[next(iter(idents))], by_event[alone_from]
+        answers = {"phi(E)": first["phi_type"],
+                   **{f"{n}, open vocabulary": e["type"] for n, e in by_event.items()},
+                   f"{alone_from}: matching alone": alone["bank_type"]}
         et = every_type(test, vocabulary.training_counts(labels), answers)
         et.to_csv(out / "every_type.csv", index=False, float_format="%.3f")
         held = sorted(set(labels.loc[labels["split"] == HELD_OUT, "true_type"].astype(str)))
         if held:
-            fe, al = by_event["first"], by_event["alone"]
             figures["held_out"] = {"types": held, "rows": held_out_accuracy(test, held, {
-                "phi(E)": [fe["phi_type"]],
-                f"{next(iter(idents))}, open vocabulary": [fe["type"], fe["type_2"],
-                                                           fe["type_3"]],
-                f"{alone_from}: matching alone": distinct_types(al["top_types"])})}
-        rule = next(iter(idents.values()))[1]["open_vocabulary"]
+                "phi(E)": [first["phi_type"]],
+                **{f"{n}, open vocabulary": [e["type"], e["type_2"], e["type_3"]]
+                   for n, e in by_event.items()},
+                f"{alone_from}: matching alone": distinct_types(alone["top_types"])})}
         figures["every_type"] = {"rows": et.to_dict("records"), "alone_from": alone_from,
-                                 "tau": rule["tau"], "beta": rule.get("beta"),
+                                 "rules": {n: {k: m["open_vocabulary"].get(k)
+                                               for k in ("tau", "beta")}
+                                           for n, (_, m) in idents.items()},
                                  "markdown": every_type_markdown(et)}
     rows += alone_rows
     table = table1(rows)
