@@ -254,6 +254,23 @@ def every_type(test: pd.DataFrame, counts: pd.Series, answers: dict[str, np.ndar
     return pd.DataFrame(rows)
 
 
+def every_type_gains(test: pd.DataFrame, answers: dict[str, np.ndarray], over: str = "phi(E)",
+                     n_replicates: int = BOOTSTRAP_REPLICATES) -> list[dict]:
+    """Each open-vocabulary row's weighted-F1 gain over ``over`` against the log's true
+    type on every test event, with its paired 95 % interval resampled by test day."""
+    y = test["true_type"].to_numpy().astype(str)
+    base = np.asarray(answers[over]).astype(str)
+    out = []
+    for name, a in answers.items():
+        if not name.endswith("open vocabulary"):
+            continue
+        a = np.asarray(a).astype(str)
+        lo, hi = interval(day_bootstrap(y, a, base, test["day"].to_numpy(), n_replicates))
+        out.append({"model": name, "over": over, "low": lo, "high": hi,
+                    "gain": weighted_prf(y, a)[2] - weighted_prf(y, base)[2]})
+    return out
+
+
 def held_out_accuracy(test: pd.DataFrame, held: list[str],
                       ranked: dict[str, list[np.ndarray]]) -> list[dict]:
     """Top-1 and top-3 accuracy against ``test["true_type"]`` on the test events of the
@@ -343,7 +360,10 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
                   "`Unknown` outweighs the named class beta times; "
                   f"{_rules(figures['every_type'])}; chosen on validation); the matching "
                   f"alone is the best bank type of {figures['every_type']['alone_from']}.",
-                  "", figures["every_type"]["markdown"]]
+                  "", figures["every_type"]["markdown"], ""]
+        lines += [f"- {g['model']} over {g['over']}: {g['gain']:+.3f} "
+                  f"[{g['low']:+.3f}, {g['high']:+.3f}] (paired 95 % interval by test day)"
+                  for g in figures["every_type"]["gains"]]
     if "held_out" in figures:
         h = figures["held_out"]
         lines += ["## Held-out types", "",
@@ -457,6 +477,7 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                    for n, e in by_event.items()},
                 f"{alone_from}: matching alone": distinct_types(alone["top_types"])})}
         figures["every_type"] = {"rows": et.to_dict("records"), "alone_from": alone_from,
+                                 "gains": every_type_gains(test, answers),
                                  "rules": {n: {k: m["open_vocabulary"].get(k)
                                                for k in ("tau", "beta")}
                                            for n, (_, m) in idents.items()},

@@ -118,3 +118,15 @@ def test_every_type_scores_the_true_type_by_training_support_by_hand():
     assert t.loc[("open", "20 or more"), "accuracy"] == 0.5
     md = report.every_type_markdown(t.reset_index())
     assert "| open | 0.500 (50.0%) |" in md and "none (1 events)" in md
+
+
+def test_every_type_gain_is_the_f1_difference_with_an_interval_around_it():
+    """The same four events: the open row's F1 (2 * 2/3 + 2/3) / 4 = 0.5 against phi's
+    0.5: a gain of 0; the interval holds it."""
+    test = _table(true_type=["A320", "A320", "P180", "SF50"], day=["d1", "d1", "d2", "d3"])
+    answers = {"phi(E)": ["A320", "A320", "Unknown", "Unknown"],
+               "CP, open vocabulary": ["A320", "B738", "P180", "P180"],
+               "CP: matching alone": ["B738", "B738", "B738", "B738"]}
+    (g,) = report.every_type_gains(test, answers, n_replicates=300)
+    assert g["model"] == "CP, open vocabulary" and g["over"] == "phi(E)"
+    assert g["gain"] == pytest.approx(0.0) and g["low"] <= 0.0 <= g["high"]
