@@ -190,6 +190,32 @@ def _group_ranks(test: pd.DataFrame, ranked: pd.DataFrame, name: str, out: Path,
     return f
 
 
+def hub(nearest: np.ndarray, truth: np.ndarray, floor: float = 0.01) -> dict:
+    """The hub among a store's test events: the type nearest for most of them, the share
+    it is nearest for (the hub rate) and its share of their true types; and, among the
+    types nearest for at least ``floor`` of the events, the largest ratio of that share to
+    the type's true share (inf for a type never true).
+
+    Parameters
+    ----------
+    nearest : the type of each event's best hypothesis ('' for an empty H_red)
+    truth : each event's true type
+    """
+    near = pd.Series(np.asarray(nearest).astype(str))
+    near = near[near != ""]
+    true = pd.Series(np.asarray(truth).astype(str)).value_counts(normalize=True)
+    if near.empty:
+        return {"type": "", "rate": math.nan, "true_share": math.nan, "worst": "",
+                "worst_ratio": math.nan}
+    share = near.value_counts(normalize=True)
+    top = str(share.index[0])
+    frequent = share[share >= floor]
+    ratio = frequent / true.reindex(frequent.index).fillna(0.0)
+    worst = str(ratio.sort_values(ascending=False, kind="stable").index[0])
+    return {"type": top, "rate": float(share.iloc[0]), "true_share": float(true.get(top, 0.0)),
+            "worst": worst, "worst_ratio": float(ratio[worst])}
+
+
 def _answer(column: pd.Series, task: str, classes: dict[str, list[str]]) -> np.ndarray:
     """An answer column as scored: a type outside the classifiers' classes is Unknown."""
     a = column.to_numpy()
@@ -342,7 +368,14 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
         lines.append(f"| {name} | " + " | ".join(f"{f[f'top3_{t}']:.1%}" for t in TASKS)
                      + f" | {f['mean_hred']:,.0f} |")
     lines += [""] + [f"- {c}" for c in caveats] + [""]
-    lines += ["## What the bank adds", "",
+    lines += [f"- {name}: the nearest type is the {f['hub']['type']} for "
+              f"{f['hub']['rate']:.1%} of the test events, the true type of "
+              f"{f['hub']['true_share']:.1%} (the hub rate); the most over-chosen type is "
+              f"the {f['hub']['worst']}, "
+              + ("never a true type" if math.isinf(f["hub"]["worst_ratio"]) else
+                 f"nearest {f['hub']['worst_ratio']:.1f} times as often as it is true")
+              for name, f in figures["stores"].items() if f["hub"]["type"]]
+    lines += ["", "## What the bank adds", "",
               "CavePerception's weighted-F1 gain on the test split over phi(E) restricted to "
               "H_red (mu = lambda = 0: the same pipeline without the matching's evidence; "
               "only a gain above it is the bank's) and over phi(E) alone, with paired 95 % "
@@ -455,6 +488,10 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                            "its group ranks are the matching's own (phi(E) enters only "
                            "the combination).")
         f = _group_ranks(test, ranked, name, out, pngs)
+        nearest = test[["event_id", "true_type" if "true_type" in test else "type"]].merge(
+            ident[["event_id", "top_types"]], on="event_id", how="inner")
+        f["hub"] = hub(nearest["top_types"].map(
+            lambda t: str(t[0]) if len(t) else "").to_numpy(), nearest.iloc[:, 1].to_numpy())
         f.update({"combination": meta["combination"], "reduction": r,
                   "since_training": since_training(ident, ranked, last_day, classes["type"])})
         figures["stores"][name] = f

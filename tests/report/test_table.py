@@ -130,3 +130,17 @@ def test_every_type_gain_is_the_f1_difference_with_an_interval_around_it():
     (g,) = report.every_type_gains(test, answers, n_replicates=300)
     assert g["model"] == "CP, open vocabulary" and g["over"] == "phi(E)"
     assert g["gain"] == pytest.approx(0.0) and g["low"] <= 0.0 <= g["high"]
+
+
+def test_the_hub_is_the_most_often_nearest_type_by_hand():
+    """Ten events: P180 nearest for 5 (true for 1), A320 for 3 (true for 6: a ratio of
+    0.56), one empty H_red left out; B738 nearest for 1 (true for 3). Shares are
+    of the 9 events with a nearest type for the nearest side, of all 10 for the truth."""
+    nearest = ["P180"] * 5 + ["A320"] * 3 + ["B738", ""]
+    truth = ["A320"] * 6 + ["P180"] + ["B738"] * 3
+    h = report.hub(np.array(nearest), np.array(truth))
+    assert h["type"] == "P180" and h["rate"] == pytest.approx(5 / 9)
+    assert h["true_share"] == pytest.approx(0.1)
+    assert h["worst"] == "P180" and h["worst_ratio"] == pytest.approx((5 / 9) / 0.1)
+    never = report.hub(np.array(["SF50", "A320"]), np.array(["A320", "A320"]))
+    assert never["worst"] == "SF50" and never["worst_ratio"] == np.inf
