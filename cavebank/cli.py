@@ -152,9 +152,14 @@ def _inverse_evaluate(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from cavebank.settings import resolve, train_settings
     from flows.train import train_models
 
-    train_models(events=args.events, archive=args.archive, out=args.out, device=args.device)
+    args.settings = str(resolve(args.settings))
+    _require(args.settings, "training settings")
+    train_settings(args.settings)          # validated before any flow starts
+    train_models(events=args.events, archive=args.archive, out=args.out, device=args.device,
+                 settings=args.settings)
     print((Path(args.out) / "table1.md").read_text())
     print(f"models and Table 1 in {args.out}")
     return 0
@@ -530,6 +535,9 @@ def _inverse_and_classify(stages: argparse._SubParsersAction) -> None:
     tr.add_argument("--archive", required=True, help="for the movement log (labels)")
     tr.add_argument("--out", required=True, help="folder for models and Table 1")
     tr.add_argument("--device", default="cpu", help="torch device of the Transformer")
+    tr.add_argument("--settings", default="catalog/train.yaml",
+                    help="training settings YAML (default: %(default)s; "
+                         "catalog/train-held-out.yaml holds 20 types out of every fit)")
     tr.set_defaults(fn=_train)
 
     ca = stages.add_parser("calibrate", help="fit the forward model on the archive's "

@@ -12,23 +12,25 @@ from prefect.cache_policies import NO_CACHE
 
 from cavebank.classify import training
 from cavebank.identify import identification as identify
-from cavebank.settings import local_folder
+from cavebank.settings import local_folder, train_settings
 
 
 @task(cache_policy=NO_CACHE)
-def train(events: str, archive: str, out: str, device: str) -> list[dict]:
-    return training.train_all(events, archive, out, device=device)
+def train(events: str, archive: str, out: str, device: str, settings: str | None) -> list[dict]:
+    return training.train_all(events, archive, out, device=device,
+                              cfg=None if settings is None else train_settings(settings))
 
 
 @flow(name="train")
-def train_models(events: str, archive: str, out: str, device: str = "cpu") -> list[dict]:
+def train_models(events: str, archive: str, out: str, device: str = "cpu",
+                 settings: str | None = None) -> list[dict]:
     """Train Random, RF, XGBoost and the Transformer for ARC, cat17 and type on the
     labelled events (temporal split), choose phi(E) on validation, save them under ``out``
     with Table 1 and the split, and write phi(E)'s classification into the events
-    store."""
+    store. ``settings``: a training settings file (default ``catalog/train.yaml``)."""
     logger = get_run_logger()
     out = local_folder(out, "models folder")
-    rows = train(events, archive, out, device)
+    rows = train(events, archive, out, device, settings)
     md = (Path(out) / "table1.md").read_text()
     create_markdown_artifact(key="table1", markdown="# Table 1\n\n" + md,
                              description="weighted precision, recall, F1 on the test split")

@@ -61,6 +61,8 @@ def test_the_parser_knows_every_stage():
     (["bank", "info", "/no/bank.zarr"], "bank /no/bank.zarr does not exist"),
     (["bank", "plot", "/no/bank.zarr"], "bank /no/bank.zarr does not exist"),
     (["coldstart", "--config", "/no/c.yaml"], "cold-start configuration /no/c.yaml does not"),
+    (["train", "--events", "e", "--archive", "a", "--out", "o", "--settings", "/no/t.yaml"],
+     "training settings /no/t.yaml does not exist"),
 ])
 def test_missing_inputs_are_named(argv, named, tmp_path, monkeypatch, capsys):
     """In process (the console script itself: the tests below)."""

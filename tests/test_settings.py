@@ -34,7 +34,7 @@ def write(path: Path, doc: dict | str) -> Path:
 
 @pytest.mark.parametrize("pattern, schema", [
     ("inverse.yaml", InverseSettings), ("match*.yaml", MatchSettings),
-    ("train.yaml", TrainSettings), ("calibrate.yaml", CalibrationSettings),
+    ("train*.yaml", TrainSettings), ("calibrate.yaml", CalibrationSettings),
     ("worlds/*.yaml", WorldSettings),
     ("pipelines/*.yaml", PipelineSettings), ("coldstart.yaml", ColdStartSettings)])
 def test_every_catalog_file_is_valid(pattern, schema):
