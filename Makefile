@@ -100,7 +100,7 @@ cold-start: $(STAMP)
 	$(BIN)/cavebank bank build --space catalog/spaces/default.yaml --out $(COLD)/bank-prior.zarr
 	$(BIN)/cavebank match run --events $(COLD)/events.zarr --bank $(COLD)/bank-prior.zarr \
 	    --out $(COLD)/matches-motion-prior --archive $(COLD)/archive \
-	    --settings catalog/match-motion-signal.yaml
+	    --settings catalog/match-motion.yaml
 	$(BIN)/cavebank coldstart --config catalog/coldstart.yaml
 
 ## check-worlds: the whole pipeline on three 120-day worlds nothing was tuned on (another
