@@ -36,7 +36,7 @@ from cavebank.classify.metrics import weighted_prf
 from cavebank.classify.training import predict
 from cavebank.forward import bank
 from cavebank.identify import evidence
-from cavebank.identify.combination import fit_combination, from_types
+from cavebank.identify.combination import fit_combination, from_types, matching_alone
 from cavebank.identify.identification import bank_types, hypothesis_labels, type_distances
 from cavebank.match import matching
 from cavebank.report.bootstrap import day_bootstrap, interval
@@ -77,11 +77,12 @@ def bank_answers(matches_dir: str, event_ids: list[str]) -> BankAnswers:
         If a classifier's class cut the store's H_red: that classifier was trained on the
         pipeline's whole history, which no point before it may read.
     """
-    cut = matching.read_meta(matches_dir)["settings"]["reduction"].get("category")
+    meta = matching.read_meta(matches_dir)
+    cut = meta["settings"]["reduction"].get("category")
     if cut is not None:
         raise ValueError(f"{matches_dir}: H_red cut by phi(E)'s {cut}, trained on the whole "
                          f"history; the cold start needs a motion-only store")
-    coords = bank.read_coordinates(matching.read_meta(matches_dir)["bank"])
+    coords = bank.read_coordinates(meta["bank"])
     types = bank_types(coords)
     per_type = pd.DataFrame(hypothesis_labels(coords)).drop_duplicates("type") \
         .set_index("type").loc[types]
@@ -106,11 +107,7 @@ def nearest_types(bank_: BankAnswers, rows: np.ndarray) -> np.ndarray:
     evidence fitted on no events."""
     raw = evidence.fit(np.zeros((0, len(bank_.types))), np.zeros(0, np.int64),
                        len(bank_.types))
-    log_ev = raw.log_proba(bank_.distances[rows])
-    held = np.isfinite(log_ev).any(axis=1)
-    best = np.array(bank_.types, dtype=object)[np.argmax(
-        np.where(np.isfinite(log_ev), log_ev, -np.inf), axis=1)]
-    return np.where(held, best, "").astype(object)
+    return matching_alone(raw.log_proba(bank_.distances[rows]), bank_.types).to_numpy()
 
 
 def point_answers(bank_: BankAnswers, test: np.ndarray, inputs: EventInputs | None,
