@@ -38,7 +38,7 @@ def main() -> None:
     p.add_argument("--archive", help="keep the archive here (default: a temporary folder)")
     a = p.parse_args()
     os.environ.setdefault("DO_NOT_TRACK", "1")
-    from cavebank.world import archive
+    from cavebank.readings import archive
     from flows.history import generate_history
 
     tmp = None if a.archive else Path(tempfile.mkdtemp(prefix="cavebank-world-"))

@@ -20,8 +20,8 @@ _API = {
     # the scene
     "load_objects": "cavebank.scene.objects", "load_layout": "cavebank.scene.field",
     # the archive of readings
-    "open_day": "cavebank.world.archive", "read_day": "cavebank.world.archive",
-    "read_movements": "cavebank.world.archive", "load_world": "cavebank.world.generation",
+    "open_day": "cavebank.readings.archive", "read_day": "cavebank.readings.archive",
+    "read_movements": "cavebank.readings.archive", "load_world": "cavebank.world.generation",
     # inverse modeling
     "smoothed_zscore": "cavebank.zscore", "st_dbscan": "cavebank.inverse.cluster",
     "read_events": "cavebank.inverse.eventstore",

@@ -97,7 +97,7 @@ def _world_generate(args: argparse.Namespace) -> int:
 
 
 def _archive_import(args: argparse.Namespace) -> int:
-    from cavebank.world.ingest import import_readings
+    from cavebank.readings.ingest import import_readings
 
     summary = import_readings(args.file, args.archive, layout=args.layout)
     print(summary.text())
@@ -105,7 +105,7 @@ def _archive_import(args: argparse.Namespace) -> int:
 
 
 def _archive_info(args: argparse.Namespace) -> int:
-    from cavebank.world import archive
+    from cavebank.readings import archive
 
     ds = archive.days(args.archive)
     log = archive.read_movements(args.archive)
@@ -119,8 +119,8 @@ def _archive_info(args: argparse.Namespace) -> int:
 
 
 def _archive_plot(args: argparse.Namespace) -> int:
+    from cavebank.readings import archive
     from cavebank.report.plots import plot_crossing
-    from cavebank.world import archive
 
     log = archive.read_movements(args.archive)
     rows = log[log.movement_id == args.movement] if args.movement else \

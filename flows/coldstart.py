@@ -19,6 +19,7 @@ from prefect.cache_policies import NO_CACHE
 
 from cavebank.classify import training
 from cavebank.classify.dataset import read_inputs, read_labels
+from cavebank.classify.models import read_phi
 from cavebank.match import matching
 from cavebank.report import coldstart
 from cavebank.settings import coldstart_settings, pipeline_settings
@@ -29,7 +30,7 @@ ROW_FILE = "row.json"
 @task(cache_policy=NO_CACHE)
 def train_point(events: str, archive: str, out: str, days: int) -> str:
     training.train_all(events, archive, out, history_days=days, into_events=False)
-    return training.read_phi(out)["fingerprint"]
+    return read_phi(out)["fingerprint"]
 
 
 @task(cache_policy=NO_CACHE)

@@ -14,7 +14,7 @@ from prefect.cache_policies import NO_CACHE
 from cavebank.compute import dask_client, map_with_progress
 from cavebank.inverse import evaluation
 from cavebank.inverse import run as inverse
-from cavebank.world import archive
+from cavebank.readings import archive
 from flows.artifacts import summary_artifact
 from flows.retries import RETRIES
 

@@ -23,9 +23,9 @@ from cavebank.compute import flow_cluster
 from cavebank.forward import bank
 from cavebank.lock import data_slot
 from cavebank.prefect_server import prefect_server
+from cavebank.readings import archive
+from cavebank.readings.ingest import import_readings
 from cavebank.settings import pipeline_files
-from cavebank.world import archive
-from cavebank.world.ingest import import_readings
 from flows.bank import bank_plan, build_bank
 from flows.history import generate_history
 from flows.inverse import run_inverse

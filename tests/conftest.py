@@ -156,7 +156,7 @@ def saved_split(events_url: str, archive_url: str, models: Path,
     labelled events, by day), for the stages that read it."""
     from cavebank.classify.dataset import label_events, save_labels
     from cavebank.inverse import eventstore
-    from cavebank.world import archive
+    from cavebank.readings import archive
 
     models.mkdir(parents=True, exist_ok=True)
     _, labels = label_events(eventstore.read_events(events_url),

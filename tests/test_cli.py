@@ -194,7 +194,7 @@ def test_a_refused_input_is_reported_without_importing_the_stages_it_needs_not(t
 
 @pytest.mark.parametrize("module, name", [
     ("cavebank.forward.bank", "BankMismatch"), ("cavebank.forward.bank", "BankIncomplete"),
-    ("cavebank.world.archive", "ArchiveMismatch"), ("cavebank.world.ingest", "ImportRefused"),
+    ("cavebank.readings.archive", "ArchiveMismatch"), ("cavebank.readings.ingest", "ImportRefused"),
     ("cavebank.inverse.eventstore", "EventStoreMismatch"),
     ("cavebank.classify.models", "ModelMismatch"), ("cavebank.match.matching", "MatchMismatch"),
     ("cavebank.match.reduction", "UnknownClass"), ("cavebank.versioning", "OutdatedStore"),

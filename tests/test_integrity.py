@@ -16,7 +16,7 @@ from cavebank.errors import CorruptChunk
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import load_space
 from cavebank.inverse import eventstore
-from cavebank.world import archive
+from cavebank.readings import archive
 from tests.conftest import demo_world_events
 
 

@@ -12,18 +12,20 @@ import pytest
 import cavebank
 
 ROOT = Path(cavebank.__file__).parent
-STAGES = ("scene", "forward", "world", "inverse", "classify", "calibrate", "match", "identify",
-          "report")
+STAGES = ("scene", "forward", "readings", "world", "inverse", "classify", "calibrate", "match",
+          "identify", "report")
 # the stages each stage may import (the shared top-level modules are open to all)
 MAY_IMPORT = {
     "scene": set(),
     "forward": {"scene"},
-    "world": {"scene"},
-    "inverse": {"scene", "world"},
-    "classify": {"scene", "world", "inverse"},
-    "calibrate": {"scene", "forward", "world", "inverse", "classify"},
-    "match": {"scene", "forward", "world", "inverse", "classify"},
-    "identify": {"scene", "forward", "world", "inverse", "classify", "match"},
+    "readings": {"scene"},
+    "world": {"scene", "readings"},
+    # what reads readings never reads the world that may have made them
+    "inverse": {"scene", "readings"},
+    "classify": {"scene", "readings", "inverse"},
+    "calibrate": {"scene", "forward", "readings", "inverse", "classify"},
+    "match": {"scene", "forward", "readings", "inverse", "classify"},
+    "identify": {"scene", "forward", "readings", "inverse", "classify", "match"},
     "report": set(STAGES) - {"report"},
 }
 SHARED = {p.stem for p in ROOT.glob("*.py")} - {"__init__", "cli"}
@@ -58,23 +60,6 @@ def test_a_stage_imports_only_the_stages_below_it(stage):
             if other is not None and other != stage and other not in MAY_IMPORT[stage]:
                 bad.append(f"{f.relative_to(ROOT)} imports cavebank.{m}")
     assert not bad, "\n".join(bad)
-
-
-def test_calibration_reads_no_world_physics():
-    """Of the world stage the calibration may read the archive (readings and movement
-    log) and nothing else: its laws' constants must come from the data."""
-    for f in (ROOT / "calibrate").glob("*.py"):
-        world = set()
-        for node in ast.walk(ast.parse(f.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.module == "cavebank.world":
-                world |= {f"world.{a.name}" for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith(
-                    "cavebank.world."):
-                world.add(node.module.removeprefix("cavebank."))
-            elif isinstance(node, ast.Import):
-                world |= {a.name.removeprefix("cavebank.") for a in node.names
-                          if a.name.startswith("cavebank.world")}
-        assert world <= {"world.archive"}, f"{f} imports {sorted(world)}"
 
 
 def test_forward_and_inverse_never_import_each_other():
@@ -115,3 +100,10 @@ def test_the_public_api_is_importable_from_cavebank_and_documented():
     assert set(cavebank.__all__) <= set(dir(cavebank))
     with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
         cavebank.nonexistent  # noqa: B018
+
+
+def test_the_report_reads_saved_models_through_the_models_folder():
+    """Table 1 and phi(E)'s classes are read from the models folder's store module
+    (cavebank.classify.models), never by importing training."""
+    for f in (ROOT / "report").glob("table*.py"):
+        assert "classify.training" not in imports(f), f"{f} imports cavebank.classify.training"

@@ -39,9 +39,9 @@ from cavebank.classify.dataset import read_labels
 from cavebank.forward.simulate import Motion, SensorModel, unit_field
 from cavebank.inverse import detect, eventstore
 from cavebank.inverse.evaluation import single_aircraft
+from cavebank.readings import archive
 from cavebank.scene.field import Layout
 from cavebank.scene.objects import ObjectType
-from cavebank.world import archive
 
 PART_CLASSES = ("main", "nose", "engine")
 # the magnetics under which every part's moment is its unit: wheels count one each

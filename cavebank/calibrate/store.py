@@ -37,10 +37,10 @@ from cavebank.errors import RefusedInput
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
 from cavebank.inverse import eventstore
+from cavebank.readings import archive
 from cavebank.scene.field import load_layout
 from cavebank.scene.objects import load_objects
 from cavebank.settings import CATALOG, calibration_settings
-from cavebank.world import archive
 
 FORMAT = "cavebank-calibration/1"
 META, GEOMETRY, TYPES, REJECTED = "calibration.json", "geometry.yaml", "types.csv", "rejected.csv"

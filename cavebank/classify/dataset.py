@@ -12,9 +12,9 @@ import pandas as pd
 
 from cavebank.inverse import eventstore
 from cavebank.inverse.evaluation import assign
+from cavebank.readings import archive
+from cavebank.readings.archive import UNKNOWN_TYPE
 from cavebank.settings import HeldOutTypes
-from cavebank.world import archive
-from cavebank.world.traffic import UNKNOWN_TYPE
 
 UNKNOWN_CLASS = "Unknown"
 

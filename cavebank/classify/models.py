@@ -1,4 +1,4 @@
-"""Saving and loading classifiers with their versions and the data they learnt from.
+"""The models folder: classifiers saved with their versions and the data they learnt from.
 
 A model folder holds ``model.json`` (kind, task, classes, hyper-parameters, temperature,
 the fingerprint of the training events, library versions) and the weights in each
@@ -6,7 +6,9 @@ library's own format: a torch ``state_dict`` (``weights.pt``, loaded with
 ``weights_only=True``), an XGBoost model (``weights.ubj``), a scikit-learn forest
 (``weights.joblib``, scikit-learn's documented persistence); the majority baseline needs
 none, and a mixture (phi(E)) names its members, saved in the sibling folders. Loading
-refuses a model trained on other events, or by other library versions.
+refuses a model trained on other events, or by other library versions. Beside the models:
+``phi.json`` (phi(E)'s mixture per task and the training events' fingerprint) and Table 1
+(``table1.csv``, ``table1.md``); read them here, not through training.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 
 import joblib
 import numpy as np
+import pandas as pd
 import sklearn
 import torch
 
@@ -29,6 +32,14 @@ from cavebank.classify.estimators import (
     TransformerClassifier,
 )
 from cavebank.errors import RefusedInput
+from cavebank.settings import TASKS
+
+#: Table 1's row of each model folder name
+ROW_NAMES = {"random": "Random", "rf": "RF", "xgboost": "XGBoost", "transformer": "Transformer",
+             "phi": "phi(E)"}
+#: phi(E)'s folder name
+PHI = "phi"
+PHI_FILE = "phi.json"
 
 
 class ModelMismatch(RefusedInput, RuntimeError):
@@ -118,3 +129,50 @@ def load(folder: str | Path, fingerprint: str | None):
     model.classes_ = np.array(meta["classes"])
     model.temperature = meta["temperature"]
     return model
+
+
+def table1(rows: list[dict]) -> pd.DataFrame:
+    """Rows model (the classifiers of :data:`ROW_NAMES` first, then the others in the
+    order given), columns task x (precision, recall, f1)."""
+    df = pd.DataFrame(rows)
+    wide = df.pivot(index="model", columns="task", values=["precision", "recall", "f1"])
+    wide = wide.swaplevel(axis=1)
+    wide = wide[[(t, m) for t in TASKS for m in ("precision", "recall", "f1")
+                 if (t, m) in wide.columns]]
+    order = [n for n in ROW_NAMES.values() if n in wide.index] + \
+        [n for n in dict.fromkeys(df["model"]) if n not in ROW_NAMES.values()]
+    return wide.reindex(order)
+
+
+def write_table(table: pd.DataFrame, out: Path) -> tuple[Path, Path]:
+    """Table 1 as CSV and Markdown."""
+    flat = table.copy()
+    flat.columns = [f"{t} {m}" for t, m in flat.columns]
+    csv = out / "table1.csv"
+    flat.to_csv(csv, float_format="%.3f")
+    md = out / "table1.md"
+    header = "| model | " + " | ".join(flat.columns) + " |"
+    lines = [header, "|" + "---|" * (len(flat.columns) + 1)]
+    lines += [f"| {i} | " + " | ".join(f"{v:.3f}" for v in row) + " |"
+              for i, row in flat.iterrows()]
+    md.write_text("\n".join(lines) + "\n")
+    return csv, md
+
+
+def write_phi(models_dir: str | Path, fingerprint: str, tasks: dict[str, dict]) -> Path:
+    """Write :data:`PHI_FILE`: the training events' ``fingerprint`` and, per task, phi(E)'s
+    ``weights``, ``name`` and ``validation_f1``."""
+    path = Path(models_dir) / PHI_FILE
+    path.write_text(json.dumps({"fingerprint": fingerprint, "tasks": tasks}, indent=1))
+    return path
+
+
+def read_phi(models_dir: str | Path) -> dict:
+    """:data:`PHI_FILE` as :func:`write_phi` wrote it."""
+    return json.loads((Path(models_dir) / PHI_FILE).read_text())
+
+
+def classes(models_dir: str | Path, name: str = PHI) -> dict[str, list[str]]:
+    """The classes of the saved model ``name`` of every task."""
+    return {t: json.loads((Path(models_dir) / t / name / "model.json").read_text())["classes"]
+            for t in TASKS}

@@ -34,9 +34,6 @@ from cavebank.settings import TASKS, TrainSettings, train_settings
 from cavebank.versioning import fingerprint
 
 log = logging.getLogger(__name__)
-ROW_NAMES = {"random": "Random", "rf": "RF", "xgboost": "XGBoost", "transformer": "Transformer",
-             "phi": "phi(E)"}
-PHI = "phi"
 #: beside each saved model: its Table 1 row and the key it was trained under
 ROW_FILE = "row.json"
 #: the models phi(E) may mix (the majority baseline carries no evidence)
@@ -122,7 +119,7 @@ def train_task(name: str, data: LabelledEvents, task: str, split, cfg: TrainSett
 def _row(name: str, task: str, y: np.ndarray, pred: np.ndarray, unclassified: float,
          n_train: int, params: dict, trials: list[dict], t0: float) -> dict:
     p, r, f = weighted_prf(y, pred)
-    return {"model": ROW_NAMES[name], "task": task, "precision": p, "recall": r, "f1": f,
+    return {"model": models.ROW_NAMES[name], "task": task, "precision": p, "recall": r, "f1": f,
             "unclassified_share": unclassified, "n_train": n_train, "n_test": len(y),
             "params": params, "search": trials, "seconds": time.perf_counter() - t0}
 
@@ -143,9 +140,9 @@ def train_phi(fitted: dict, data: LabelledEvents, task: str, split, cfg: TrainSe
     x_test = data.inputs.subset(test)
     unclassified = float(np.mean(phi.predict_or_unclassified(
         x_test, cfg.confidence_threshold) == "unclassified"))
-    models.save(phi, out / task / PHI, task, data.fingerprint)
+    models.save(phi, out / task / models.PHI, task, data.fingerprint)
     best = max(trials, key=lambda t: (t["f1"], -t["nll"]))
-    return _row(PHI, task, y[test], phi.predict(x_test), unclassified, len(split[0]),
+    return _row(models.PHI, task, y[test], phi.predict(x_test), unclassified, len(split[0]),
                 {"weights": phi.weights, "validation_f1": best["f1"]}, [], t0), phi
 
 
@@ -153,39 +150,11 @@ def phi_name(weights: dict[str, float]) -> str:
     """How a row names phi(E): ``XGBoost`` or ``0.6 XGBoost + 0.4 RF``."""
     parts = sorted(weights.items(), key=lambda kv: -kv[1])
     if len(parts) == 1:
-        return ROW_NAMES[parts[0][0]]
-    return " + ".join(f"{w:g} {ROW_NAMES[n]}" for n, w in parts)
+        return models.ROW_NAMES[parts[0][0]]
+    return " + ".join(f"{w:g} {models.ROW_NAMES[n]}" for n, w in parts)
 
 
-def table1(rows: list[dict]) -> pd.DataFrame:
-    """Rows model (the classifiers of :data:`ROW_NAMES` first, then the others in the
-    order given), columns task x (precision, recall, f1)."""
-    df = pd.DataFrame(rows)
-    wide = df.pivot(index="model", columns="task", values=["precision", "recall", "f1"])
-    wide = wide.swaplevel(axis=1)
-    wide = wide[[(t, m) for t in TASKS for m in ("precision", "recall", "f1")
-                 if (t, m) in wide.columns]]
-    order = [n for n in ROW_NAMES.values() if n in wide.index] + \
-        [n for n in dict.fromkeys(df["model"]) if n not in ROW_NAMES.values()]
-    return wide.reindex(order)
-
-
-def write_table(table: pd.DataFrame, out: Path) -> tuple[Path, Path]:
-    """Table 1 as CSV and Markdown."""
-    flat = table.copy()
-    flat.columns = [f"{t} {m}" for t, m in flat.columns]
-    csv = out / "table1.csv"
-    flat.to_csv(csv, float_format="%.3f")
-    md = out / "table1.md"
-    header = "| model | " + " | ".join(flat.columns) + " |"
-    lines = [header, "|" + "---|" * (len(flat.columns) + 1)]
-    lines += [f"| {i} | " + " | ".join(f"{v:.3f}" for v in row) + " |"
-              for i, row in flat.iterrows()]
-    md.write_text("\n".join(lines) + "\n")
-    return csv, md
-
-
-def predict(models_dir: str | Path, inputs: EventInputs, name: str = PHI,
+def predict(models_dir: str | Path, inputs: EventInputs, name: str = models.PHI,
             fingerprint: str | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The saved ``name`` models' calibrated probabilities of every event of ``inputs``:
     task -> (classes, (n, n_classes) probabilities). ``fingerprint`` (the training
@@ -197,7 +166,7 @@ def predict(models_dir: str | Path, inputs: EventInputs, name: str = PHI,
     return out
 
 
-def classify(events_url: str, models_dir: str | Path, name: str = PHI,
+def classify(events_url: str, models_dir: str | Path, name: str = models.PHI,
              threshold: float | None = None, fingerprint: str | None = None,
              read: tuple[pd.DataFrame, EventInputs] | None = None) -> int:
     """Predictions of the saved ``name`` models for every event of a store, written into
@@ -253,17 +222,10 @@ def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MO
         rows.append(row)
         phi[task] = {"weights": m.weights, "name": phi_name(m.weights),
                      "validation_f1": row["params"]["validation_f1"]}
-    write_table(table1(rows), out)
+    models.write_table(models.table1(rows), out)
     (out / "rows.json").write_text(pd.DataFrame(rows).to_json(orient="records", indent=2))
-    (out / "phi.json").write_text(json.dumps({"fingerprint": data.fingerprint,
-                                              "tasks": phi}, indent=1))
+    models.write_phi(out, data.fingerprint, phi)
     if into_events:
-        classify(events_url, out, PHI, cfg.confidence_threshold, data.fingerprint,
+        classify(events_url, out, models.PHI, cfg.confidence_threshold, data.fingerprint,
                  (events, inputs))
     return rows
-
-
-def read_phi(models_dir: str | Path) -> dict:
-    """``phi.json``: the training events' fingerprint and, per task, phi(E)'s weights,
-    name and validation F1."""
-    return json.loads((Path(models_dir) / "phi.json").read_text())

@@ -37,7 +37,7 @@ from tqdm import tqdm
 import cavebank
 from cavebank import versioning
 from cavebank.classify.dataset import read_labels
-from cavebank.classify.training import read_phi
+from cavebank.classify.models import read_phi
 from cavebank.forward import bank
 from cavebank.identify import VERSION
 from cavebank.identify.combination import Combination, class_codes, class_distances, fit_combination

@@ -4,8 +4,8 @@ Owns detection (:mod:`.detect`), ST-DBSCAN clustering (:mod:`.cluster`), the eve
 their cluster and event fusion and features (:mod:`.events`), the motion estimate
 (:mod:`.motion`), the events store (:mod:`.eventstore`), the run over an archive
 (:mod:`.run`) and its evaluation against the movement log (:mod:`.evaluation`). May
-import :mod:`cavebank.scene`, :mod:`cavebank.world`'s archive and the shared modules;
-never :mod:`cavebank.forward`.
+import :mod:`cavebank.scene`, :mod:`cavebank.readings` and the shared modules; never
+:mod:`cavebank.forward` or :mod:`cavebank.world`.
 """
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the

@@ -50,7 +50,7 @@ def activated_readings(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray,
     Parameters
     ----------
     time_ns, sensor, xyz :
-        A day of readings sorted by time (see cavebank.world.archive.read_day).
+        A day of readings sorted by time (see cavebank.readings.archive.read_day).
 
     Returns
     -------

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from cavebank.inverse import eventstore
-from cavebank.world import archive
+from cavebank.readings import archive
 
 
 def assign(events: pd.DataFrame, log: pd.DataFrame, slack_s: float = 2.0) -> pd.DataFrame:
@@ -90,7 +90,7 @@ def evaluate(events: pd.DataFrame, log: pd.DataFrame) -> dict:
     ----------
     events : DataFrame with ``t_start``, ``t_end``, ``direction`` (0 unknown), ``speed``
         (m/s, NaN unknown), ``angle`` (degrees, NaN unknown)
-    log : the movement log (cavebank.world.archive.MOVEMENT_COLUMNS)
+    log : the movement log (cavebank.readings.archive.MOVEMENT_COLUMNS)
 
     Returns
     -------

@@ -19,9 +19,9 @@ from cavebank.inverse.events import (
     motion_of,
     tokens,
 )
+from cavebank.readings import archive
 from cavebank.scene.field import Layout, load_layout
 from cavebank.settings import InverseSettings, inverse_settings
-from cavebank.world import archive
 
 
 @dataclass(frozen=True, eq=False)

@@ -2,8 +2,8 @@
 
 Owns sdist and its kernels (:mod:`.sdist`), H_red (:mod:`.reduction`), dissimilarity
 groups and group ranks (:mod:`.ranking`), and the matching run with its results store
-(:mod:`.matching`). May import every stage below it (scene, forward, world, inverse,
-classify) and the shared modules.
+(:mod:`.matching`). May import every stage below it but the world (scene, forward,
+readings, inverse, classify) and the shared modules.
 """
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the

@@ -55,9 +55,9 @@ from cavebank.match.overlap import CellSet, score_many
 from cavebank.match.ranking import Ranker
 from cavebank.match.reduction import BankIndex, Tolerances
 from cavebank.match.sdist import SimulationSet, packed_mask, sdist_many
+from cavebank.readings import archive
 from cavebank.scene.field import Layout
 from cavebank.settings import TASKS, MatchSettings, match_settings
-from cavebank.world import archive
 
 FORMAT = "cavebank-matches/1"
 REBUILD = "cavebank match run --events EVENTS --bank BANK --out FOLDER --overwrite"

@@ -39,10 +39,10 @@ from cavebank.match.matching import line_columns, masked
 from cavebank.match.overlap import SCORES, log_deviation, score_many
 from cavebank.match.ranking import rank_event
 from cavebank.match.sdist import sdist_many
+from cavebank.readings import archive
 from cavebank.scene.field import Layout, load_layout
 from cavebank.scene.objects import CATALOG, ObjectType, load_objects
 from cavebank.settings import TASKS
-from cavebank.world import archive
 from cavebank.world import generation as world
 from cavebank.world.traffic import Movement, schedule_day
 

@@ -78,7 +78,7 @@ def plot_crossing(url: str, movement: dict, path: str | Path, margin_s: float = 
     """
     import datetime as dt
 
-    from cavebank.world.archive import read_day, sensor_ids
+    from cavebank.readings.archive import read_day, sensor_ids
 
     t_enter, t_exit = (movement["t_enter"].value, movement["t_exit"].value)
     day = dt.date.fromisoformat(str(movement["t_enter"].date()))

@@ -43,9 +43,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from cavebank.classify import models  # noqa: E402
 from cavebank.classify.dataset import HELD_OUT, UNKNOWN_CLASS, read_labels  # noqa: E402
 from cavebank.classify.metrics import weighted_prf  # noqa: E402
-from cavebank.classify.training import PHI, read_phi, table1  # noqa: E402
 from cavebank.identify import identification as identify
 from cavebank.identify import vocabulary
 from cavebank.match import matching  # noqa: E402
@@ -140,11 +140,6 @@ def plot_group_ranks(ranks: np.ndarray, out: Path, title: str) -> Path:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
-
-
-def _classes(models_dir: str | Path) -> dict[str, list[str]]:
-    return {t: json.loads((Path(models_dir) / t / PHI / "model.json").read_text())["classes"]
-            for t in TASKS}
 
 
 def _slug(name: str) -> str:
@@ -441,8 +436,8 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
     out.mkdir(parents=True, exist_ok=True)
     labels = read_labels(models_dir)
     test = labels[labels["split"] == "test"].reset_index(drop=True)
-    classes = _classes(models_dir)
-    phi = read_phi(models_dir)
+    classes = models.classes(models_dir)
+    phi = models.read_phi(models_dir)
     saved = pd.read_json(Path(models_dir) / "rows.json")
     rows = [{"model": r["model"], "task": r["task"],
              **{m: (r[m] if len(set(test[r["task"]])) > 1 and len(classes[r["task"]]) > 1
@@ -520,7 +515,7 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                                            for n, (_, m) in idents.items()},
                                  "markdown": every_type_markdown(et)}
     rows += alone_rows
-    table = table1(rows)
+    table = models.table1(rows)
     flat = table.copy()
     flat.columns = [f"{t} {m}" for t, m in flat.columns]
     flat.to_csv(out / "table1.csv", float_format="%.3f")

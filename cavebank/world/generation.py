@@ -25,12 +25,13 @@ import pandas as pd
 
 from cavebank import versioning
 from cavebank.errors import CatalogError
+from cavebank.readings.archive import UNKNOWN_TYPE
 from cavebank.scene.field import Layout
 from cavebank.scene.objects import CATALOG, ObjectType, load_objects
 from cavebank.settings import WorldSettings, load
 from cavebank.world import VERSION
 from cavebank.world.geometry import TYRES, type_geometry
-from cavebank.world.traffic import UNKNOWN_TYPE, Movement, schedule_day, type_weights
+from cavebank.world.traffic import Movement, schedule_day, type_weights
 
 MU0_4PI_NT = 100.0  # mu0 / 4 pi in nT m^3 / (A m^2)
 _SECTIONS = ("traffic", "magnetics", "geometry", "sensors")
@@ -407,7 +408,7 @@ def generate_day(world: World, objects: dict[str, ObjectType], layout: Layout,
     -------
     DayReadings
     pandas.DataFrame
-        The movement log of the day (see :data:`cavebank.world.archive.MOVEMENT_COLUMNS`).
+        The movement log of the day (see :data:`cavebank.readings.archive.MOVEMENT_COLUMNS`).
     """
     c = world.sensors
     day = world.day(day_index)

@@ -6,9 +6,9 @@ import datetime as dt
 from dataclasses import dataclass, replace
 
 from cavebank import versioning
+from cavebank.readings import archive
 from cavebank.scene.field import Layout, load_layout
 from cavebank.scene.objects import ObjectType, load_objects
-from cavebank.world import archive
 from cavebank.world.generation import World, generate_day, load_world
 
 BATCH = "world"
@@ -41,7 +41,7 @@ def plan_history(world_file: str, url: str, overwrite: bool = False,
 
     Raises
     ------
-    cavebank.world.archive.ArchiveMismatch
+    cavebank.readings.archive.ArchiveMismatch
         If a complete day was made from another world configuration.
     cavebank.versioning.OutdatedStore
         If a complete day was written by an older fingerprint scheme.

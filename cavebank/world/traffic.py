@@ -13,8 +13,6 @@ import numpy as np
 
 from cavebank.scene.objects import ObjectType
 
-UNKNOWN_TYPE = "ZZZZ"  # ICAO Doc 8643's designator for a type that is not known
-
 
 @dataclass(frozen=True)
 class Movement:

@@ -62,7 +62,7 @@ def test_train_all_writes_table_models_and_predictions(small_events, tmp_path):
     # the split is saved with the models and phi(E) is the validation's best mixture
     labels = read_labels(tmp_path)
     assert list(labels["split"].unique()) == ["train", "validation", "test"]
-    phi = training.read_phi(tmp_path)
+    phi = models.read_phi(tmp_path)
     data = load_labelled(events, arch, 3, train_share=0.6, val_share=0.2)
     val = data.split()[1]
     fp = data.fingerprint
@@ -128,7 +128,7 @@ def test_interrupted_training_resumes_without_refitting(small_events, tmp_path, 
         return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
 
     assert table(resumed) == table(whole)
-    assert training.read_phi(tmp_path / "resumed") == training.read_phi(tmp_path / "whole")
+    assert models.read_phi(tmp_path / "resumed") == models.read_phi(tmp_path / "whole")
     # other settings are not taken for done
     other = CFG.model_copy(update={"seed": 1})
     fitted.clear()

@@ -9,8 +9,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from cavebank.world import archive, history
-from cavebank.world.archive import ArchiveMismatch
+from cavebank.readings import archive
+from cavebank.readings.archive import ArchiveMismatch
+from cavebank.world import history
 from tests.conftest import ROOT, assert_same_store, run_and_kill
 
 pytestmark = pytest.mark.slow

@@ -311,8 +311,8 @@ def real_readings_end_to_end(c, tmp_path):
     """Readings of a file, no movement log: import, inverse (evaluation skipped), classify
     with the saved models, match, identify with the saved combination, report."""
     from cavebank.inverse import eventstore
-    from cavebank.world import archive
-    from cavebank.world.ingest import import_readings
+    from cavebank.readings import archive
+    from cavebank.readings.ingest import import_readings
     from flows.identify import identify_events
     from flows.inverse import run_inverse
     from flows.match import run_matching

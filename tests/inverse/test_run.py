@@ -10,7 +10,8 @@ import zarr
 from cavebank.inverse import eventstore
 from cavebank.inverse import run as inverse
 from cavebank.inverse.events import detect_events, event_rows
-from cavebank.world import archive, history
+from cavebank.readings import archive
+from cavebank.world import history
 from tests.conftest import assert_same_store, demo_world_archive
 
 

@@ -33,7 +33,7 @@ def matched_inputs(tmp_path_factory, demo_bank):
     tmp = tmp_path_factory.mktemp("match")
     archive_url, events_url = demo_world_events(tmp, "matchworld", 3, (10, 14))
     from cavebank.classify.dataset import truth
-    from cavebank.world import archive
+    from cavebank.readings import archive
     events = eventstore.read_events(events_url)
     known = truth(events, archive.read_movements(archive_url))
     cls = np.where((known["arc"] != "") & (np.arange(len(events)) % 2 == 0), known["arc"],

@@ -18,6 +18,7 @@ from cavebank.forward.simulate import Motion, simulate_deviation, simulate_liter
 from cavebank.inverse import eventstore
 from cavebank.match.overlap import log_deviation, score_literal
 from cavebank.match.sdist import sdist
+from cavebank.readings import archive
 from cavebank.report.fidelity import (
     Distances,
     hub_radii,
@@ -34,7 +35,6 @@ from cavebank.report.fidelity import (
 )
 from cavebank.scene.field import load_layout
 from cavebank.scene.objects import CATALOG
-from cavebank.world import archive
 from cavebank.world import generation as world
 from cavebank.world.traffic import Movement
 from tests.conftest import demo_world_events
@@ -195,7 +195,7 @@ def test_a_stop_on_the_field_lengthens_the_world_simulation(objects):
 
 def test_world_movement_is_the_logged_movement(recorded, objects):
     archive_url, _ = recorded
-    from cavebank.world import archive as archive_mod
+    from cavebank.readings import archive as archive_mod
 
     log = archive_mod.read_movements(archive_url)
     w = world.load_world(Path(archive_url).parent / "fidworld.yaml")   # the fixture's world

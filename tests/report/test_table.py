@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from cavebank.classify import models
 from cavebank.report import table as report
 
 CLASSES = {"type": ["A320", "B738", "Unknown"], "cat17": ["3", "5"], "arc": ["C", "D"]}
@@ -55,7 +56,7 @@ def test_a_task_with_one_class_is_not_scored():
     assert not by["type"]["scored"] and math.isnan(by["type"]["f1"])
     assert not by["arc"]["scored"]          # one class in the test split
     assert by["cat17"]["scored"]
-    md = report.table1_markdown(report.table1(rows))
+    md = report.table1_markdown(models.table1(rows))
     assert md.count(report.NOT_SCORED) == 2 and "1.000" not in md
 
 
@@ -65,7 +66,7 @@ def test_only_the_best_value_of_a_column_is_bold():
         rows += [{"model": name, "task": t, "precision": f, "recall": f / 2, "f1": f}
                  for t in ("arc", "cat17", "type")]
     rows[0]["recall"] = 0.9                 # A's arc recall is that column's best
-    md = report.table1_markdown(report.table1(rows)).splitlines()
+    md = report.table1_markdown(models.table1(rows)).splitlines()
     row = {line.split("|")[1].strip(): line for line in md[2:]}
     # B and C show the same three decimals: both bold; A only for its arc recall
     assert row["B"].count("**0.700**") == 6 and row["C"].count("**0.700**") == 6

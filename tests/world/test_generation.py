@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from cavebank.readings.archive import UNKNOWN_TYPE
 from cavebank.scene.field import Layout
 from cavebank.world.generation import (
     dipole_field,
@@ -18,7 +19,7 @@ from cavebank.world.generation import (
     sensor_errors,
     temperature_anomaly,
 )
-from cavebank.world.traffic import UNKNOWN_TYPE, schedule_day
+from cavebank.world.traffic import schedule_day
 from tests.conftest import ROOT
 
 DEMO = ROOT / "catalog" / "worlds" / "demo.yaml"

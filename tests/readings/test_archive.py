@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cavebank.world import archive
+from cavebank.readings import archive
 
 DAY = dt.date(2025, 6, 2)
 MIDNIGHT = np.datetime64("2025-06-02", "ns").astype(np.int64)

@@ -37,6 +37,9 @@ FORMAT = "cavebank-archive/1"
 CHUNK = 1 << 20                      # readings per storage chunk
 MOVEMENT_COLUMNS = ["movement_id", "t_enter", "t_exit", "object", "kind", "towed_by", "arc",
                     "cat17", "direction", "speed", "angle", "offset", "stopped"]
+#: the movement log's ``object`` of an aircraft whose type is not known (ICAO Doc 8643's
+#: designator for it)
+UNKNOWN_TYPE = "ZZZZ"
 
 
 class ArchiveMismatch(RefusedInput, RuntimeError):

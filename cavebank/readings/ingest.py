@@ -33,8 +33,8 @@ import numpy as np
 import pandas as pd
 
 from cavebank.errors import RefusedInput
+from cavebank.readings import archive
 from cavebank.scene.field import load_layout
-from cavebank.world import archive
 
 COLUMNS = ("time", "sensor_id", "x_nT", "y_nT", "z_nT")
 VALUES = ("x_nT", "y_nT", "z_nT")

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cavebank.world import archive
-from cavebank.world.ingest import ImportRefused, import_readings
+from cavebank.readings import archive
+from cavebank.readings.ingest import ImportRefused, import_readings
 
 HEADER = "time,sensor_id,x_nT,y_nT,z_nT"
 
