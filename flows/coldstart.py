@@ -20,6 +20,7 @@ from prefect.cache_policies import NO_CACHE
 from cavebank.classify import training
 from cavebank.classify.dataset import read_inputs, read_labels
 from cavebank.classify.models import read_phi
+from cavebank.identify import VERSION as IDENTIFY_VERSION
 from cavebank.match import matching
 from cavebank.report import coldstart
 from cavebank.settings import coldstart_settings, pipeline_settings
@@ -65,7 +66,9 @@ def cold_start(config: str = "catalog/coldstart.yaml") -> dict:
         folder.mkdir(parents=True, exist_ok=True)
         models = None if days == 0 else str(folder / "models")
         phi_fp = None if models is None else train_point(p.events, p.archive, models, days)
-        key = {"days": days, "models": phi_fp, "matches": matches_fp}
+        # a row is redone when its models, its matches or the combination's code change
+        key = {"days": days, "models": phi_fp, "matches": matches_fp,
+               "identify": IDENTIFY_VERSION}
         saved = folder / ROW_FILE
         done = json.loads(saved.read_text()) if saved.exists() else None
         if done is not None and done["key"] == key:

@@ -15,6 +15,15 @@ distance, r_c the class's rank (0 = nearest) among the classes H_red holds, b_c 
 per class (L2-regularised) and w three shared weights. It is fit by maximum likelihood on
 the events of the training split, whose H_red holds their true class: the matching
 alone, calibrated, never seeing the classifier.
+
+A class that is never the true one among those events keeps b_c = 0. From absence alone
+the likelihood would drive its bias down (it is only ever a wrong class in the softmax),
+which teaches the matching that a type the training never saw is never there: the open
+vocabulary could then not name it. Measured on the two-year world with 20 held-out
+types (docs/measurements.md), the fitted biases put their true type first for 5.9 % of
+their test events and 0 bias for 10.2 %, at 1 point of validation top-1 over the seen
+types. How rare a type is belongs to the classifier's ``Unknown`` and the open
+vocabulary's rule, not to the matching's likelihood.
 """
 
 from __future__ import annotations
@@ -95,6 +104,7 @@ def fit(distances: np.ndarray, truth: np.ndarray, n_classes: int, l2: float = 1e
 
     Only events whose H_red holds their true class and at least two classes inform the
     choice; with none, the model is the raw nearest class (zero biases, rank weight 1).
+    A class that is the true one of none of them keeps bias 0 (see the module).
     """
     finite, x = features(distances)
     t = np.asarray(truth)
@@ -120,5 +130,7 @@ def fit(distances: np.ndarray, truth: np.ndarray, n_classes: int, l2: float = 1e
         return value, np.concatenate([grad_b, grad_w])
 
     theta0 = np.concatenate([np.zeros(n_classes), np.array([0.0, 0.0, 1.0])])
-    res = minimize(nll, theta0, jac=True, method="L-BFGS-B")
+    seen = np.bincount(ts, minlength=n_classes) > 0
+    bounds = [(None, None) if s else (0.0, 0.0) for s in seen] + [(None, None)] * 3
+    res = minimize(nll, theta0, jac=True, method="L-BFGS-B", bounds=bounds)
     return MatchingEvidence(res.x[:n_classes], res.x[n_classes:], int(idx.size))

@@ -9,6 +9,3 @@ Imports :mod:`cavebank.scene` (the sensor layout) and the shared modules only: n
 world that may have generated the readings.
 """
 
-# the algorithm version of the stage's output (cavebank.versioning): bump it when the
-# output changes for the same input
-VERSION = 1

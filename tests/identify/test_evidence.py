@@ -67,3 +67,23 @@ def test_without_usable_events_it_is_the_nearest_class():
     assert m.n_fit == 0
     lp = m.log_proba(d)
     assert np.argmax(lp[0]) == 1 and np.isneginf(lp[1]).all()
+
+
+def test_a_class_never_true_keeps_bias_zero():
+    """A class that is always near but never the true one is not learnt away: its bias
+    stays exactly 0, while the seen classes' biases move (here class 2 is the nearest in
+    every event and never the answer)."""
+    rng = np.random.default_rng(3)
+    n = 400
+    d = 100 + rng.random((n, 3)) * 40
+    d[:, 2] = d[:, :2].min(axis=1) - 5                    # always the nearest
+    y = rng.integers(0, 2, n)
+    y[rng.random(n) < 0.7] = 0                            # class 0 more often than 1
+    m = evidence.fit(d, y, 3)
+    assert m.bias[2] == 0.0
+    assert m.bias[0] > m.bias[1]
+    # without the rule the likelihood would push it down: the same data with one event of
+    # class 2 gives it a bias far below the others
+    y2 = y.copy()
+    y2[0] = 2
+    assert evidence.fit(d, y2, 3).bias[2] < min(m.bias[:2]) - 1
