@@ -9,11 +9,16 @@ filtered series with weight ``influence``. :func:`smoothed_zscore_reference` is 
 transcription of the published loop (window mean and population standard deviation
 written out as sums in window order), :func:`smoothed_zscore` the compiled loop that
 performs the same floating-point operations in the same order, hence equal on every input.
+:class:`ZScoreStream` is the same loop fed in pieces (a live sensor's readings as they
+arrive): it carries the last ``lag`` filtered samples and the moving mean and standard
+deviation from one piece to the next, so the signals of the pieces joined are those of
+the whole series, bit for bit.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
@@ -121,3 +126,95 @@ def smoothed_zscore(y: np.ndarray, lag: int, threshold: float, influence: float)
     """
     return _zscore(np.ascontiguousarray(y, dtype=np.float64), int(lag), float(threshold),
                    float(influence))
+
+
+@numba.njit(cache=True, nogil=True)
+def _zscore_resume(y: np.ndarray, window: np.ndarray, n_seen: int, stats: np.ndarray,
+                   lag: int, threshold: float, influence: float) -> np.ndarray:
+    """:func:`_zscore` continued: ``window`` holds the last min(n_seen, lag) filtered
+    samples (oldest first; updated in place), ``stats`` the moving (mean, std) once
+    n_seen >= lag (updated in place); the same operations in the same order."""
+    n = y.size
+    signals = np.zeros(n, dtype=np.int8)
+    for k in range(n):
+        if n_seen < lag:
+            window[n_seen] = y[k]
+            n_seen += 1
+            if n_seen == lag:
+                total = 0.0
+                for j in range(lag):
+                    total += window[j]
+                avg = total / lag
+                sq = 0.0
+                for j in range(lag):
+                    sq += (window[j] - avg) * (window[j] - avg)
+                stats[0], stats[1] = avg, math.sqrt(sq / lag)
+            continue
+        avg, std = stats[0], stats[1]
+        last = window[lag - 1]
+        if abs(y[k] - avg) > threshold * std:
+            signals[k] = 1 if y[k] > avg else -1
+            f = influence * y[k] + (1 - influence) * last
+        else:
+            f = y[k]
+        for j in range(lag - 1):
+            window[j] = window[j + 1]
+        window[lag - 1] = f
+        n_seen += 1
+        total = 0.0
+        for j in range(lag):
+            total += window[j]
+        avg = total / lag
+        sq = 0.0
+        for j in range(lag):
+            sq += (window[j] - avg) * (window[j] - avg)
+        stats[0], stats[1] = avg, math.sqrt(sq / lag)
+    return signals
+
+
+@dataclass
+class ZScoreStream:
+    """The smoothed z-score of one series fed in pieces (see the module).
+
+    Attributes
+    ----------
+    lag, threshold, influence : as :func:`smoothed_zscore`
+    n_seen : samples fed so far
+    window : the last min(n_seen, lag) filtered samples, oldest first
+    stats : the moving (mean, std) once ``n_seen >= lag``
+    """
+
+    lag: int
+    threshold: float
+    influence: float
+    n_seen: int = 0
+    window: np.ndarray = field(default=None)
+    stats: np.ndarray = field(default=None)
+
+    def __post_init__(self) -> None:
+        if self.lag < 1:
+            raise ValueError(f"lag {self.lag}: at least 1 sample")
+        self.window = np.zeros(self.lag) if self.window is None else \
+            np.array(self.window, dtype=np.float64)
+        self.stats = np.zeros(2) if self.stats is None else np.array(self.stats, np.float64)
+
+    def push(self, y: np.ndarray) -> np.ndarray:
+        """The int8 signals of the next samples ``y`` (as :func:`smoothed_zscore` gives
+        them within the whole series)."""
+        y = np.ascontiguousarray(y, dtype=np.float64)
+        out = _zscore_resume(y, self.window, self.n_seen, self.stats, int(self.lag),
+                             float(self.threshold), float(self.influence))
+        self.n_seen += y.size
+        return out
+
+    def to_dict(self) -> dict:
+        """The state, JSON-ready (floats as Python floats: exact through JSON)."""
+        return {"lag": self.lag, "threshold": self.threshold, "influence": self.influence,
+                "n_seen": self.n_seen, "window": self.window.tolist(),
+                "stats": self.stats.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ZScoreStream:
+        """:meth:`to_dict` read back."""
+        return cls(d["lag"], d["threshold"], d["influence"], d["n_seen"], d["window"],
+                   d["stats"])

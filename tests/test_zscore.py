@@ -6,7 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from cavebank.zscore import smoothed_zscore, smoothed_zscore_reference
+import json
+
+from cavebank.zscore import ZScoreStream, smoothed_zscore, smoothed_zscore_reference
 
 floats = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
 series = st.one_of(
@@ -39,3 +41,24 @@ def test_by_hand():
 @pytest.mark.parametrize("n", [0, 1, 7])
 def test_short_series_have_no_signal(n):
     assert not smoothed_zscore(np.arange(n, dtype=float), 8, 1.0, 0.5).any()
+
+
+@settings(max_examples=300, deadline=None)
+@given(y=series, lag=st.integers(1, 30), threshold=st.floats(0.0, 10.0),
+       influence=st.floats(0.0, 1.0), cuts=st.lists(st.integers(0, 120), max_size=6),
+       restart=st.booleans())
+def test_fed_in_pieces_equals_the_whole_series(y, lag, threshold, influence, cuts, restart):
+    """Any split of the series into pieces (empty ones included), and a state that goes
+    through JSON between pieces (a restart), gives the whole series' signals bit for
+    bit."""
+    stream = ZScoreStream(lag, threshold, influence)
+    pieces, start = [], 0
+    for c in sorted(min(c, y.size) for c in cuts) + [y.size]:
+        pieces.append(stream.push(y[start:c]))
+        start = c
+        if restart:
+            stream = ZScoreStream.from_dict(json.loads(json.dumps(stream.to_dict())))
+    got = np.concatenate(pieces) if pieces else np.zeros(0, np.int8)
+    assert got.dtype == np.int8
+    assert np.array_equal(got, smoothed_zscore(y, lag, threshold, influence))
+    assert stream.n_seen == y.size
