@@ -75,34 +75,33 @@ def smoothed_zscore_reference(y: np.ndarray, lag: int, threshold: float,
 
 
 @numba.njit(cache=True, nogil=True)
+def _window_stats(a: np.ndarray, start: int, lag: int) -> tuple[float, float]:
+    """Mean and population standard deviation of a[start:start + lag], summed in order."""
+    total = 0.0
+    for j in range(start, start + lag):
+        total += a[j]
+    avg = total / lag
+    sq = 0.0
+    for j in range(start, start + lag):
+        sq += (a[j] - avg) * (a[j] - avg)
+    return avg, math.sqrt(sq / lag)
+
+
+@numba.njit(cache=True, nogil=True)
 def _zscore(y: np.ndarray, lag: int, threshold: float, influence: float) -> np.ndarray:
     n = y.size
     signals = np.zeros(n, dtype=np.int8)
     if n <= lag or lag < 1:
         return signals
     filtered = y.copy()
-    total = 0.0
-    for j in range(lag):
-        total += y[j]
-    avg = total / lag
-    sq = 0.0
-    for j in range(lag):
-        sq += (y[j] - avg) * (y[j] - avg)
-    std = math.sqrt(sq / lag)
+    avg, std = _window_stats(y, 0, lag)
     for i in range(lag, n):
         if abs(y[i] - avg) > threshold * std:
             signals[i] = 1 if y[i] > avg else -1
             filtered[i] = influence * y[i] + (1 - influence) * filtered[i - 1]
         else:
             filtered[i] = y[i]
-        total = 0.0
-        for j in range(i - lag + 1, i + 1):
-            total += filtered[j]
-        avg = total / lag
-        sq = 0.0
-        for j in range(i - lag + 1, i + 1):
-            sq += (filtered[j] - avg) * (filtered[j] - avg)
-        std = math.sqrt(sq / lag)
+        avg, std = _window_stats(filtered, i - lag + 1, lag)
     return signals
 
 
@@ -141,14 +140,7 @@ def _zscore_resume(y: np.ndarray, window: np.ndarray, n_seen: int, stats: np.nda
             window[n_seen] = y[k]
             n_seen += 1
             if n_seen == lag:
-                total = 0.0
-                for j in range(lag):
-                    total += window[j]
-                avg = total / lag
-                sq = 0.0
-                for j in range(lag):
-                    sq += (window[j] - avg) * (window[j] - avg)
-                stats[0], stats[1] = avg, math.sqrt(sq / lag)
+                stats[0], stats[1] = _window_stats(window, 0, lag)
             continue
         avg, std = stats[0], stats[1]
         last = window[lag - 1]
@@ -161,14 +153,7 @@ def _zscore_resume(y: np.ndarray, window: np.ndarray, n_seen: int, stats: np.nda
             window[j] = window[j + 1]
         window[lag - 1] = f
         n_seen += 1
-        total = 0.0
-        for j in range(lag):
-            total += window[j]
-        avg = total / lag
-        sq = 0.0
-        for j in range(lag):
-            sq += (window[j] - avg) * (window[j] - avg)
-        stats[0], stats[1] = avg, math.sqrt(sq / lag)
+        stats[0], stats[1] = _window_stats(window, 0, lag)
     return signals
 
 

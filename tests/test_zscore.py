@@ -1,12 +1,12 @@
 """The smoothed z-score: the compiled loop against the literal published loop, and by hand."""
 
+import json
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
-import json
 
 from cavebank.zscore import ZScoreStream, smoothed_zscore, smoothed_zscore_reference
 
