@@ -2,13 +2,14 @@
 reduction:
   # The classification task whose predicted class restricts the types of H_red: a
   # predicted ARC letter stands for all its types, a cat17 category for its types.
-  # Events the classifier left unclassified match every type (a wildcard). Chosen on the
-  # validation split of the two-year default world (4,152 events; CavePerception's
-  # weighted F1 type / cat17 / ARC, the best validation trials in `cavebank report`'s
-  # figures.json): cat17 0.348 / 0.814 / 0.853; arc 0.333 / 0.821 / 0.845. A cat17
-  # category spans up to three ARC letters, so the matching can move the ARC answer, and
-  # the true type is outside H_red less often (test split, figures.json
-  # hred_lacks_truth: 10.4 % against 14.4 %).
+  # Events the classifier left unclassified match every type (a wildcard). cat17 is the
+  # paper's cut. On the validation split of the two-year default world (world version 2,
+  # 4,555 events, `make two-year-calibrated`'s phi(E)), phi(E)'s cat17 is wrong for 15.4 %
+  # of the events and its ARC letter for 13.9 %: a cut by ARC would lose the true type
+  # less often, though a letter holds more types (a cat17 category spans up to three
+  # letters, so there the matching can move the ARC answer). Which cut gives the better
+  # CavePerception on that validation split has not been measured on world version 2
+  # (it takes a matching of each, 25 min on 2 cores); the paper's cut stays.
   category: cat17
   # Probabilistic reduction (beyond the paper, its future work): null uses the class the
   # classifier names; a mass p in (0, 1] takes its most probable classes until their
