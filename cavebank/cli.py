@@ -697,6 +697,36 @@ def _match(stages: argparse._SubParsersAction) -> None:
     i.set_defaults(fn=_match_show)
 
 
+def _live(args: argparse.Namespace) -> int:
+    from cavebank.live.service import Live
+
+    live = Live(args.config, args.inbox)
+    print(f"live: {live.identifier.n_hypotheses:,} hypotheses in memory; watching "
+          f"{args.inbox}; identifications into {live.out}/live", flush=True)
+    try:
+        n = live.run(args.poll_s, args.stop_when_idle)
+    except KeyboardInterrupt:
+        n = live.written
+    print(f"live: {n:,} identifications written", flush=True)
+    return 0
+
+
+def _live_command(stages: argparse._SubParsersAction) -> None:
+    """The live path."""
+    lv = stages.add_parser("live", help="identify events as their readings arrive in an "
+                           "inbox (the bank held in memory), appending to the pipeline's "
+                           "identification store")
+    lv.add_argument("--config", required=True, help="pipeline file (its inverse settings "
+                    "take the previous_day baseline, e.g. catalog/pipelines/live.yaml)")
+    lv.add_argument("--inbox", required=True, help="folder the sensor gateway writes "
+                    "readings files into (the import format)")
+    lv.add_argument("--poll-s", type=float, default=0.2, help="seconds between polls of an "
+                    "idle inbox (default 0.2)")
+    lv.add_argument("--stop-when-idle", type=float, metavar="S", help="stop once the inbox "
+                    "has brought nothing for S seconds (default: run until Ctrl-C)")
+    lv.set_defaults(fn=_live)
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose usage errors are one line on stderr, exit code 2."""
 
@@ -720,6 +750,7 @@ def parser() -> argparse.ArgumentParser:
     _coldstart(stages)
     _fidelity_command(stages)
     _match(stages)
+    _live_command(stages)
     return p
 
 

@@ -68,7 +68,10 @@ class Detection(Schema):
     Attributes: ``lag`` (z-score window, samples of one sensor), ``threshold`` (moving
     standard deviations), ``influence`` (weight of signals in the baseline),
     ``event_gap_s`` (activated samples closer in time form one event, s), ``dt_s`` (rows
-    of B(E), the bank's time step, s).
+    of B(E), the bank's time step, s), ``baseline`` (each sensor's rest reading that |s^t|
+    is taken against: ``day`` the per-axis median of the day itself, which needs the whole
+    day first; ``previous_day`` the median of the day before, known when the day starts,
+    which the live path needs; see :func:`cavebank.inverse.detect.day_baseline`).
     """
 
     lag: Count
@@ -76,6 +79,7 @@ class Detection(Schema):
     influence: Share
     event_gap_s: Positive
     dt_s: Positive
+    baseline: Literal["day", "previous_day"] = "day"
 
 
 class Clustering(Schema):
@@ -547,6 +551,7 @@ class PipelineSettings(Schema):
         world's next day)
     motion_match : matching settings of H_red from the motion only (a CavePerception row
         of its own and the report's second view of the group ranks); None: not run
+    inverse : inverse settings file (default ``catalog/inverse.yaml``)
     shared_bank : YAML key ``bank``: a bank store of another pipeline of the same space to
         use instead of ``DATA/bank.zarr`` (several worlds, one bank)
     calibrate : calibration settings (``catalog/calibrate.yaml``): fit the forward model
@@ -564,9 +569,11 @@ class PipelineSettings(Schema):
     motion_match: str | None = None
     shared_bank: str | None = Field(None, alias="bank")
     calibrate: str | None = None
+    inverse: str = Field("catalog/inverse.yaml", validate_default=True)
 
     _paths = field_validator("space", "world", "data", "match", "probabilistic_match",
-                             "inbox", "motion_match", "shared_bank", "calibrate")(_absolute)
+                             "inbox", "motion_match", "shared_bank", "calibrate",
+                             "inverse")(_absolute)
 
     @model_validator(mode="after")
     def _own_bank_when_calibrated(self) -> PipelineSettings:
@@ -860,7 +867,7 @@ def pipeline_files(path: str | Path) -> PipelineSettings:
     for m in (c.match, c.probabilistic_match, c.motion_match):
         if m is not None:
             match_settings(m)
-    inverse_settings()
+    inverse_settings(c.inverse)
     train_settings()
     if c.calibrate is not None:
         calibration_settings(c.calibrate)

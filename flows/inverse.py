@@ -15,13 +15,16 @@ from cavebank.compute import dask_client, map_with_progress
 from cavebank.inverse import evaluation
 from cavebank.inverse import run as inverse
 from cavebank.readings import archive
+from cavebank.settings import inverse_settings
 from flows.artifacts import summary_artifact
 from flows.retries import RETRIES
 
 
 @task(cache_policy=NO_CACHE, **RETRIES)
-def plan(archive_url: str, events_url: str, overwrite: bool) -> inverse.InversePlan:
-    return inverse.plan_inverse(archive_url, events_url, overwrite)
+def plan(archive_url: str, events_url: str, overwrite: bool, settings: str | None
+         ) -> inverse.InversePlan:
+    return inverse.plan_inverse(archive_url, events_url, overwrite,
+                                inverse_settings(settings) if settings else None)
 
 
 @task(cache_policy=NO_CACHE, **RETRIES)
@@ -54,12 +57,13 @@ def evaluate(archive_url: str, events_url: str) -> dict:
 
 @flow(name="inverse")
 def run_inverse(archive: str, events: str, scheduler: str | None = None,
-                overwrite: bool = False) -> dict:
+                overwrite: bool = False, settings: str | None = None) -> dict:
     """Detect the events of every archive day into ``events`` and evaluate them against
-    the movement log (``overwrite`` replaces a store made with other settings or version)."""
+    the movement log (``overwrite`` replaces a store made with other settings or version;
+    ``settings``: the inverse settings file, default ``catalog/inverse.yaml``)."""
     logger = get_run_logger()
     t0 = time.perf_counter()
-    inverse_plan = plan(archive, events, overwrite)
+    inverse_plan = plan(archive, events, overwrite, settings)
     logger.info("%d archive days to process", len(inverse_plan.pending))
     done = detect_days(inverse_plan, scheduler)
     figures = evaluate(archive, events)

@@ -98,7 +98,7 @@ def pipeline(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None 
         generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
                          overwrite=overwrite)
         run_inverse(archive=c.archive, events=c.events, scheduler=scheduler,
-                    overwrite=overwrite)
+                    overwrite=overwrite, settings=c.inverse)
         train_models(events=c.events, archive=c.archive, out=c.models)
         calibrated_bank(c, scheduler)
         figures = match_identify_report(c, scheduler, overwrite, refit=True)

@@ -58,7 +58,8 @@ def nightly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None =
             through = last + dt.timedelta(days=1) if last else None
             generate_history(world=c.world, archive=c.archive, scheduler=scheduler,
                              through=through)
-        run_inverse(archive=c.archive, events=c.events, scheduler=scheduler)
+        run_inverse(archive=c.archive, events=c.events, scheduler=scheduler,
+                    settings=c.inverse)
         classify_events(events=c.events, models=c.models)
         return match_identify_report(c, scheduler, overwrite=False, refit=False)
 

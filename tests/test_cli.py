@@ -18,7 +18,8 @@ STAGES = [["catalog", "build"], ["catalog", "check"], ["bank", "build"], ["bank"
           ["archive", "plot"], ["inverse", "run"], ["inverse", "evaluate"], ["train"],
           ["calibrate"], ["classify"], ["combination", "fit"], ["identify"], ["report"],
           ["pipeline", "run"],
-          ["match", "run"], ["match", "show"], ["fidelity"], ["sweep"], ["coldstart"]]
+          ["match", "run"], ["match", "show"], ["fidelity"], ["sweep"], ["coldstart"],
+          ["live"]]
 
 
 @pytest.mark.parametrize("argv", STAGES, ids=" ".join)

@@ -13,7 +13,7 @@ import cavebank
 
 ROOT = Path(cavebank.__file__).parent
 STAGES = ("scene", "forward", "readings", "world", "inverse", "classify", "calibrate", "match",
-          "identify", "report")
+          "identify", "report", "live")
 # the stages each stage may import (the shared top-level modules are open to all)
 MAY_IMPORT = {
     "scene": set(),
@@ -26,7 +26,9 @@ MAY_IMPORT = {
     "calibrate": {"scene", "forward", "readings", "inverse", "classify"},
     "match": {"scene", "forward", "readings", "inverse", "classify"},
     "identify": {"scene", "forward", "readings", "inverse", "classify", "match"},
-    "report": set(STAGES) - {"report"},
+    "report": set(STAGES) - {"report", "live"},
+    # the live path runs the stages; it never reads the synthetic world
+    "live": {"scene", "forward", "readings", "inverse", "classify", "match", "identify"},
 }
 SHARED = {p.stem for p in ROOT.glob("*.py")} - {"__init__", "cli"}
 

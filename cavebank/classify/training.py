@@ -179,15 +179,21 @@ def classify(events_url: str, models_dir: str | Path, name: str = models.PHI,
     """
     threshold = train_settings().confidence_threshold if threshold is None else threshold
     events, inputs = read or read_inputs(events_url)
-    results = {}
-    for task, (classes, proba) in predict(models_dir, inputs, name, fingerprint).items():
-        cls = classes[np.argmax(proba, axis=1)].astype(object)
-        conf = proba.max(axis=1)
-        cls[conf < threshold] = "unclassified"
-        results[task] = (cls.astype(str), conf.astype(np.float32),
-                         (classes, proba.astype(np.float32)))
+    results = {task: answers(classes, proba, threshold) for task, (classes, proba)
+               in predict(models_dir, inputs, name, fingerprint).items()}
     eventstore.write_classification(events_url, events["day"].to_numpy(), results, name)
     return len(events)
+
+
+def answers(classes: np.ndarray, proba: np.ndarray, threshold: float
+            ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """phi(E)'s answers of one task as the events store keeps them: the most probable
+    class (``unclassified`` where its probability is below ``threshold``), that
+    probability and every class's (float32, as stored)."""
+    cls = classes[np.argmax(proba, axis=1)].astype(object)
+    conf = proba.max(axis=1)
+    cls[conf < threshold] = "unclassified"
+    return cls.astype(str), conf.astype(np.float32), (classes, proba.astype(np.float32))
 
 
 def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MODELS),

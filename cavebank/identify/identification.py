@@ -15,9 +15,16 @@ The identification store (a local folder or any fsspec URL)::
                               the columns
       months/YYYY-MM.parquet  one row per event of that month (see COLUMNS)
 
+      live/YYYY-MM-DD/<event_id>.parquet
+                              rows the live path (cavebank live) appended that day, one
+                              file per set of events that became final together, named by
+                              its first event
+
 Each month is written whole under a temporary name and renamed, so a killed run leaves
-nothing half-written and a rerun (everything is deterministic) ends with the same files.
-Read it with ``pandas.read_parquet(URL + "/months")`` or :func:`read_identification`.
+nothing half-written and a rerun (everything is deterministic) ends with the same files;
+so is each live file, whose existence marks its events as written. Read it with
+:func:`read_identification` (a day the months hold stands for its live rows, which are the
+same rows once the nightly flow has identified that day).
 """
 
 from __future__ import annotations
@@ -213,12 +220,47 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
     if combination.open.types != bank_types(coords):
         raise ValueError(f"{combination_path(models_dir, matches_dir)}: fitted on a bank of "
                          f"other types; run cavebank combination fit again")
+    events = everything.set_index("event_id").loc[ranked["event_id"]]
+    table = identification_table(ranked, events, proba, dists, type_d, combination,
+                                 coords["type"].to_numpy().astype(str))
+    doc = {"format": FORMAT, "fingerprints": {
+        **wanted, "events": eventstore.fingerprint_of(events_url),
+        "bank": bank.read_fingerprint(bank_url)},
+        "fingerprint_scheme": versioning.SCHEME,
+        "versions": {"cavebank": cavebank.__version__, "identify": VERSION}, "phi": {
+            t: v["name"] for t, v in phi["tasks"].items()},
+        "combination": {t: {"mu": f.mu, "lambda": f.lam} for t, f in combination.tasks.items()},
+        "open_vocabulary": {"tau": combination.open.tau, "beta": combination.open.beta,
+                            "types": len(combination.open.types),
+                            "named": len(combination.open.named)},
+        "inputs": {"events": events_url, "models": str(models_dir), "matches": matches_dir,
+                   "reduction": meta["settings"]["reduction"]},
+        "columns": COLUMNS}
+    months = write_store(table, doc, out)
+    return {"events": len(table), "months": months, "store": out}
+
+
+def identification_table(ranked: pd.DataFrame, events: pd.DataFrame,
+                         proba: dict[str, np.ndarray], dists: dict[str, np.ndarray],
+                         type_d: np.ndarray, combination: Combination, types: np.ndarray
+                         ) -> pd.DataFrame:
+    """The identification rows (:data:`COLUMNS`) of ranked events.
+
+    Parameters
+    ----------
+    ranked : the events' ranked rows (:data:`cavebank.match.matching.RANKED_COLUMNS`)
+    events : their events (``t_start``, ``t_end`` ns; ``direction``; ``speed``, ``angle``
+        float32 as stored), in the same order
+    proba : task -> (n, n_classes) phi(E)'s probabilities (float32 as stored, as float)
+    dists : task -> (n, n_classes) the best distance per class of phi(E)'s classes
+    type_d : (n, n_types) the best distance per bank type
+    types : every bank hypothesis' type
+    """
+    classes = {t: combination.tasks[t].classes for t in TASKS}
     q = combination.posteriors(proba, dists)
     opened = combination.open_answer(q["type"], type_d, RANKS)
     alone = combination.matching_alone(dists)
     restricted = combination.restricted(proba, dists)
-    events = everything.set_index("event_id").loc[ranked["event_id"]]
-    types = coords["type"].to_numpy().astype(str)
     table = pd.DataFrame({
         "event_id": ranked["event_id"].to_numpy(), "day": ranked["day"].to_numpy(),
         "t_start": pd.to_datetime(events["t_start"].to_numpy(), utc=True),
@@ -246,21 +288,7 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
                                                       .tolist())
     table["top_distances"] = ranked["top_distances"].map(list)
     table["top_groups"] = table["top_distances"].map(group_ranks)
-    doc = {"format": FORMAT, "fingerprints": {
-        **wanted, "events": eventstore.fingerprint_of(events_url),
-        "bank": bank.read_fingerprint(bank_url)},
-        "fingerprint_scheme": versioning.SCHEME,
-        "versions": {"cavebank": cavebank.__version__, "identify": VERSION}, "phi": {
-            t: v["name"] for t, v in phi["tasks"].items()},
-        "combination": {t: {"mu": f.mu, "lambda": f.lam} for t, f in combination.tasks.items()},
-        "open_vocabulary": {"tau": combination.open.tau, "beta": combination.open.beta,
-                            "types": len(combination.open.types),
-                            "named": len(combination.open.named)},
-        "inputs": {"events": events_url, "models": str(models_dir), "matches": matches_dir,
-                   "reduction": meta["settings"]["reduction"]},
-        "columns": COLUMNS}
-    months = write_store(table, doc, out)
-    return {"events": len(table), "months": months, "store": out}
+    return table
 
 
 def _month(day: dt.date) -> str:
@@ -300,18 +328,66 @@ def read_meta(url: str) -> dict:
         return json.load(f)
 
 
-def read_identification(url: str) -> pd.DataFrame:
-    """Every event of an identification store, in event order."""
-    fs, root = fsspec.core.url_to_fs(url)
-    files = sorted(f for f in fs.ls(f"{root}/months", detail=False) if f.endswith(".parquet"))
-    if not files:
-        return pd.DataFrame(columns=["event_id", "day", *TASKS])
+def _parquet_files(fs, folder: str, pattern: str) -> list[str]:
+    return sorted(fs.glob(f"{folder}/{pattern}")) if fs.exists(folder) else []
+
+
+def _read_files(fs, files: list[str]) -> list[pd.DataFrame]:
     frames = []
     for f in files:
         with fs.open(f, "rb") as fh:
             frames.append(pq.read_table(fh).to_pandas())
+    return frames
+
+
+def read_identification(url: str) -> pd.DataFrame:
+    """Every event of an identification store, in event order: the months' rows, and the
+    live rows of days no month holds."""
+    fs, root = fsspec.core.url_to_fs(url)
+    frames = _read_files(fs, _parquet_files(fs, f"{root}/months", "*.parquet"))
+    done = {pd.Timestamp(d).date().isoformat() for f in frames for d in f["day"]}
+    live = [f for f in _parquet_files(fs, f"{root}/live", "*/*.parquet")
+            if f.rstrip("/").rsplit("/", 2)[-2] not in done]
+    frames += _read_files(fs, live)
+    if not frames:
+        return pd.DataFrame(columns=["event_id", "day", *TASKS])
     t = pd.concat(frames, ignore_index=True)
     return t.sort_values("event_id", ignore_index=True)
+
+
+def read_live(url: str, day: dt.date | None = None) -> pd.DataFrame:
+    """The rows the live path appended (of one day, or all), in event order."""
+    fs, root = fsspec.core.url_to_fs(url)
+    frames = _read_files(fs, _parquet_files(fs, f"{root}/live", (
+        f"{day.isoformat()}/*.parquet" if day else "*/*.parquet")))
+    if not frames:
+        return pd.DataFrame(columns=["event_id", "day", *TASKS])
+    return pd.concat(frames, ignore_index=True).sort_values("event_id", ignore_index=True)
+
+
+def live_event_ids(url: str, day: dt.date) -> set[str]:
+    """The events of a day the live path has written."""
+    t = read_live(url, day)
+    return set(t["event_id"].astype(str))
+
+
+def append_live(table: pd.DataFrame, url: str) -> str:
+    """Append identification rows of one day (events that became final together) to the
+    live part of a store, as one file written whole under a temporary name and renamed;
+    returns its path."""
+    days = set(table["day"])
+    if len(days) != 1:
+        raise ValueError(f"live rows of {len(days)} days; one file holds one day's")
+    fs, root = fsspec.core.url_to_fs(url)
+    day = days.pop()
+    folder = f"{root}/live/{day.isoformat()}"
+    fs.makedirs(folder, exist_ok=True)
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.Table.from_pandas(table.reset_index(drop=True), preserve_index=False),
+                   sink)
+    path = f"{folder}/{table['event_id'].iloc[0]}.parquet"
+    _put(fs, path, sink.getvalue().to_pybytes())
+    return path
 
 
 def text(table: pd.DataFrame, n: int = 5) -> str:

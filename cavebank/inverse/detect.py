@@ -21,29 +21,76 @@ def _by_sensor(sensor: np.ndarray, n_sensors: int) -> list[np.ndarray]:
     return [order[bounds[j]:bounds[j + 1]] for j in range(n_sensors)]
 
 
+def day_baseline(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sensors: int,
+                 s: Detection, previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                 groups: list[np.ndarray] | None = None) -> np.ndarray:
+    """Each sensor's baseline reading for a day, nT: (n_sensors, 3).
+
+    ``s.baseline`` ``day``: the per-axis median of the sensor's readings of the day.
+    ``previous_day``: the per-axis median of its readings of ``previous`` (the day before,
+    as ``time_ns, sensor, xyz``); a sensor without readings that day takes the median of
+    its first ``lag`` readings of this day, which the smoothed z-score only reads once
+    they are all in (its first ``lag`` samples never signal), so the baseline is known
+    whenever a reading is judged. A sensor without readings keeps 0.
+
+    Parameters
+    ----------
+    time_ns, sensor, xyz :
+        A day of readings sorted by time (see cavebank.readings.archive.read_day).
+    groups :
+        Each sensor's reading indices of this day, if already found.
+    """
+    groups = groups if groups is not None else _by_sensor(sensor, n_sensors)
+    out = np.zeros((n_sensors, 3))
+    if s.baseline == "day":
+        for j, idx in enumerate(groups):
+            if idx.size:
+                out[j] = np.median(xyz[idx], axis=0)
+        return out
+    have = np.zeros(n_sensors, dtype=bool)
+    if previous is not None:
+        _, p_sensor, p_xyz = previous
+        for j, idx in enumerate(_by_sensor(p_sensor, n_sensors)):
+            if idx.size:
+                out[j], have[j] = np.median(p_xyz[idx], axis=0), True
+    for j in np.flatnonzero(~have):
+        idx = groups[j][:s.lag]
+        if idx.size:
+            out[j] = np.median(xyz[idx], axis=0)
+    return out
+
+
 def day_deviation(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sensors: int,
-                  groups: list[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  groups: list[np.ndarray] | None = None,
+                  baseline: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """|s^t| of every reading of a day against its sensor's baseline reading
-    (``groups``: the readings of each sensor, if already found).
+    (``groups``: the readings of each sensor, if already found; ``baseline``: each
+    sensor's baseline, default the per-axis median of the day).
 
     Returns
     -------
     deviation : np.ndarray
         |s^t| per reading, nT.
     baseline : np.ndarray
-        (n_sensors, 3) each sensor's baseline: its per-axis median of the day, nT.
+        (n_sensors, 3) each sensor's baseline, nT.
     """
+    groups = groups if groups is not None else _by_sensor(sensor, n_sensors)
+    if baseline is None:
+        baseline = np.zeros((n_sensors, 3))
+        for j, idx in enumerate(groups):
+            if idx.size:
+                baseline[j] = np.median(xyz[idx], axis=0)
     dev = np.zeros(time_ns.size)
-    baseline = np.zeros((n_sensors, 3))
-    for j, idx in enumerate(groups if groups is not None else _by_sensor(sensor, n_sensors)):
+    for j, idx in enumerate(groups):
         if idx.size:
-            baseline[j] = np.median(xyz[idx], axis=0)
             dev[idx] = deviation(xyz[idx], baseline[j])
     return dev, baseline
 
 
 def activated_readings(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray,
-                       n_sensors: int, s: Detection) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                       n_sensors: int, s: Detection,
+                       previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Which readings are activated: per sensor, on its own irregular samples, where the
     smoothed z-score of |s^t| signals above its moving band (|s^t| >= tau(s^t)).
 
@@ -51,6 +98,9 @@ def activated_readings(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray,
     ----------
     time_ns, sensor, xyz :
         A day of readings sorted by time (see cavebank.readings.archive.read_day).
+    previous :
+        The day before's readings, for ``s.baseline`` ``previous_day``
+        (:func:`day_baseline`).
 
     Returns
     -------
@@ -60,7 +110,8 @@ def activated_readings(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray,
         :func:`day_deviation`.
     """
     groups = _by_sensor(sensor, n_sensors)
-    dev, baseline = day_deviation(time_ns, sensor, xyz, n_sensors, groups)
+    baseline = day_baseline(time_ns, sensor, xyz, n_sensors, s, previous, groups)
+    dev, baseline = day_deviation(time_ns, sensor, xyz, n_sensors, groups, baseline)
     active = np.zeros(time_ns.size, dtype=bool)
     for idx in groups:
         if idx.size:

@@ -94,43 +94,67 @@ class DayDetection:
     baseline: np.ndarray
 
 
+def segment_objects(points: np.ndarray, time_ns: np.ndarray, sensor: np.ndarray,
+                    layout: Layout, cfg: InverseSettings) -> list[Event]:
+    """The objects of one event segment (rules 3-4): its activated readings ``points``
+    (indices into the day's readings, in time order) clustered by ST-DBSCAN, noise dropped,
+    clusters near in time fused; in order of their first sample."""
+    cl = cfg.clustering
+    t_s = (time_ns[points] - time_ns[points[0]]) / 1e9
+    labels = st_dbscan(t_s, layout.xy[sensor[points]], cl.eps1_m, cl.eps2_s, cl.min_samples)
+    out = []
+    for group in _fuse_clusters(t_s, labels, cfg.fusion.cluster_gap_s):
+        p = points[group]
+        out.append(Event(int(time_ns[p].min()), int(time_ns[p].max()), p))
+    return sorted(out, key=lambda e: e.t_start)
+
+
 def detect_events(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, layout: Layout,
-                  cfg: InverseSettings) -> DayDetection:
-    """Events of a day (rules 1-5)."""
+                  cfg: InverseSettings,
+                  previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                  ) -> DayDetection:
+    """Events of a day (rules 1-5); ``previous``: the day before's readings, for the
+    ``previous_day`` baseline."""
     det = cfg.detection
-    active, dev, baseline = activated_readings(time_ns, sensor, xyz, layout.n_sensors, det)
+    active, dev, baseline = activated_readings(time_ns, sensor, xyz, layout.n_sensors, det,
+                                               previous)
     idx = np.flatnonzero(active)
     events: list[Event] = []
-    cl = cfg.clustering
     for a, b in segment_events(time_ns[idx], det.event_gap_s):
-        pts = idx[a:b]
-        t_s = (time_ns[pts] - time_ns[pts[0]]) / 1e9
-        labels = st_dbscan(t_s, layout.xy[sensor[pts]], cl.eps1_m, cl.eps2_s,
-                           cl.min_samples)
-        for group in _fuse_clusters(t_s, labels, cfg.fusion.cluster_gap_s):
-            p = pts[group]
-            events.append(Event(int(time_ns[p].min()), int(time_ns[p].max()), p))
+        events.extend(segment_objects(idx[a:b], time_ns, sensor, layout, cfg))
     events.sort(key=lambda e: e.t_start)
-    return DayDetection(_fuse_events(events, time_ns, sensor, cfg.fusion), active, dev,
+    return DayDetection(fuse_events(events, time_ns, sensor, cfg.fusion), active, dev,
                         baseline)
 
 
-def _fuse_events(events: list[Event], time_ns: np.ndarray, sensor: np.ndarray,
-                 fusion: EventFusion) -> list[Event]:
+def fusable(prev: Event, e: Event, time_ns: np.ndarray, sensor: np.ndarray,
+            fusion: EventFusion) -> bool:
+    """Rule 5: whether ``e`` continues ``prev`` (one object that stopped on the field)."""
+    gap = e.t_start - prev.t_end
+    if not 0 <= gap <= fusion.event_gap_s * 1e9:
+        return False
     edge = int(fusion.edge_window_s * 1e9)
+    tail = set(sensor[prev.points[time_ns[prev.points] >= prev.t_end - edge]])
+    head = set(sensor[e.points[time_ns[e.points] <= e.t_start + edge]])
+    return bool(tail & head)
+
+
+def fused(prev: Event, e: Event) -> Event:
+    """``prev`` and its continuation ``e`` as one event."""
+    return Event(prev.t_start, max(prev.t_end, e.t_end),
+                 np.sort(np.concatenate([prev.points, e.points])))
+
+
+def fuse_events(events: list[Event], time_ns: np.ndarray, sensor: np.ndarray,
+                fusion: EventFusion) -> list[Event]:
+    """Rule 5 over a day's events in order: each one that continues the last fused one
+    joins it."""
     out: list[Event] = []
     for e in events:
-        if out:
-            prev = out[-1]
-            gap = e.t_start - prev.t_end
-            if 0 <= gap <= fusion.event_gap_s * 1e9:
-                tail = set(sensor[prev.points[time_ns[prev.points] >= prev.t_end - edge]])
-                head = set(sensor[e.points[time_ns[e.points] <= e.t_start + edge]])
-                if tail & head:
-                    out[-1] = Event(prev.t_start, max(prev.t_end, e.t_end),
-                                    np.sort(np.concatenate([prev.points, e.points])))
-                    continue
-        out.append(e)
+        if out and fusable(out[-1], e, time_ns, sensor, fusion):
+            out[-1] = fused(out[-1], e)
+        else:
+            out.append(e)
     return out
 
 
@@ -210,6 +234,37 @@ def feature_names(layout: Layout) -> list[str]:
             + ["n_active_perp", "n_active_along", "perp_extent_m", "duration_s"])
 
 
+def _onsets(event: Event, time_ns: np.ndarray, sensor: np.ndarray, layout: Layout,
+            cfg: InverseSettings) -> tuple[np.ndarray, np.ndarray, float]:
+    """The along-line sensors an event activated, each one's onset (its first activated
+    sample, s after t0) and the speed those onsets give (m/s, NaN unknown)."""
+    p = event.points
+    t = (time_ns[p] - event.t_start) / 1e9
+    s = sensor[p]
+    along = np.flatnonzero(layout.line[s] == "along")
+    o = along[np.lexsort((t[along], s[along]))]          # by sensor, then time
+    ids, first = np.unique(s[o], return_index=True)
+    onset = t[o][first] if ids.size else np.zeros(0)
+    v = abs(velocity(layout.xy[ids, 0], onset, cfg.motion)) if ids.size else math.nan
+    return ids, onset, v
+
+
+def motion_reach_ns(speed_mps: float, cfg: InverseSettings) -> int:
+    """How far before t0 and after tk the motion reads an event's readings at
+    ``speed_mps`` (:func:`motion_of`): the pass search and both pass windows, plus 1 s; ns."""
+    mc = cfg.motion
+    return int((mc.pass_search_m + 2 * mc.pass_window_m) / speed_mps * 1e9) + 10**9
+
+
+def readings_after_ns(event: Event, time_ns: np.ndarray, sensor: np.ndarray,
+                      layout: Layout, cfg: InverseSettings) -> int:
+    """How long after an event's last sample its description reads readings
+    (:func:`motion_of`'s reach; 0 where the speed is unknown), ns: a live path describes
+    it once the readings are in that far."""
+    _, _, v = _onsets(event, time_ns, sensor, layout, cfg)
+    return motion_reach_ns(v, cfg) if math.isfinite(v) and v > 0 else 0
+
+
 def motion_of(event: Event, time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray,
               baseline: np.ndarray, layout: Layout, cfg: InverseSettings):
     """The motion vector of an event from its activated samples (cavebank.inverse.motion).
@@ -225,19 +280,12 @@ def motion_of(event: Event, time_ns: np.ndarray, sensor: np.ndarray, xyz: np.nda
     baseline : (n_sensors, 3) each sensor's baseline reading (nT)
     """
     mc = cfg.motion
-    p = event.points
-    t = (time_ns[p] - event.t_start) / 1e9
-    s = sensor[p]
-    along = np.flatnonzero(layout.line[s] == "along")
-    o = along[np.lexsort((t[along], s[along]))]          # by sensor, then time
-    ids, first = np.unique(s[o], return_index=True)
-    onset = t[o][first] if ids.size else np.zeros(0)
+    ids, onset, v = _onsets(event, time_ns, sensor, layout, cfg)
     x = layout.xy[ids, 0]
     lateral = np.full(ids.size, np.nan)
     weight = np.zeros(ids.size)
-    v = abs(velocity(x, onset, mc)) if ids.size else math.nan
     if math.isfinite(v) and v > 0:
-        pad = int((mc.pass_search_m + 2 * mc.pass_window_m) / v * 1e9) + 10**9
+        pad = motion_reach_ns(v, cfg)
         lo = np.searchsorted(time_ns, event.t_start - pad)
         hi = np.searchsorted(time_ns, event.t_end + pad, side="right")
         near_t = (time_ns[lo:hi] - event.t_start) / 1e9

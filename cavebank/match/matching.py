@@ -33,6 +33,7 @@ import hashlib
 import json
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -195,23 +196,38 @@ def bank_of(out: str, events_url: str, bank_url: str | None = None) -> str:
 
 
 def hred_classes(events_url: str, category: str, mass: float | None) -> np.ndarray:
-    """The class(es) that restrict H_red of every event, joined by ``|`` ('' = every type).
+    """The class(es) that restrict H_red of every event of a store, joined by ``|`` ('' =
+    every type): :func:`reduction_classes` of its stored classification."""
+    if category is None:
+        return np.full(len(eventstore.read_events(events_url)), "", dtype=object)
+    answer = eventstore.read_classification(events_url, (category,))[f"class_{category}"]
+    names, proba = eventstore.read_probabilities(events_url, category) if mass is not None \
+        else ([], np.zeros((0, 0)))
+    return reduction_classes(answer.astype(str).to_numpy(), names, proba, category, mass)
+
+
+def reduction_classes(answer: np.ndarray, names: list[str], proba: np.ndarray,
+                      category: str | None, mass: float | None) -> np.ndarray:
+    """The class(es) that restrict H_red of each event, joined by ``|`` ('' = every type).
 
     Without ``mass`` the classifier's answer (unclassified: every type). With it, the
     probabilistic reduction: the most probable classes until their probability reaches
     ``mass`` (at least one; ``Unknown`` dropped, only ``Unknown`` = every type); events
-    without stored probabilities keep the classifier's answer. ``category`` None: H_red
+    without probabilities (NaN) keep the classifier's answer. ``category`` None: H_red
     from the motion only (every type for every event).
+
+    Parameters
+    ----------
+    answer : phi(E)'s class of each event (``class_<category>`` of the events store)
+    names, proba : its classes and (n_events, n_classes) probabilities, as stored
     """
     if category is None:
-        return np.full(len(eventstore.read_events(events_url)), "", dtype=object)
+        return np.full(len(answer), "", dtype=object)
     prefix = "" if category == "type" else f"{category}:"
-    c = eventstore.read_classification(events_url, (category,))[f"class_{category}"]
-    c = c.astype(str).to_numpy()
+    c = np.asarray(answer).astype(str)
     out = np.where(np.isin(c, NOT_CLASSIFIED), "", np.char.add(prefix, c)).astype(object)
     if mass is None:
         return out
-    names, proba = eventstore.read_probabilities(events_url, category)
     names = np.array(names, dtype=object)
     for i in np.flatnonzero(np.isfinite(proba).all(axis=1)) if proba.size else []:
         order = np.argsort(-proba[i], kind="stable")
@@ -382,19 +398,20 @@ def rerank(kind: str, event: np.ndarray, cells: CellSet, index: np.ndarray,
     return out
 
 
-def _candidate_cells(plan: MatchPlan, kind: str, need: np.ndarray, bits: np.ndarray,
-                     n_rows: np.ndarray, union: np.ndarray) -> CellSet:
-    """The cells of the bank hypotheses ``need[union]`` for the score ``kind``: their
-    coded deviations as log-deviations (``signal``), else their B(D_S); only the sensors
-    of the settings' lines (:func:`counted`)."""
+def candidate_cells(bank_url: str, kind: str, hypotheses: np.ndarray, bits: np.ndarray,
+                    n_rows: np.ndarray, n_sensors: int, columns: np.ndarray | None) -> CellSet:
+    """The cells of some bank hypotheses (sorted indices; ``bits``, ``n_rows``: their padded
+    rows) for the score ``kind``: their coded deviations as log-deviations (``signal``, read
+    from the bank), else their B(D_S); only the sensors of the settings' lines
+    (:func:`counted`)."""
     if kind == "signal":
-        padded = bank.read_deviation_rows(plan.bank_url, need[union], plan.columns)
+        padded = bank.read_deviation_rows(bank_url, hypotheses, columns)
         decode = codes.log_deviation
     else:
-        padded, decode = unpack(bits[union], plan.n_sensors), None
-        if plan.columns is not None:
-            padded = padded[:, :, plan.columns]
-    return CellSet.from_padded(padded, n_rows[union], decode)
+        padded, decode = unpack(bits, n_sensors), None
+        if columns is not None:
+            padded = padded[:, :, columns]
+    return CellSet.from_padded(padded, n_rows, decode)
 
 
 def counted(matrix: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
@@ -417,38 +434,21 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
     if need.size:
         bits, n_rows = bank.read_rows(plan.bank_url, need)
         sims = SimulationSet.from_padded(bits, n_rows, plan.n_sensors, plan.columns)
-        matrices = _batch_matrices(plan.events_url, plan.fingerprint, batch,
-                                   tuple(sorted(set(events["day"]))))
-        m = plan.settings.min_overlap_rows
+        days = tuple(sorted(set(events["day"])))
+        matrices = _batch_matrices(plan.events_url, plan.fingerprint, batch, days)
         second = plan.settings.rerank
-        found = []
-        for event_id, h in zip(names, hred, strict=True):
-            at = np.searchsorted(need, h)
-            found.append((at, sdist_many(masked(matrices[event_id], plan.columns), sims,
-                                         plan.settings.kernel, m, which=at)
-                          if h.size else np.zeros(0, np.int64)))
-        if second is not None:
-            # the candidates of every event first, so that the bank's cells are read and
-            # laid out once per unit
-            picked = [at[nearest(d, second.candidates)] for at, d in found]
-            union = np.unique(np.concatenate(picked)) if picked else np.zeros(0, np.int64)
-            cells = _candidate_cells(plan, second.score, need, bits, n_rows, union)
-            where = np.full(need.size, -1, dtype=np.int64)
-            where[union] = np.arange(union.size)
-            if second.score == "signal":
-                coded = _batch_deviations(plan.events_url, plan.fingerprint, batch,
-                                          tuple(sorted(set(events["day"]))))
-        for i, (event_id, h, (at, d)) in enumerate(zip(names, hred, found, strict=True)):
-            if not h.size:
-                continue
-            if second is not None:
-                event = codes.log_deviation(coded[event_id]) if second.score == "signal" \
-                    else matrices[event_id].astype(np.float64)
-                d = rerank(second.score, counted(event, plan.columns), cells, where[at], d,
-                           second.candidates)
-            ids.append(np.full(h.size, i, dtype=np.int32))
-            hyps.append(h)
-            dists.append(d)
+        coded = _batch_deviations(plan.events_url, plan.fingerprint, batch, days) \
+            if second is not None and second.score == "signal" else None
+        found = block_distances(
+            [matrices[e] for e in names], None if coded is None else [coded[e] for e in names],
+            [np.searchsorted(need, h) for h in hred], sims, plan.settings, plan.columns,
+            lambda union: candidate_cells(plan.bank_url, second.score, need[union], bits[union],
+                                          n_rows[union], plan.n_sensors, plan.columns))
+        for i, (h, d) in enumerate(zip(hred, found, strict=True)):
+            if h.size:
+                ids.append(np.full(h.size, i, dtype=np.int32))
+                hyps.append(h)
+                dists.append(d)
 
     def cat(xs: list[np.ndarray], dtype) -> np.ndarray:
         return np.concatenate(xs).astype(dtype) if xs else np.zeros(0, dtype)
@@ -459,6 +459,46 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
                       "distance": pa.array(cat(dists, np.int32))})
     _atomic_write_table(path, table)
     return table.num_rows
+
+
+def block_distances(matrices: list[np.ndarray], coded: list[np.ndarray] | None,
+                    at: list[np.ndarray], sims: SimulationSet, settings: MatchSettings,
+                    columns: np.ndarray | None,
+                    candidate_cells: Callable[[np.ndarray], CellSet]) -> list[np.ndarray]:
+    """The distances of some events to their H_red within one bank block: sdist, re-ranked
+    by the settings' second score (:func:`rerank`) among each event's nearest of the block.
+
+    Parameters
+    ----------
+    matrices : each event's B(E)
+    coded : each event's coded held deviations (the ``signal`` score), else None
+    at : each event's H_red within the block as positions in ``sims``
+    sims : the block's simulations (at least those of every ``at``)
+    candidate_cells : positions in ``sims`` -> their cells for the second score (called
+        once, with the union of every event's candidates)
+    """
+    found = [sdist_many(masked(m, columns), sims, settings.kernel, settings.min_overlap_rows,
+                        which=a) if a.size else np.zeros(0, np.int64)
+             for m, a in zip(matrices, at, strict=True)]
+    second = settings.rerank
+    if second is None:
+        return found
+    # the candidates of every event first, so that the bank's cells are read and laid out
+    # once per block
+    picked = [a[nearest(d, second.candidates)] for a, d in zip(at, found, strict=True)]
+    union = np.unique(np.concatenate(picked)) if picked else np.zeros(0, np.int64)
+    cells = candidate_cells(union)
+    where = np.full(len(sims), -1, dtype=np.int64)
+    where[union] = np.arange(union.size)
+    out = []
+    for i, (a, d) in enumerate(zip(at, found, strict=True)):
+        if a.size:
+            event = codes.log_deviation(coded[i]) if second.score == "signal" \
+                else matrices[i].astype(np.float64)
+            d = rerank(second.score, counted(event, columns), cells, where[a], d,
+                       second.candidates)
+        out.append(d)
+    return out
 
 
 def grouped_scores(files: list[Path], event_ids: np.ndarray
@@ -504,18 +544,28 @@ def rank_batch(plan: MatchPlan, batch: str) -> int:
     top_k = plan.settings.top_k
     rows = []
     for (hyps, dist), row in zip(scores, events.itertuples(index=False), strict=True):
-        r = ranker.rank(hyps, dist, {t: getattr(row, f"true_{t}") for t in TASKS}, top_k)
-        rows.append({
-            "event_id": row.event_id, "day": row.day, "scenario": plan.real(row).scenario,
-            "hred_class": row.hred_class, "n_hred": r.n_hred, "d_min": r.d_min,
-            "n_htilde": int(r.htilde.size), "htilde": r.htilde.tolist(),
-            "top_hypotheses": r.top_hypotheses.tolist(),
-            "top_distances": r.top_distances.tolist(), "n_groups": r.n_groups,
-            **{f"predicted_{t}": r.predicted[t] for t in TASKS},
-            **{f"true_{t}": getattr(row, f"true_{t}") for t in TASKS},
-            **{f"rank_{t}": r.group_rank[t] for t in TASKS}})
+        rows.append(ranked_record(ranker, plan.real(row), row.event_id, row.day,
+                                  row.hred_class, hyps, dist,
+                                  {t: getattr(row, f"true_{t}") for t in TASKS}, top_k))
     _atomic_write_table(_ranked_path(plan.out, batch), pa.Table.from_pylist(rows, _SCHEMA))
     return len(rows)
+
+
+def ranked_record(ranker: Ranker, real: RealHypothesis, event_id: str, day: dt.date,
+                  hred_class: str, hypotheses: np.ndarray, distances: np.ndarray,
+                  truth: dict[str, str], top_k: int) -> dict:
+    """One event's row of the ranked file (:data:`RANKED_COLUMNS`) from its distances to
+    H_red (``truth``: its true class per task, '' unknown)."""
+    r = ranker.rank(hypotheses, distances, truth, top_k)
+    return {
+        "event_id": event_id, "day": day, "scenario": real.scenario,
+        "hred_class": hred_class, "n_hred": r.n_hred, "d_min": r.d_min,
+        "n_htilde": int(r.htilde.size), "htilde": r.htilde.tolist(),
+        "top_hypotheses": r.top_hypotheses.tolist(),
+        "top_distances": r.top_distances.tolist(), "n_groups": r.n_groups,
+        **{f"predicted_{t}": r.predicted[t] for t in TASKS},
+        **{f"true_{t}": truth[t] for t in TASKS},
+        **{f"rank_{t}": r.group_rank[t] for t in TASKS}}
 
 
 _SCHEMA = pa.schema(

@@ -99,26 +99,40 @@ def _read_raw(path: Path) -> tuple[pd.DataFrame, list[tuple[int, str, str, list[
             raise ImportRefused(f"{path}: empty file, expected a header {list(COLUMNS)}") from None
         except (csv.Error, UnicodeDecodeError) as err:
             raise ImportRefused(f"{path}: not a CSV file ({err})") from None
-        missing = [c for c in COLUMNS if c not in header]
-        if missing or len(set(header)) != len(header):
-            raise ImportRefused(f"{path}: header {header} lacks or repeats column(s); "
-                                f"expected {list(COLUMNS)} (missing: {missing})")
-        idx = [header.index(c) for c in COLUMNS]
-        lines, rows = [], []
-        for row in reader:
-            lineno = reader.line_num
-            if not row:
-                continue
-            if len(row) < len(header):
-                bad.append((lineno, f"truncated row: {len(row)} of {len(header)} fields",
-                            header[len(row)] if len(row) < len(header) else "", row))
-                continue
-            if len(row) > len(header):
-                bad.append((lineno, f"extra fields: {len(row)} for {len(header)} columns", "-",
-                            row))
-                continue
-            lines.append(lineno)
-            rows.append([row[i].strip() for i in idx])
+        check_header(path, header)
+        return csv_rows(reader, header, 0)
+
+
+def check_header(path: str | Path, header: list[str]) -> None:
+    """Refuse a CSV header that lacks or repeats one of :data:`COLUMNS`."""
+    missing = [c for c in COLUMNS if c not in header]
+    if missing or len(set(header)) != len(header):
+        raise ImportRefused(f"{path}: header {header} lacks or repeats column(s); "
+                            f"expected {list(COLUMNS)} (missing: {missing})")
+
+
+def csv_rows(reader, header: list[str], line_offset: int
+             ) -> tuple[pd.DataFrame, list[tuple[int, str, str, list[str]]]]:
+    """The rows of a CSV reader (after the header) as strings with their line numbers
+    (the reader's own plus ``line_offset``: a piece of a file), and the rows rejected
+    while parsing (truncated, extra fields)."""
+    idx = [header.index(c) for c in COLUMNS]
+    bad: list[tuple[int, str, str, list[str]]] = []
+    lines, rows = [], []
+    for row in reader:
+        lineno = reader.line_num + line_offset
+        if not row:
+            continue
+        if len(row) < len(header):
+            bad.append((lineno, f"truncated row: {len(row)} of {len(header)} fields",
+                        header[len(row)], row))
+            continue
+        if len(row) > len(header):
+            bad.append((lineno, f"extra fields: {len(row)} for {len(header)} columns", "-",
+                        row))
+            continue
+        lines.append(lineno)
+        rows.append([row[i].strip() for i in idx])
     raw = pd.DataFrame(rows, columns=list(COLUMNS), dtype=object)
     raw.insert(0, "line", np.array(lines, dtype=np.int64))
     return raw, bad
@@ -146,9 +160,14 @@ def _parse_time(text: pd.Series) -> pd.Series:
     return ns
 
 
-def validate(raw: pd.DataFrame, sensor_ids: list[str], range_nT: float = RANGE_NT
-             ) -> tuple[pd.DataFrame, pd.DataFrame]:
+def validate(raw: pd.DataFrame, sensor_ids: list[str], range_nT: float = RANGE_NT,
+             prior: np.ndarray | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Split parsed rows into good readings and rejected rows.
+
+    ``prior``: for rows that continue earlier ones (a file read in pieces), each sensor's
+    latest time among the earlier rows that passed the field checks (int64 ns, the int64
+    minimum where none): the order and duplicate checks then judge the rows as if the
+    earlier ones came first.
 
     Returns
     -------
@@ -182,11 +201,15 @@ def validate(raw: pd.DataFrame, sensor_ids: list[str], range_nT: float = RANGE_N
     if ok.any():
         s_ok, t_ok = sensor[ok].astype(int), t[ok].astype(np.int64)
         prev_max = t_ok.groupby(s_ok).cummax().groupby(s_ok).shift(1)
-        reject((t_ok < prev_max).reindex(raw.index, fill_value=False),
+        before = pd.Series(prior[s_ok.to_numpy()] if prior is not None else
+                           np.iinfo(np.int64).min, index=s_ok.index)
+        reject(((t_ok < prev_max) | (t_ok < before)).reindex(raw.index, fill_value=False),
                "out of order: earlier than a previous reading of this sensor", "time")
         ok = reason == ""
         pairs = pd.DataFrame({"s": sensor[ok], "t": t[ok]})
-        reject(pairs.duplicated(keep="first").reindex(raw.index, fill_value=False),
+        repeated = pairs.duplicated(keep="first") | (pairs["t"].astype(np.int64) ==
+                                                     before.reindex(pairs.index))
+        reject(repeated.reindex(raw.index, fill_value=False),
                "duplicate timestamp: same sensor and time as a previous row", "time")
     ok = reason == ""
     good = pd.DataFrame({"line": raw["line"][ok], "time_ns": t[ok].astype(np.int64),

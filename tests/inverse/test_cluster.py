@@ -9,7 +9,7 @@ from scipy.sparse import csr_matrix
 from sklearn.cluster import DBSCAN
 
 from cavebank.inverse.cluster import st_dbscan
-from cavebank.inverse.events import Event, _fuse_clusters, _fuse_events
+from cavebank.inverse.events import Event, _fuse_clusters, fuse_events
 from cavebank.settings import EventFusion
 
 
@@ -97,7 +97,7 @@ def test_event_fusion_by_hand(shared, fused):
     sensor = np.array([1, 2, 3, 3 if shared else 9, 4])
     a = Event(0, 10 * s, np.array([0, 1, 2]))
     b = Event(40 * s, 45 * s, np.array([3, 4]))
-    out = _fuse_events([a, b], time, sensor,
+    out = fuse_events([a, b], time, sensor,
                        EventFusion(cluster_gap_s=2.0, event_gap_s=75.0, edge_window_s=2.0))
     assert len(out) == (1 if fused else 2)
     if fused:
