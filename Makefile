@@ -12,7 +12,7 @@ export PREFECT_SERVER_ANALYTICS_ENABLED := false
 # second pipeline beside it) that is too short
 export PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS ?= 120
 
-.PHONY: run serve test bank bench bench-world two-year two-year-calibrated cold-start check-worlds paper-apron sweep catalog \
+.PHONY: run serve test bank bench bench-live bench-world two-year two-year-calibrated cold-start check-worlds paper-apron sweep catalog \
 	lint lock clean
 
 # torch's CPU build (torch==2.13.0+cpu) is found where pip is told to look for it: on
@@ -41,9 +41,11 @@ run: $(STAMP)
 	$(BIN)/cavebank pipeline run --config catalog/pipelines/demo.yaml --overwrite
 
 ## serve: a prefect server on 127.0.0.1:4200 and the nightly, weekly and bank-refresh
-## deployments of the demo pipeline (Ctrl-C stops both)
+## deployments of a pipeline (CONFIG, default the demo), with the live deployment where
+## it has an inbox (CONFIG=catalog/pipelines/live.yaml); Ctrl-C stops both
+CONFIG ?= catalog/pipelines/demo.yaml
 serve: $(STAMP)
-	$(BIN)/python -m flows.schedules --config catalog/pipelines/demo.yaml --start-server
+	$(BIN)/python -m flows.schedules --config $(CONFIG) --start-server
 
 ## test: the whole test suite
 test: $(STAMP)
@@ -67,6 +69,14 @@ bench: $(STAMP)
 	    --bank data/demo/bank.zarr
 	$(BIN)/python benchmarks/bench_rank.py --matches data/demo/matches \
 	    --bank data/demo/bank.zarr
+
+## bench-live: the live path's latency at 10x real time over the busiest 4 hours of a day,
+## and a whole day as fast as it can be written, with the default bank (107,360
+## hypotheses); the pipeline of catalog/pipelines/live.yaml first (about 10 minutes)
+bench-live: $(STAMP)
+	test -f data/live/models/combination/matches.json || $(BIN)/cavebank pipeline run \
+	    --config catalog/pipelines/live.yaml
+	$(BIN)/python benchmarks/bench_live.py --config catalog/pipelines/live.yaml --hours 4
 
 ## bench-world: the two-year default world (about 17 minutes, 5 GB of disk), then the
 ## inverse models over it

@@ -136,7 +136,7 @@ def _inverse_run(args: argparse.Namespace) -> int:
     from flows.inverse import run_inverse
 
     figures = run_inverse(archive=args.archive, events=args.events, scheduler=args.scheduler,
-                          overwrite=args.overwrite)
+                          overwrite=args.overwrite, settings=args.settings)
     print(text(figures))
     print(f"events: {args.events} (evaluation in {args.events.rstrip('/')}/evaluation.json)")
     return 0
@@ -520,6 +520,8 @@ def _inverse_and_classify(stages: argparse._SubParsersAction) -> None:
     i = inv_cmd.add_parser("run", help="detect the events of every archive day, evaluate")
     i.add_argument("--archive", required=True, help="archive of readings")
     i.add_argument("--events", required=True, help="events store (Zarr)")
+    i.add_argument("--settings", help="inverse settings file (default catalog/inverse.yaml; "
+                   "catalog/inverse-live.yaml: the baseline of the day before)")
     _scheduler_option(i)
     i.add_argument("--overwrite", action="store_true",
                    help="replace an events store made with other settings or an older version")

@@ -1,11 +1,12 @@
 """The scheduled flows and their deployments: nightly (the previous day through detect,
 classify, match, identify and the reports), weekly (retrain, rematch, refit the combination,
-identify, report), and a bank refresh
-that rebuilds the bank when the catalog or space changed.
+identify, report), a bank refresh that rebuilds the bank when the catalog or space
+changed, and, for a pipeline with an inbox, the live path (``cavebank live``) as a
+long-running deployment.
 
     python -m flows.schedules [--config catalog/pipelines/demo.yaml] [--start-server]
 
-serves the three deployments against ``PREFECT_API_URL``, or against a ``prefect server``
+serves the deployments against ``PREFECT_API_URL``, or against a ``prefect server``
 it starts on 127.0.0.1:4200 first (``--start-server``; ``make serve``).
 """
 
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import zarr
 from prefect import flow, get_run_logger, serve
+from prefect.client.schemas.objects import ConcurrencyLimitConfig, ConcurrencyLimitStrategy
 
 from cavebank.compute import flow_cluster
 from cavebank.forward import bank
@@ -36,6 +38,9 @@ from flows.train import classify_events, train_models
 NIGHTLY_CRON = "30 1 * * *"
 WEEKLY_CRON = "0 3 * * 0"
 REFRESH_CRON = "15 * * * *"
+#: the live deployment is scheduled this often, one run at a time (a new run is cancelled
+#: while one runs): a live run that stopped is started again within this many seconds
+LIVE_INTERVAL_S = 60
 
 
 @flow(name="nightly")
@@ -103,13 +108,35 @@ def bank_refresh(config: str = "catalog/pipelines/demo.yaml",
         return {"rebuilt": True}
 
 
+@flow(name="live")
+def live(config: str = "catalog/pipelines/live.yaml") -> int:
+    """The live path on the pipeline's inbox until cancelled (cavebank.live.service):
+    identifications appended to the identification store's ``live/`` seconds after each
+    event; the nightly flow imports the same files into the archive after midnight.
+    Returns the identifications written."""
+    from cavebank.live.service import Live
+
+    c = pipeline_files(config)
+    if not c.inbox:
+        raise ValueError(f"{config}: no inbox; the live path reads one")
+    return Live(config, c.inbox).run()
+
+
 def deployments(config: str) -> list:
-    """The three deployments of a pipeline configuration, with their cron schedules."""
+    """The deployments of a pipeline configuration: nightly, weekly and bank-refresh on
+    their cron schedules, and, where it has an inbox, live (every
+    :data:`LIVE_INTERVAL_S`, one run at a time)."""
     params = {"config": config}
-    return [nightly.to_deployment(name="nightly", cron=NIGHTLY_CRON, parameters=params),
-            weekly.to_deployment(name="weekly", cron=WEEKLY_CRON, parameters=params),
-            bank_refresh.to_deployment(name="bank-refresh", cron=REFRESH_CRON,
-                                       parameters=params)]
+    out = [nightly.to_deployment(name="nightly", cron=NIGHTLY_CRON, parameters=params),
+           weekly.to_deployment(name="weekly", cron=WEEKLY_CRON, parameters=params),
+           bank_refresh.to_deployment(name="bank-refresh", cron=REFRESH_CRON,
+                                      parameters=params)]
+    if pipeline_files(config).inbox:
+        out.append(live.to_deployment(
+            name="live", interval=LIVE_INTERVAL_S, parameters=params,
+            concurrency_limit=ConcurrencyLimitConfig(
+                limit=1, collision_strategy=ConcurrencyLimitStrategy.CANCEL_NEW)))
+    return out
 
 
 def main() -> None:
@@ -125,8 +152,9 @@ def main() -> None:
         serve(*deployments(config))
         return
     with prefect_server(a.port) as url:
-        print(f"prefect server: {url.removesuffix('/api')} (UI); serving nightly, weekly, "
-              f"bank-refresh of {config}", flush=True)
+        names = ", ".join(d.name for d in deployments(config))
+        print(f"prefect server: {url.removesuffix('/api')} (UI); serving {names} of "
+              f"{config}", flush=True)
         os.environ["PREFECT_API_URL"] = url
         from prefect.settings import PREFECT_API_URL, temporary_settings
         with temporary_settings({PREFECT_API_URL: url}):

@@ -1,12 +1,14 @@
-# The live latency benchmark's pipeline (benchmarks/bench_live.py): the demo world's four
-# days of the default world's traffic, trained and combined as `make run` does, but
-# matched against the default bank of 107,360 hypotheses that `make two-year` uses, so the
-# live path holds a full-size bank in memory.
+# A pipeline the live path runs on (cavebank live, make serve CONFIG=this file, and
+# benchmarks/bench_live.py): the demo world's four days of the default world's traffic,
+# trained and combined as `make run` does, but matched against the default bank of
+# 107,360 hypotheses that `make two-year` uses, so the live path holds a full-size bank in
+# memory.
 name: live
 space: catalog/spaces/default.yaml
 world: catalog/worlds/demo.yaml
 data: data/live
 match: catalog/match.yaml
-inbox: null
 # each sensor's baseline from the day before: what the live path can know (cavebank live)
 inverse: catalog/inverse-live.yaml
+# the live path and the nightly import read the gateway's files here
+inbox: data/live/inbox

@@ -19,6 +19,10 @@ The identification store (a local folder or any fsspec URL)::
                               rows the live path (cavebank live) appended that day, one
                               file per set of events that became final together, named by
                               its first event
+      provisional/YYYY-MM-DD/<event_id>.parquet
+                              the live path's row of an event that only a continuation
+                              can still change (rule 5 of cavebank.inverse.events),
+                              replaced as it grows; its final row follows in live/
 
 Each month is written whole under a temporary name and renamed, so a killed run leaves
 nothing half-written and a rerun (everything is deterministic) ends with the same files;
@@ -360,6 +364,32 @@ def read_live(url: str, day: dt.date | None = None) -> pd.DataFrame:
     fs, root = fsspec.core.url_to_fs(url)
     frames = _read_files(fs, _parquet_files(fs, f"{root}/live", (
         f"{day.isoformat()}/*.parquet" if day else "*/*.parquet")))
+    if not frames:
+        return pd.DataFrame(columns=["event_id", "day", *TASKS])
+    return pd.concat(frames, ignore_index=True).sort_values("event_id", ignore_index=True)
+
+
+def write_provisional(table: pd.DataFrame, url: str) -> list[str]:
+    """Write provisional rows (one file per event, replacing an earlier one of the same
+    event); returns their paths."""
+    fs, root = fsspec.core.url_to_fs(url)
+    out = []
+    for i in range(len(table)):
+        row = table.iloc[i:i + 1].reset_index(drop=True)
+        folder = f"{root}/provisional/{row['day'].iloc[0].isoformat()}"
+        fs.makedirs(folder, exist_ok=True)
+        sink = pa.BufferOutputStream()
+        pq.write_table(pa.Table.from_pandas(row, preserve_index=False), sink)
+        out.append(f"{folder}/{row['event_id'].iloc[0]}.parquet")
+        _put(fs, out[-1], sink.getvalue().to_pybytes())
+    return out
+
+
+def read_provisional(url: str, day: dt.date) -> pd.DataFrame:
+    """The live path's provisional rows of a day, in event order."""
+    fs, root = fsspec.core.url_to_fs(url)
+    frames = _read_files(fs, _parquet_files(fs, f"{root}/provisional/{day.isoformat()}",
+                                            "*.parquet"))
     if not frames:
         return pd.DataFrame(columns=["event_id", "day", *TASKS])
     return pd.concat(frames, ignore_index=True).sort_values("event_id", ignore_index=True)

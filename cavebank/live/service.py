@@ -4,15 +4,18 @@ The loop polls the inbox (:mod:`cavebank.live.inbox`), pushes the good readings 
 detection stream (:mod:`cavebank.live.stream`), identifies each event that became final
 with the bank held in memory (:mod:`cavebank.live.identifier`), appends the rows to the
 pipeline's identification store (``live/``) and prints them as ``cavebank identify``
-does.
+does. An event that only a continuation can still change (fusion's wait, up to 75 s) is
+identified provisional first (``provisional/``, printed so), as soon as its description's
+readings are in.
 
 State, under ``DATA/live/`` (written whole to a temporary name and renamed):
 
     state.json      the day the stream is in, its baseline (the day before's medians),
                     and how far each inbox file was read and which days it held
     quarantine/     the rows the inbox refused, per file
-    latency.csv     per event: its last reading's arrival, when its last segment closed,
-                    when it became final and when its row was written (wall seconds)
+    latency.csv     per row written (``kind`` provisional or final): the event's last
+                    reading's arrival, when its last segment closed, when the stream gave
+                    it and when its row was written (wall seconds)
 
 **Restart.** The identification rows are the commit: a set of events is written as one
 file, then the state. A restarted ``live`` takes the day and its baseline from the state,
@@ -37,7 +40,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cavebank.identify.identification import append_live, live_event_ids, text
+from cavebank.identify.identification import (
+    append_live,
+    live_event_ids,
+    text,
+    write_provisional,
+)
 from cavebank.inverse.run import EventDescriptions
 from cavebank.live.identifier import LiveIdentifier
 from cavebank.live.inbox import Cursor, Inbox
@@ -54,7 +62,8 @@ from cavebank.settings import (
 
 log = logging.getLogger(__name__)
 FORMAT = "cavebank-live/1"
-LATENCY_COLUMNS = ["event_id", "t_end_ns", "last_arrival", "closed", "final", "written"]
+LATENCY_COLUMNS = ["event_id", "kind", "t_end_ns", "last_arrival", "closed", "given",
+                   "written"]
 
 
 def _atomic_json(path: Path, doc: dict) -> None:
@@ -190,35 +199,43 @@ class Live:
             self.inbox.keep(file, rejected)
         return t[k:]
 
-    def _write(self, final: list[FinalEvent]) -> None:
-        todo = [f for f in final if f.description is not None]
-        if not todo:
-            return
+    def _write(self, given: list[FinalEvent]) -> None:
+        """Identify what the stream gave, day by day: provisional rows replaced per event,
+        final rows appended (the commit)."""
+        todo = [f for f in given if f.description is not None]
         for day in sorted({f.day for f in todo}):
-            mine = [f for f in todo if f.day == day]
-            decided = time.time()
-            d = EventDescriptions(*(
-                np.concatenate([getattr(f.description, k) for f in mine])
-                if not isinstance(getattr(mine[0].description, k), list)
-                else sum((getattr(f.description, k) for f in mine), [])
-                for k in EventDescriptions.__dataclass_fields__))
-            table = self.identifier.identify(day, [f.event_id for f in mine], d)
-            append_live(table, self.out)
-            written = time.time()
-            self.written += len(table)
-            self._log_latency(mine, decided, written)
-            if self.echo:
-                print(text(table, n=len(table)), flush=True)
+            for provisional in (True, False):
+                mine = [f for f in todo if f.day == day and f.provisional == provisional]
+                if not mine:
+                    continue
+                decided = time.time()
+                d = EventDescriptions(*(
+                    np.concatenate([getattr(f.description, k) for f in mine])
+                    if not isinstance(getattr(mine[0].description, k), list)
+                    else sum((getattr(f.description, k) for f in mine), [])
+                    for k in EventDescriptions.__dataclass_fields__))
+                table = self.identifier.identify(day, [f.event_id for f in mine], d)
+                if provisional:
+                    write_provisional(table, self.out)
+                else:
+                    append_live(table, self.out)
+                    self.written += len(table)
+                self._log_latency(mine, decided, time.time())
+                if self.echo:
+                    lines = text(table, n=len(table)).splitlines()
+                    print("\n".join(("provisional " if provisional else "") + x
+                                    for x in lines), flush=True)
 
-    def _log_latency(self, final: list[FinalEvent], decided: float, written: float) -> None:
+    def _log_latency(self, given: list[FinalEvent], decided: float, written: float) -> None:
         new = not self.latency.exists()
         with open(self.latency, "a", newline="") as fh:
             w = csv.writer(fh)
             if new:
                 w.writerow(LATENCY_COLUMNS)
-            for f in final:
-                w.writerow([f.event_id, f.event.t_end, f"{f.last_arrival:.6f}",
-                            f"{f.closed:.6f}", f"{decided:.6f}", f"{written:.6f}"])
+            for f in given:
+                w.writerow([f.event_id, "provisional" if f.provisional else "final",
+                            f.event.t_end, f"{f.last_arrival:.6f}", f"{f.closed:.6f}",
+                            f"{decided:.6f}", f"{written:.6f}"])
 
     def _save_state(self) -> None:
         if self.stream is None:

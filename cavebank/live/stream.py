@@ -18,7 +18,9 @@ final, reading by reading:
   ``fusion.event_gap_s`` of its end: an object is final when the next one does not
   continue it, or when nothing can start that soon any more (the open segment's first
   reading, else the stream's time, lies further on). This is the stream's longest wait:
-  75 s of readings after an event's end on the default settings.
+  75 s of readings after an event's end on the default settings. Meanwhile the event is
+  given out **provisional** as it stands (once per extent, once its description's readings
+  are in): its final description is the same unless a continuation joined it.
 - **Its description** (rule 6, B(E), motion, features) reads the readings up to its
   motion's pass window after its end (:func:`cavebank.inverse.events.readings_after_ns`).
 
@@ -99,7 +101,8 @@ class _Growing:
 
 @dataclass
 class FinalEvent:
-    """An event no later reading can change, described.
+    """An event no later reading can change (or, ``provisional``, one that only a
+    continuation can still change), described.
 
     Attributes
     ----------
@@ -110,6 +113,8 @@ class FinalEvent:
     last_arrival : wall time (time.time) its last activated reading arrived
     closed : wall time its last segment was closed (rule 2 decided; the rest of the
         wait is fusion's and the motion's)
+    provisional : not final yet: the event as it stands while a continuation could still
+        join it (rule 5); its final description follows, the same unless one joined
     """
 
     day: dt.date
@@ -118,6 +123,7 @@ class FinalEvent:
     description: EventDescriptions | None
     last_arrival: float
     closed: float
+    provisional: bool = False
 
     @property
     def event_id(self) -> str:
@@ -170,6 +176,7 @@ class DetectionStream:
         self._segment_from = 0            # first activated reading of the open segment
         self._current: Event | None = None
         self._closed = 0.0                # wall time the current event's segment closed
+        self._provisional: tuple | None = None    # the current event's extent last given
         self._ready: list[tuple[Event, float]] = []
         self._now = 0.0
         self._count = 0
@@ -193,7 +200,9 @@ class DetectionStream:
              arrival: float) -> list[FinalEvent]:
         """Add readings (sorted by time then sensor, none earlier than
         :attr:`watermark`) that arrived at wall time ``arrival``; returns the events that
-        became final, in order (a day's end among them closes that day first).
+        became final, in order (a day's end among them closes that day first), and the
+        event that only a continuation can still change, provisional, once its
+        description's readings are in (each extent of it once).
 
         Raises
         ------
@@ -302,17 +311,28 @@ class DetectionStream:
         out = []
         while self._ready:
             e, closed = self._ready[0]
-            if not closing and t[-1] <= e.t_end + readings_after_ns(
-                    e, t, self._s.values, self.layout, self.settings):
+            if not closing and not self._described(e):
                 break
             self._ready.pop(0)
-            out.append(self._describe(e, closed))
+            out.append(self._describe(e, closed, self._count))
+            self._count += 1
+        e = self._current
+        if e is not None and (e.t_start, e.t_end, e.points.size) != self._provisional \
+                and self._described(e):
+            self._provisional = (e.t_start, e.t_end, e.points.size)
+            out.append(self._describe(e, self._closed, self._count + len(self._ready),
+                                      provisional=True))
         return out
 
-    def _describe(self, e: Event, closed: float) -> FinalEvent:
-        final = FinalEvent(self.day, self._count, e, None,
-                           float(self._arrival.values[e.points.max()]), closed)
-        self._count += 1
+    def _described(self, e: Event) -> bool:
+        """Whether every reading an event's description reads is in."""
+        return self._t.values[-1] > e.t_end + readings_after_ns(
+            e, self._t.values, self._s.values, self.layout, self.settings)
+
+    def _describe(self, e: Event, closed: float, index: int, provisional: bool = False
+                  ) -> FinalEvent:
+        final = FinalEvent(self.day, index, e, None,
+                           float(self._arrival.values[e.points.max()]), closed, provisional)
         if final.event_id not in self.skip:
             t, s, xyz, dev = self.arrays()
             final.description = describe([e], t, s, xyz, dev, self.baseline, self.layout,

@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+import yaml
+
 from cavebank.forward import bank
 from cavebank.identify import identification as identify
 from cavebank.match import matching
@@ -99,3 +101,21 @@ def wait_for_deployments(url, n, served, timeout_s=180):
             return got
         time.sleep(1)
     raise AssertionError(f"deployments not registered on {url}")
+
+
+def test_a_pipeline_with_an_inbox_serves_the_live_path_one_run_at_a_time(tmp_path):
+    from flows.schedules import LIVE_INTERVAL_S, deployments
+
+    doc = yaml.safe_load((ROOT / "catalog" / "pipelines" / "live.yaml").read_text())
+    with_inbox = tmp_path / "with.yaml"
+    with_inbox.write_text(yaml.safe_dump({**doc, "inbox": str(tmp_path / "inbox")}))
+    without = tmp_path / "without.yaml"
+    without.write_text(yaml.safe_dump({**doc, "inbox": None}))
+    assert [d.name for d in deployments(str(without))] == ["nightly", "weekly",
+                                                           "bank-refresh"]
+    served = {d.name: d for d in deployments(str(with_inbox))}
+    assert set(served) == {"nightly", "weekly", "bank-refresh", "live"}
+    live = served["live"]
+    assert live.concurrency_limit == 1
+    assert live.concurrency_options.collision_strategy.value == "CANCEL_NEW"
+    assert live.schedules[0].schedule.interval.total_seconds() == LIVE_INTERVAL_S

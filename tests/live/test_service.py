@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from cavebank.identify.identification import read_identification, read_live
+from cavebank.identify.identification import read_identification, read_live, read_provisional
 from cavebank.live.replay import day_readings, header
 from cavebank.live.service import Live
 from cavebank.readings import archive
@@ -104,9 +104,19 @@ def test_a_replayed_day_gives_the_batch_rows(tiny, tmp_path):
     assert len(batch) >= 5
     got = read_live(pipeline_settings(cfg).identification, day)
     assert_same_rows(got, batch)
-    # the latency log holds every event once
+    # the latency log holds every event's final row once
     log = pd.read_csv(Path(pipeline_settings(cfg).data) / "live" / "latency.csv")
-    assert sorted(log["event_id"]) == list(batch["event_id"])
+    assert sorted(log[log["kind"] == "final"]["event_id"]) == list(batch["event_id"])
+    # provisional rows came first, and equal the final row unless a continuation joined
+    early = read_provisional(pipeline_settings(cfg).identification, day)
+    assert len(early) and set(early["event_id"]) <= set(batch["event_id"])
+    first = log.groupby("event_id")["written"].min()
+    final = log[log["kind"] == "final"].set_index("event_id")["written"]
+    assert (first <= final[first.index]).all()
+    joined = early["t_end"].to_numpy() != batch.set_index("event_id").loc[
+        early["event_id"], "t_end"].to_numpy()
+    same = early[~joined].reset_index(drop=True)
+    assert_same_rows(same, batch.set_index("event_id").loc[same["event_id"]].reset_index())
 
 
 def test_a_killed_live_resumes_to_the_same_rows(tiny, tmp_path):

@@ -52,7 +52,8 @@ def archive_day(t):
     return day_of(int(t[0]))
 
 
-def _same(final, events, d):
+def _same(given, events, d):
+    final = [f for f in given if not f.provisional]
     assert [f.index for f in final] == list(range(len(events)))
     for f, e in zip(final, events, strict=True):
         assert (f.event.t_start, f.event.t_end) == (e.t_start, e.t_end)
@@ -96,11 +97,12 @@ def test_an_event_waits_for_fusion_then_is_given_once(two_days):
     gap = LIVE.fusion.event_gap_s * 1e9
     # readings up to just past the event's end: not final (a continuation could start)
     upto = int(np.searchsorted(t, e.t_end + 2 * 10**9))
-    given = [f.event.t_start for f in stream.push(t[:upto], s[:upto], xyz[:upto], 0.0)]
+    given = [f.event.t_start for f in stream.push(t[:upto], s[:upto], xyz[:upto], 0.0)
+             if not f.provisional]
     assert e.t_start not in given
     # every reading to the day's end: given exactly once
     rest = stream.push(t[upto:], s[upto:], xyz[upto:], 1.0) + stream.end_day()
-    assert [f.event.t_start for f in rest].count(e.t_start) == 1
+    assert [f.event.t_start for f in rest if not f.provisional].count(e.t_start) == 1
     assert t[upto - 1] < e.t_end + gap       # the first push ended inside fusion's window
 
 
@@ -113,3 +115,22 @@ def test_readings_out_of_order_and_the_day_baseline_are_refused(two_days):
         stream.push(t[:5], s[:5], xyz[:5], 0.0)
     with pytest.raises(ValueError, match="previous_day"):
         DetectionStream(layout, inverse_settings(), archive_day(t))
+
+
+def test_provisional_events_come_first_and_match_the_final_unless_a_continuation_joined(
+        two_days):
+    first, second, layout = two_days
+    given = _live(second, first, layout, list(np.linspace(0, 1, 400)))
+    final = {f.event_id: (i, f) for i, f in enumerate(given) if not f.provisional}
+    early = [(i, f) for i, f in enumerate(given) if f.provisional]
+    assert early
+    for at, p in early:
+        before, f = final[p.event_id]
+        assert at < before
+        if p.event.t_end == f.event.t_end:
+            assert np.array_equal(p.event.points, f.event.points)
+            assert np.array_equal(p.description.matrices[0], f.description.matrices[0])
+            assert np.array_equal(p.description.features, f.description.features)
+        else:       # a continuation joined it: the final event holds the provisional one
+            assert p.event.t_start == f.event.t_start and p.event.t_end < f.event.t_end
+            assert np.isin(p.event.points, f.event.points).all()
