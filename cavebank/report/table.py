@@ -46,6 +46,7 @@ import pandas as pd  # noqa: E402
 from cavebank.classify import models  # noqa: E402
 from cavebank.classify.dataset import HELD_OUT, UNKNOWN_CLASS, read_labels  # noqa: E402
 from cavebank.classify.metrics import weighted_prf  # noqa: E402
+from cavebank.forward import bank  # noqa: E402
 from cavebank.identify import identification as identify
 from cavebank.identify import vocabulary
 from cavebank.match import matching  # noqa: E402
@@ -427,6 +428,30 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
     return lines
 
 
+def _resolved(url: str | None) -> str | None:
+    return None if url is None or "://" in url else str(Path(url).resolve())
+
+
+def bank_provenance(name: str, matches_dir: str) -> str | None:
+    """What a reader must know of the bank a results store was matched against: a bank
+    calibrated on another archive than the store's events came from was fitted elsewhere
+    (None where it was fitted on this archive; a bank of the prior geometry says so)."""
+    meta = matching.read_meta(matches_dir)
+    try:
+        record = bank.read_calibration_record(meta["bank"])
+    except (FileNotFoundError, KeyError):
+        return f"{name}: its bank ({meta['bank']}) is not where the matching recorded it."
+    if record is None:
+        return (f"{name}: the bank is the catalog's prior geometry (catalog/geometry.yaml), "
+                "fitted on no recordings.")
+    fitted = _resolved(record.get("site", {}).get("archive"))
+    here = _resolved(meta.get("archive"))
+    if here is not None and fitted != here:
+        return (f"{name}: the bank was calibrated on another site's recordings ({fitted}), "
+                f"not on this archive ({here}): it was fitted elsewhere.")
+    return None
+
+
 def write_report(models_dir: str | Path, identification: dict[str, str],
                  out: str | Path) -> dict:
     """Table 1 (the classifiers' rows and phi(E) from ``models_dir``, one CavePerception
@@ -473,6 +498,9 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                 {t: "" for t in TASKS}), classes)
             alone_rows += score(f"{name}: matching alone, calibrated", test, answers[
                 [f"matching_{t}" for t in TASKS]].set_axis(list(TASKS), axis=1), classes)
+        provenance = bank_provenance(name, meta["inputs"]["matches"])
+        if provenance:
+            caveats.append(provenance)
         r = meta["inputs"]["reduction"]
         if r.get("category") and r.get("probability_mass") is None:
             caveats.append(f"{name}: H_red is cut by phi(E)'s {r['category']}, so the "

@@ -145,3 +145,24 @@ def test_the_hub_is_the_most_often_nearest_type_by_hand():
     assert h["worst"] == "P180" and h["worst_ratio"] == pytest.approx((5 / 9) / 0.1)
     never = report.hub(np.array(["SF50", "A320"]), np.array(["A320", "A320"]))
     assert never["worst"] == "SF50" and never["worst_ratio"] == np.inf
+
+
+def test_a_bank_fitted_on_another_archive_is_said_so(tmp_path, monkeypatch):
+    import json
+
+    from cavebank.forward import bank
+    from cavebank.report.table import bank_provenance
+
+    here, there = tmp_path / "archive", tmp_path / "elsewhere"
+    matches = tmp_path / "matches"
+    matches.mkdir()
+    (matches / "matches.json").write_text(json.dumps({"bank": "B", "archive": str(here)}))
+    records = {"prior": None, "own": {"fingerprint": "f", "site": {"archive": str(here)}},
+               "other": {"fingerprint": "f", "site": {"archive": str(there)}}}
+    said = {}
+    for kind, record in records.items():
+        monkeypatch.setattr(bank, "read_calibration_record", lambda url, r=record: r)
+        said[kind] = bank_provenance("CP", str(matches))
+    assert said["own"] is None
+    assert "prior geometry" in said["prior"]
+    assert "fitted elsewhere" in said["other"] and str(there) in said["other"]
