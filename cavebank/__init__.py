@@ -34,6 +34,10 @@ _API = {
     "read_matches": "cavebank.match.matching", "read_scores": "cavebank.match.matching",
     # identification
     "read_identification": "cavebank.identify.identification",
+    "read_live": "cavebank.identify.identification",
+    "read_provisional": "cavebank.identify.identification",
+    # the live path
+    "Live": "cavebank.live.service", "DetectionStream": "cavebank.live.stream",
     # settings
     "inverse_settings": "cavebank.settings", "match_settings": "cavebank.settings",
     "train_settings": "cavebank.settings", "pipeline_settings": "cavebank.settings",

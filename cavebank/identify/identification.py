@@ -265,33 +265,37 @@ def identification_table(ranked: pd.DataFrame, events: pd.DataFrame,
     opened = combination.open_answer(q["type"], type_d, RANKS)
     alone = combination.matching_alone(dists)
     restricted = combination.restricted(proba, dists)
-    table = pd.DataFrame({
+    cols = {
         "event_id": ranked["event_id"].to_numpy(), "day": ranked["day"].to_numpy(),
         "t_start": pd.to_datetime(events["t_start"].to_numpy(), utc=True),
         "t_end": pd.to_datetime(events["t_end"].to_numpy(), utc=True),
         "direction": events["direction"].to_numpy().astype(np.int8),
         "speed_mps": events["speed"].to_numpy().astype(np.float64),
         "angle_deg": events["angle"].to_numpy().astype(np.float64),
-        "scenario": ranked["scenario"].to_numpy()})
+        "scenario": ranked["scenario"].to_numpy()}
     for t in TASKS:
         names, p = (opened.names, opened.proba) if t == "type" else _top(q[t], classes[t],
                                                                           RANKS)
-        table[t], table[f"{t}_p"] = names[:, 0], p[:, 0]
+        cols[t], cols[f"{t}_p"] = names[:, 0], p[:, 0]
         for k in range(1, RANKS):
-            table[f"{t}_{k + 1}"], table[f"{t}_{k + 1}_p"] = names[:, k], p[:, k]
+            cols[f"{t}_{k + 1}"], cols[f"{t}_{k + 1}_p"] = names[:, k], p[:, k]
         pn, pp = _top(np.nan_to_num(proba[t], nan=0.0), classes[t], 1)
-        table[f"phi_{t}"], table[f"phi_{t}_p"] = pn[:, 0], pp[:, 0]
-        table[f"matching_{t}"] = alone[t].to_numpy()
-        table[f"restricted_{t}"] = restricted[t].to_numpy()
-    table["type_source"] = opened.source
-    table["bank_type"] = opened.bank_type
-    table["hred_class"] = ranked["hred_class"].to_numpy()
-    table["n_hred"] = ranked["n_hred"].to_numpy()
-    table["top_hypotheses"] = ranked["top_hypotheses"].map(list)
-    table["top_types"] = ranked["top_hypotheses"].map(lambda h: types[np.asarray(h, int)]
-                                                      .tolist())
-    table["top_distances"] = ranked["top_distances"].map(list)
-    table["top_groups"] = table["top_distances"].map(group_ranks)
+        cols[f"phi_{t}"], cols[f"phi_{t}_p"] = pn[:, 0], pp[:, 0]
+        cols[f"matching_{t}"] = alone[t].to_numpy()
+        cols[f"restricted_{t}"] = restricted[t].to_numpy()
+    cols["type_source"] = np.asarray(opened.source)
+    cols["bank_type"] = np.asarray(opened.bank_type)
+    cols["hred_class"] = ranked["hred_class"].to_numpy()
+    cols["n_hred"] = ranked["n_hred"].to_numpy()
+    cols["top_hypotheses"] = ranked["top_hypotheses"].map(list).to_numpy()
+    cols["top_types"] = ranked["top_hypotheses"].map(
+        lambda h: types[np.asarray(h, int)].tolist()).to_numpy()
+    cols["top_distances"] = ranked["top_distances"].map(list).to_numpy()
+    cols["top_groups"] = ranked["top_distances"].map(lambda d: group_ranks(list(d))) \
+        .to_numpy()
+    # one frame from whole columns (inserting ~40 string columns one by one costs more
+    # than the live path's matching of an event)
+    table = pd.DataFrame(cols)
     return table
 
 

@@ -23,6 +23,7 @@ from tqdm import tqdm
 from cavebank import codes
 from cavebank.classify import models
 from cavebank.classify.dataset import EventInputs
+from cavebank.classify.estimators import ForestClassifier, MixtureClassifier
 from cavebank.classify.models import read_phi
 from cavebank.classify.training import answers
 from cavebank.forward import bank
@@ -62,6 +63,19 @@ def event_class_distances(hypotheses: np.ndarray, distances: np.ndarray,
     return out
 
 
+def one_event_at_a_time(model):
+    """A saved classifier set to predict single events in this thread: a forest's trees
+    summed in order instead of by a pool of threads, whose start and polling cost more
+    than the trees of one event (the sum's order only moves the last bits of a
+    probability)."""
+    if isinstance(model, MixtureClassifier):
+        for m in model.members.values():
+            one_event_at_a_time(m)
+    elif isinstance(model, ForestClassifier):
+        model.model_.n_jobs = 1
+    return model
+
+
 class LiveIdentifier:
     """The saved phi(E), the saved combination and the bank in memory (see the module).
 
@@ -87,7 +101,8 @@ class LiveIdentifier:
         if self.combination.fingerprints != wanted:
             raise ValueError(f"{combination_path(models_dir, matches_dir)}: fitted for other "
                              f"models or matches; run cavebank combination fit again")
-        self.phi = {t: models.load(Path(models_dir) / t / models.PHI, None) for t in TASKS}
+        self.phi = {t: one_event_at_a_time(models.load(Path(models_dir) / t / models.PHI,
+                                                       None)) for t in TASKS}
         self.classes = {t: self.phi[t].classes_.astype(str) for t in TASKS}
         for t in TASKS:
             if list(self.classes[t]) != self.combination.tasks[t].classes:
