@@ -130,11 +130,13 @@ class Live:
         """Files that held only days before the state's keep their cursor; the others
         are read again from the start (their quarantine rewritten)."""
         keep = {}
+        self._reread = set()
         for name, cur in state.files.items():
             if state.day is not None and cur.last_day and \
                     dt.date.fromisoformat(cur.last_day) < state.day:
                 keep[name] = cur
             else:
+                self._reread.add(name)
                 (self.folder / "quarantine" / f"{Path(name).stem}.csv").unlink(missing_ok=True)
         return keep
 
@@ -179,16 +181,20 @@ class Live:
     def _drop_late(self, file: str, good: pd.DataFrame, t: np.ndarray, s: np.ndarray
                    ) -> np.ndarray:
         """Quarantine the readings earlier than those the stream already judged (a day the
-        stream has left, or before its latest reading); returns the times kept (a suffix:
-        ``good`` is sorted)."""
+        stream has left, or before its latest reading; a file read again after a restart
+        drops its earlier days' readings silently: they were judged before it); returns
+        the times kept (a suffix: ``good`` is sorted)."""
         mark = self.stream.watermark
         start = self.stream.day
-        late = (t < int((np.datetime64(start.isoformat(), "ns")).astype(np.int64)))
+        before = t < int((np.datetime64(start.isoformat(), "ns")).astype(np.int64))
+        late = before.copy()
         if mark is not None:
             late |= (t < mark[0]) | ((t == mark[0]) & (s <= mark[1]))
         k = int(late.sum())
-        if k:
-            rows = good.iloc[:k]
+        # a file read again after a restart: its earlier days were judged before it
+        judged = int(before.sum()) if file in self._reread else 0
+        if k > judged:
+            rows = good.iloc[judged:k]
             rejected = pd.DataFrame({
                 "line": rows["line"].to_numpy(), "reason":
                 "late: earlier than a reading the live path already judged",

@@ -147,3 +147,22 @@ def test_a_killed_live_resumes_to_the_same_rows(tiny, tmp_path):
     assert rows["event_id"].is_unique
     assert_same_rows(rows, _batch_rows(cfg, day))
     assert "identifications written" in done.stdout
+
+
+def test_a_restart_after_midnight_judges_the_earlier_day_once(tiny, tmp_path):
+    cfg, day = tiny
+    _clear_live(cfg)
+    c = pipeline_settings(cfg)
+    _, before = day_readings(c.archive, day - dt.timedelta(days=1), close=False)
+    inbox, lines = _inbox(tmp_path, cfg, day)
+    # one file across midnight: the day before's last hour of lines, then the day
+    (inbox / "gateway.csv").write_text(header() + "\n" + "\n".join(before[-3000:] + lines)
+                                       + "\n")
+    first = Live(cfg, inbox, echo=False)
+    first.run(0.01, stop_when_idle_s=0.5)
+    assert first.stream.day == day + dt.timedelta(days=1)   # the heartbeat ended the day
+    rows = read_identification(c.identification)
+    again = Live(cfg, inbox, echo=False)                    # a restart: the file read again
+    assert again.run(0.01, stop_when_idle_s=0.5) == 0
+    pd.testing.assert_frame_equal(read_identification(c.identification), rows)
+    assert not list((Path(c.data) / "live" / "quarantine").glob("*.csv"))
