@@ -115,6 +115,7 @@ class Live:
         self.out = c.identification
         self.identifier = LiveIdentifier(c.models, c.matches, c.bank, match_settings(c.match),
                                          train_settings().confidence_threshold)
+        Path(inbox).mkdir(parents=True, exist_ok=True)     # the gateway may start later
         state = LiveState.load(self.folder / "state.json")
         self.inbox = Inbox(inbox, [str(s) for s in self.layout.sensor_id],
                            self.folder / "quarantine", self._resume_cursors(state))
