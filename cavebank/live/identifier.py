@@ -114,6 +114,7 @@ class LiveIdentifier:
             raise ValueError(f"{combination_path(models_dir, matches_dir)}: fitted on a bank "
                              f"of other types; run cavebank combination fit again")
         self.n_sensors = header.n_sensors
+        self.layout = header.layout
         self.columns = matching.line_columns(header.layout, settings.lines)
         self.index = BankIndex(self.coords)
         self.ranker = Ranker(self.index.labels)

@@ -51,7 +51,6 @@ from cavebank.live.identifier import LiveIdentifier
 from cavebank.live.inbox import Cursor, Inbox
 from cavebank.live.stream import DetectionStream, FinalEvent, day_of, rest_baseline
 from cavebank.readings import archive
-from cavebank.scene.field import load_layout
 from cavebank.settings import (
     PipelineSettings,
     inverse_settings,
@@ -108,13 +107,17 @@ class Live:
         self.c = c
         self.echo = echo
         self.settings = inverse_settings(c.inverse)
-        self.layout = load_layout(archive.layout_name(c.archive)) if archive.exists(
-            c.archive) else load_layout("paper")
         self.folder = Path(c.data) / "live"
         self.folder.mkdir(parents=True, exist_ok=True)
         self.out = c.identification
         self.identifier = LiveIdentifier(c.models, c.matches, c.bank, match_settings(c.match),
                                          train_settings().confidence_threshold)
+        # the field the bank was simulated on; the archive, where there is one, must be it
+        self.layout = self.identifier.layout
+        ids = [str(x) for x in self.layout.sensor_id]
+        if archive.exists(c.archive) and archive.sensor_ids(c.archive) != ids:
+            raise archive.ArchiveMismatch(f"{c.archive}: sensors differ from the bank's "
+                                          f"layout {self.layout.name}")
         Path(inbox).mkdir(parents=True, exist_ok=True)     # the gateway may start later
         state = LiveState.load(self.folder / "state.json")
         self.inbox = Inbox(inbox, [str(s) for s in self.layout.sensor_id],
