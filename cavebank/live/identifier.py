@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime as dt
 import logging
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -160,8 +161,12 @@ class LiveIdentifier:
                              [x.astype(np.float32) for x in d.tokens])
         proba, answer, stored = {}, {}, {}
         for t in TASKS:
-            cls, _, (names, p32) = answers(self.classes[t], self.phi[t].predict_proba(inputs),
-                                           self.threshold)
+            with warnings.catch_warnings():
+                # a forest run without a pool: sklearn's config has no pool to travel to
+                warnings.filterwarnings("ignore", category=UserWarning,
+                                        message=".*sklearn.utils.parallel.delayed")
+                p = self.phi[t].predict_proba(inputs)
+            cls, _, (names, p32) = answers(self.classes[t], p, self.threshold)
             answer[t], stored[t] = cls, p32
             proba[t] = p32.astype(np.float64)
         r = self.settings.reduction
