@@ -21,6 +21,19 @@ def _by_sensor(sensor: np.ndarray, n_sensors: int) -> list[np.ndarray]:
     return [order[bounds[j]:bounds[j + 1]] for j in range(n_sensors)]
 
 
+def rest_baseline(sensor: np.ndarray, xyz: np.ndarray, n_sensors: int,
+                  groups: list[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each sensor's per-axis median reading over some readings (nT, (n_sensors, 3); 0
+    where it has none) and whether it had any (``groups``: each sensor's readings, if
+    already found)."""
+    out = np.zeros((n_sensors, 3))
+    have = np.zeros(n_sensors, dtype=bool)
+    for j, idx in enumerate(groups if groups is not None else _by_sensor(sensor, n_sensors)):
+        if idx.size:
+            out[j], have[j] = np.median(xyz[idx], axis=0), True
+    return out, have
+
+
 def day_baseline(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sensors: int,
                  s: Detection, previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
                  groups: list[np.ndarray] | None = None) -> np.ndarray:
@@ -41,18 +54,12 @@ def day_baseline(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_sen
         Each sensor's reading indices of this day, if already found.
     """
     groups = groups if groups is not None else _by_sensor(sensor, n_sensors)
-    out = np.zeros((n_sensors, 3))
     if s.baseline == "day":
-        for j, idx in enumerate(groups):
-            if idx.size:
-                out[j] = np.median(xyz[idx], axis=0)
-        return out
-    have = np.zeros(n_sensors, dtype=bool)
-    if previous is not None:
-        _, p_sensor, p_xyz = previous
-        for j, idx in enumerate(_by_sensor(p_sensor, n_sensors)):
-            if idx.size:
-                out[j], have[j] = np.median(p_xyz[idx], axis=0), True
+        return rest_baseline(sensor, xyz, n_sensors, groups)[0]
+    if previous is None:
+        out, have = np.zeros((n_sensors, 3)), np.zeros(n_sensors, dtype=bool)
+    else:
+        out, have = rest_baseline(previous[1], previous[2], n_sensors)
     for j in np.flatnonzero(~have):
         idx = groups[j][:s.lag]
         if idx.size:
@@ -76,10 +83,7 @@ def day_deviation(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, n_se
     """
     groups = groups if groups is not None else _by_sensor(sensor, n_sensors)
     if baseline is None:
-        baseline = np.zeros((n_sensors, 3))
-        for j, idx in enumerate(groups):
-            if idx.size:
-                baseline[j] = np.median(xyz[idx], axis=0)
+        baseline = rest_baseline(sensor, xyz, n_sensors, groups)[0]
     dev = np.zeros(time_ns.size)
     for j, idx in enumerate(groups):
         if idx.size:

@@ -49,7 +49,13 @@ from cavebank.identify.identification import (
 from cavebank.inverse.run import EventDescriptions
 from cavebank.live.identifier import LiveIdentifier
 from cavebank.live.inbox import Cursor, Inbox
-from cavebank.live.stream import DetectionStream, FinalEvent, day_of, rest_baseline
+from cavebank.live.stream import (
+    DetectionStream,
+    FinalEvent,
+    day_of,
+    day_start_ns,
+    rest_baseline,
+)
 from cavebank.readings import archive
 from cavebank.settings import (
     PipelineSettings,
@@ -190,7 +196,7 @@ class Live:
         the times kept (a suffix: ``good`` is sorted)."""
         mark = self.stream.watermark
         start = self.stream.day
-        before = t < int((np.datetime64(start.isoformat(), "ns")).astype(np.int64))
+        before = t < day_start_ns(start)
         late = before.copy()
         if mark is not None:
             late |= (t < mark[0]) | ((t == mark[0]) & (s <= mark[1]))

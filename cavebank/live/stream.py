@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cavebank.inverse.detect import deviation
+from cavebank.inverse.detect import deviation, rest_baseline
 from cavebank.inverse.events import (
     Event,
     fusable,
@@ -61,20 +61,6 @@ def day_of(time_ns: int) -> dt.date:
 def day_start_ns(day: dt.date) -> int:
     """The first ns of a UTC day."""
     return (day - dt.date(1970, 1, 1)).days * DAY_NS
-
-
-def rest_baseline(sensor: np.ndarray, xyz: np.ndarray, n_sensors: int
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Each sensor's per-axis median reading of a day (nT) and whether it had any."""
-    out = np.zeros((n_sensors, 3))
-    have = np.zeros(n_sensors, dtype=bool)
-    order = np.argsort(sensor, kind="stable")
-    bounds = np.searchsorted(sensor[order], np.arange(n_sensors + 1))
-    for j in range(n_sensors):
-        idx = order[bounds[j]:bounds[j + 1]]
-        if idx.size:
-            out[j], have[j] = np.median(xyz[idx], axis=0), True
-    return out, have
 
 
 class _Growing:
