@@ -15,3 +15,8 @@ gear_height_m: {min: 0.2, max: 1.2}   # the profile's search interval, m
 # field calculator); the declination from the guiding line depends on how the apron lies,
 # so the fit starts from 0 and takes it from the recordings.
 earth_field: {inclination_deg: 66.0, declination_deg: 0.0}
+# A factor per type on every part's moment (one), or one on its wheels and one on its
+# engines (per_part), each shrunk toward the laws by its type's passes. Chosen on the
+# two-year default world's validation days (cavebank fidelity, 300 events, signal score):
+# per_part puts the true type in ranks 1-3 for 45.3 % against 47.3 % with one.
+type_factors: one

@@ -338,8 +338,10 @@ class CalibrationSettings(Schema):
     (``max_per_type`` of each type, ``max_events`` in all, by ``seed``), the quiet
     ``margin_s`` recorded on each side (s), every ``row_step``-th row, at most
     ``max_cells`` cells for the laws' least squares, the residuals' log-deviation
-    ``scale_nT`` (nT), the ``gear_height_m`` interval the profile searches (m), and the
-    ``earth_field`` the fit starts from where the prior geometry names none."""
+    ``scale_nT`` (nT), the ``gear_height_m`` interval the profile searches (m), the
+    ``earth_field`` the fit starts from where the prior geometry names none, and
+    ``type_factors``: one factor per type on every moment, or one on its wheels and one
+    on its engines (``per_part``)."""
 
     max_per_type: Count
     max_events: Count
@@ -350,6 +352,7 @@ class CalibrationSettings(Schema):
     scale_nT: Positive
     gear_height_m: HeightBounds
     earth_field: EarthField
+    type_factors: Literal["one", "per_part"]
 
 
 # --- worlds (catalog/worlds/*.yaml) ----------------------------------------------------

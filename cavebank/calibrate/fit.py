@@ -29,7 +29,10 @@ analytic (d|v| = v . dv / |v|); h enters through the unit fields and is profiled
 bounded scalar search of the least-squares cost, each step re-simulating them).
 
 Per type, the log-factor b that best scales each of its passes (Gauss-Newton on the same
-residuals) is averaged and shrunk toward the law (b = 0) by empirical Bayes (below); the
+residuals) is averaged and shrunk toward the law (b = 0) by empirical Bayes (below). With
+``type_factors: per_part`` each pass has two, one for its wheels (main and nose) and one
+for its engines, each shrunk on its own: a type's brakes and axles and its engines'
+steel need not differ from the laws by the same factor. The
 laws are then fitted again with each pass's type factor held, and the factors again under
 them (one backfitting step), so that types far off the law do not bend it. Shrinkage: with the
 within-type variance sigma^2 of the passes' b and the between-type variance tau^2 of the
@@ -234,12 +237,13 @@ def _direction(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _field(theta: np.ndarray, s: Signals, load_ratio: np.ndarray, b: np.ndarray,
            scale: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """The field v (3, N) for moments along b, and its wheel and engine parts; ``scale``:
-    a factor per pass on every moment."""
+    per pass, a factor on every moment (P,) or on its wheels' and its engines' (P, 2)."""
     g = np.einsum("j,kjcn->kcn", b.astype(s.bases.dtype), s.bases)  # (class, component, N)
     w = np.exp(theta[0]) * load_ratio ** theta[1]
     e = np.exp(theta[N_LAW + s.engine_class]) * s.diameter_ratio ** theta[3]
     if scale is not None:
-        w, e = w * scale, e * scale
+        per_part = np.asarray(scale).reshape(len(w), -1)
+        w, e = w * per_part[:, 0], e * per_part[:, -1]
     wc, ec = w[s.passes], e[s.passes]
     nose = np.exp(theta[2])
     wheel = wc * (g[0] + nose * g[1])
@@ -249,7 +253,8 @@ def _field(theta: np.ndarray, s: Signals, load_ratio: np.ndarray, b: np.ndarray,
 
 def predicted(theta: np.ndarray, s: Signals, load_ratio: np.ndarray,
               scale: np.ndarray | None = None) -> np.ndarray:
-    """The model's deviation |v| per cell (nT); ``scale``: a factor per pass."""
+    """The model's deviation |v| per cell (nT); ``scale``: per pass, a factor (P,) or a
+    wheels' and an engines' factor (P, 2)."""
     v, *_ = _field(theta, s, load_ratio, _direction(theta)[0], scale)
     return np.sqrt(np.sum(v * v, axis=0))
 
@@ -317,33 +322,65 @@ def censored(pred: np.ndarray, s: Signals, scale_nT: float) -> np.ndarray:
     return np.log1p(np.clip(pred, s.low, s.high) / scale_nT) - np.log1p(pred / scale_nT)
 
 
+PART_FACTORS = {"one": 1, "per_part": 2}   # type_factors setting -> factors per pass
+
+
 def pass_scales(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float,
-                iterations: int = 20) -> np.ndarray:
-    """Each pass's log-factor b (Gauss-Newton on its cells' censored residuals, within
-    +-3; a pass the model already explains everywhere keeps 0)."""
+                iterations: int = 20, parts: str = "one") -> np.ndarray:
+    """Each pass's log-factors b (Gauss-Newton on its cells' censored residuals, within
+    +-3; a pass the model already explains everywhere keeps 0): one on every moment
+    (``parts`` ``one``, shape (P,)), or one on its wheels and one on its engines
+    (``per_part``, (P, 2)); a part whose field no cell of the pass sees keeps 0."""
     load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
-    pred = predicted(theta, s, load_ratio)
-    b = np.zeros(s.load_ratio.size)
+    _, wheel, engine, _ = _field(theta, s, load_ratio, _direction(theta)[0])
+    comps = [wheel + engine] if parts == "one" else [wheel, engine]
+    k, n_pass = len(comps), s.load_ratio.size
+    # |sum_a f_a C_a|^2 = sum_ab f_a f_b (C_a . C_b): the Gram terms per cell, once
+    gram = np.array([[np.sum(comps[a] * comps[c], axis=0) for c in range(k)]
+                     for a in range(k)])                                        # (K, K, N)
+    del wheel, engine, comps
+    b = np.zeros((n_pass, k))
     for _ in range(iterations):
-        q = np.exp(b)[s.passes] * pred
-        y = np.log1p(np.clip(q, s.low, s.high) / scale_nT)
-        f = np.log1p(q / scale_nT)
-        d = np.where((q < s.low) | (q > s.high), q / (scale_nT + q), 0.0)
-        num = np.bincount(s.passes, weights=(y - f) * d, minlength=b.size)
-        den = np.bincount(s.passes, weights=d * d, minlength=b.size)
-        b = np.clip(b + np.where(den > 0, num / np.maximum(den, 1e-12), 0.0), -3.0, 3.0)
-    return b
+        f = np.exp(b)[s.passes].T                                               # (K, N)
+        fg = np.einsum("cn,acn->an", f, gram)                                   # C_a . v
+        q = np.sqrt(np.maximum(np.einsum("an,an->n", f, fg), 0.0))
+        r = np.log1p(np.clip(q, s.low, s.high) / scale_nT) - np.log1p(q / scale_nT)
+        g = np.where((q < s.low) | (q > s.high), -1.0 / (scale_nT + q), 0.0) / np.maximum(q, 1e-9)
+        jac = g * f * fg                                                        # (K, N)
+        jtj = np.stack([[np.bincount(s.passes, weights=jac[a] * jac[c], minlength=n_pass)
+                         for c in range(k)] for a in range(k)]).transpose(2, 0, 1)
+        jtr = np.stack([np.bincount(s.passes, weights=jac[a] * r, minlength=n_pass)
+                        for a in range(k)], axis=1)
+        # a part no cell sees has a zero row: the tiny ridge keeps its step at 0
+        ridge = 1e-9 * np.trace(jtj, axis1=1, axis2=2)[:, None, None] + 1e-300
+        step = np.linalg.solve(jtj + ridge * np.eye(k), -jtr[..., None])[..., 0]
+        b = np.clip(b + step, -3.0, 3.0)
+    return b[:, 0] if parts == "one" else b
 
 
 def type_factors(types: list[str], b: np.ndarray) -> pd.DataFrame:
     """Per type: its passes, their mean log-factor, the empirical-Bayes weight and the
-    shrunk factor exp(weight x mean); see the module docstring.
+    shrunk factor exp(weight x mean) (see the module docstring), for its wheels and its
+    engines: ``b`` (P,) is one log-factor per pass for both, (P, 2) one for each.
 
     Returns
     -------
-    DataFrame with ``type``, ``n_passes``, ``mean_log_factor``, ``weight``, ``factor``,
-    and the attrs ``within_var``, ``between_var``
+    DataFrame with ``type``, ``n_passes``, ``mean_log_factor``, ``weight``, ``factor``
+    (the wheels'), ``engine_mean_log_factor``, ``engine_weight``, ``engine_factor``, and
+    the attrs ``within_var``, ``between_var`` (the wheels') and ``engine_within_var``,
+    ``engine_between_var``
     """
+    b = np.asarray(b, dtype=float).reshape(len(types), -1)
+    wheels = _shrunk(types, b[:, 0])
+    engines = _shrunk(types, b[:, -1])
+    out = wheels.assign(engine_mean_log_factor=engines["mean_log_factor"],
+                        engine_weight=engines["weight"], engine_factor=engines["factor"])
+    out.attrs.update(wheels.attrs, **{f"engine_{k}": v for k, v in engines.attrs.items()})
+    return out
+
+
+def _shrunk(types: list[str], b: np.ndarray) -> pd.DataFrame:
+    """One log-factor per pass, averaged per type and shrunk (normal-normal model)."""
     t = pd.DataFrame({"type": types, "b": b})
     g = t.groupby("type")["b"]
     n, mean = g.size(), g.mean()
@@ -365,7 +402,8 @@ class Fit:
     """A calibration's result: the laws, the per-type factors and how well each
     explains the cells (``rms``: root mean square censored log-residual at the prior, the
     laws, and the laws with the type factors; ``profile``: the gear heights tried and
-    their costs; ``bounds``: the profile's interval, m)."""
+    their costs; ``bounds``: the profile's interval, m; ``parts``: ``one`` factor per
+    type, or one on its wheels and one on its engines, ``per_part``)."""
 
     laws: Laws
     factors: pd.DataFrame
@@ -373,6 +411,7 @@ class Fit:
     profile: list[tuple[float, float]]
     n_cells: int
     bounds: tuple[float, float]
+    parts: str = "one"
 
     @property
     def at_bound(self) -> bool:
@@ -384,10 +423,12 @@ class Fit:
 def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: SensorModel,
                      prior: dict, earth_field: tuple[float, float], scale_nT: float,
                      row_step: int, max_cells: int, gear_height_bounds: tuple[float, float],
-                     seed: int) -> Fit:
+                     seed: int, parts: str = "one") -> Fit:
     """Fit the laws (the gear height profiled within ``gear_height_bounds``, m) and the
     per-type factors on the passes, in the vector model: from the sensor model's Earth
     field, or ``earth_field`` (inclination, declination, degrees) where it has none.
+    ``parts``: one factor per type on every moment (``one``), or one on its wheels and
+    one on its engines (``per_part``).
 
     Raises
     ------
@@ -421,12 +462,12 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
     c, theta = profile[h]
     s = signals(passes, selection, geometry_yaml, layout, model, a, h, deadband)
     types = [p.type for p in passes]
-    factors = type_factors(types, pass_scales(theta, s, prior, scale_nT))
+    factors = type_factors(types, pass_scales(theta, s, prior, scale_nT, parts=parts))
     # backfitting: the laws again with each pass's type factor held, then the factors
     # again under those laws, so that types far off the law do not bend it
     theta, _ = fit_laws(s, prior, field, scale_nT, max_cells, seed,
                         _per_pass(factors, types), theta)
-    factors = type_factors(types, pass_scales(theta, s, prior, scale_nT))
+    factors = type_factors(types, pass_scales(theta, s, prior, scale_nT, parts=parts))
     laws = Laws(float(np.exp(theta[0])), float(theta[1]), float(np.exp(theta[2])),
                 {**{k: float(v) * float(np.exp(theta[0])) / prior["moment_per_wheel"]
                     for k, v in prior["engine_moment_2m"].items()},
@@ -435,13 +476,14 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
     rms = _rms(passes, selection, geometry_yaml, layout, model, prior, field, s, theta,
                factors, scale_nT)
     return Fit(laws, factors, rms, sorted((k, v[0]) for k, v in profile.items()),
-               int(s.low.size), (lo, hi))
+               int(s.low.size), (lo, hi), parts)
 
 
 def _per_pass(factors: pd.DataFrame, types: list[str]) -> np.ndarray:
-    """Each pass's type factor (1 for a type without one)."""
-    f = factors.set_index("type")["factor"]
-    return np.array([float(f.get(t, 1.0)) for t in types])
+    """Each pass's type factors on its wheels and its engines, (P, 2) (1 for a type
+    without one)."""
+    f = factors.set_index("type")[["factor", "engine_factor"]]
+    return f.reindex(types).fillna(1.0).to_numpy(dtype=float)
 
 
 def _degrees(theta: np.ndarray) -> tuple[float, float]:
@@ -467,4 +509,4 @@ def _rms(passes, selection, geometry_yaml, layout, model, prior, field, s, theta
         return float(np.sqrt(np.mean(censored(pred, cells, scale_nT) ** 2)))
 
     return {"prior": rms(prior_pred, at_prior), "laws": rms(law, s),
-            "laws_and_types": rms(law * per_pass[s.passes], s)}
+            "laws_and_types": rms(predicted(theta, s, load_ratio, per_pass), s)}

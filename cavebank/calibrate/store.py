@@ -7,7 +7,8 @@ previous store, or none, and a rerun fits again to the same bytes)::
       calibration.json   format, fingerprint, inputs, site, settings, laws, fit figures
       geometry.yaml      the prior geometry with the fitted magnetics: the forward model
                          that ``cavebank bank build --calibration`` simulates with
-      types.csv          per type: passes, mean log-factor, weight, factor
+      types.csv          per type: passes, and for its wheels and its engines the mean
+                         log-factor, weight and factor
       rejected.csv       training events that are not passes, with their reason
 
 The fingerprint is the stage's version, its settings, and its inputs: the events store,
@@ -165,7 +166,7 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
                            (field.inclination_deg, field.declination_deg), settings.scale_nT,
                            settings.row_step, settings.max_cells,
                            (settings.gear_height_m.min, settings.gear_height_m.max),
-                           settings.seed)
+                           settings.seed, settings.type_factors)
     meta = {"format": FORMAT, "fingerprint": fp, "fingerprint_scheme": versioning.SCHEME,
             "version": VERSION, "inputs": inputs, "settings": settings.model_dump(),
             "site": {"archive": str(Path(archive_url).resolve()) if "://" not in archive_url
@@ -184,10 +185,16 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
 
 
 def calibrated_geometry(prior: dict, fit: Fit) -> dict:
-    """The prior geometry with the fitted magnetics and the types' factors."""
-    factors = {str(r.type): round(float(r.factor), 6) for r in fit.factors.itertuples()}
-    return {**prior, "magnetics": {**prior["magnetics"], **fit.laws.magnetics(),
-                                   "type_factor": factors}}
+    """The prior geometry with the fitted magnetics and the types' factors (with
+    ``per_part`` factors, the engines' apart as ``type_engine_factor``)."""
+    def per_type(column: str) -> dict[str, float]:
+        return {str(t): round(float(f), 6) for t, f in zip(fit.factors["type"],
+                                                           fit.factors[column], strict=True)}
+
+    magnetics = {**prior["magnetics"], **fit.laws.magnetics(), "type_factor": per_type("factor")}
+    if fit.parts == "per_part":
+        magnetics["type_engine_factor"] = per_type("engine_factor")
+    return {**prior, "magnetics": magnetics}
 
 
 def _write(target: Path, meta: dict, fit: Fit, prior: dict, rejected: pd.DataFrame) -> None:

@@ -222,7 +222,9 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
         parts.append(_part("nose_gear", v["wheelbase_m"], 0.0, nl, nw, z_gear,
                            per_axle * nose_wheel, path, record,
                            "wheelbase_m", wheel_grid(1, per_axle, ntw)))
-    return (*parts, *_engine_parts(row, v, n_eng, mag, factor, path, record))
+    engine_factor = float(mag.get("type_engine_factor", {}).get(str(row.get("type", "")).strip(),
+                                                                factor))
+    return (*parts, *_engine_parts(row, v, n_eng, mag, engine_factor, path, record))
 
 
 def wheel_moment(mtow_kg: float, n_main_wheels: int, magnetics: dict) -> float:

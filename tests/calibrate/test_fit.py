@@ -26,13 +26,16 @@ FACTORS = {"B744": 0.7, "A320": 1.25}
 TYPES = ["A320", "B738", "B77W", "E75L", "AT76", "A333", "DH8D", "B744", "C208", "CRJ9"]
 
 
-def _passes(magnetics: dict, factors: dict[str, float], n: int, seed: int):
+def _passes(magnetics: dict, factors: dict[str, float], n: int, seed: int,
+            engine_factors: dict[str, float] | None = None):
     """Passes whose recordings are the forward model's own field (nT) under
-    ``magnetics`` and a factor per type, each at a random motion and row offset."""
+    ``magnetics`` and a factor per type (and one on its engines), each at a random
+    motion and row offset."""
     objects = load_objects()
     space = load_space(CATALOG / "spaces" / "default.yaml", objects)
     layout, model = load_layout(space.layout), sensor_model(space)
-    true = load_objects(magnetics={**magnetics, "type_factor": factors})
+    true = load_objects(magnetics={**magnetics, "type_factor": factors,
+                                   "type_engine_factor": engine_factors or {}})
     # the recordings' field reaches every sensor (a field is not cut off anywhere)
     at_h = dataclasses.replace(model, gear_height=magnetics["gear_height_m"], earth_field=FIELD,
                                detection_range=40.0)
@@ -86,6 +89,34 @@ def test_a_known_forward_model_is_recovered(recovered):
             high = prefix == "engine_0" and fitted[t].record["engine_class"] == "Turboprop"
             assert got == pytest.approx(want, rel=0.25 if high else 0.12), (t, prefix)
     assert recovered.rms["laws_and_types"] < recovered.rms["laws"] < recovered.rms["prior"] / 3
+
+
+def test_per_part_factors_recover_a_types_engines_apart():
+    """Recordings in which two types of like nacelles differ in their engines' steel
+    (the A320's engines 1.8 times what its wheels' factor gives, the B738's 0.6, so that
+    no engine law can take it up): with ``per_part`` each type's engines-to-wheels ratio
+    of moments is found. One factor per type keeps every type's ratio at the laws', which
+    cannot be right for both. (The common level of all moments trades against the gear
+    height and is checked by the test above.)"""
+    engines = {"A320": 1.8 * FACTORS["A320"], "B738": 0.6}
+    passes, layout, model = _passes(TRUTH, FACTORS, 60, 3, engines)
+    prior = yaml.safe_load((CATALOG / "geometry.yaml").read_text())["magnetics"]
+    fit = calibrate_passes(passes, CATALOG / "geometry.yaml", layout, model, prior,
+                           START, 40.0, 2, 400_000, (0.2, 1.2), 0, "per_part")
+    assert fit.parts == "per_part"
+    f = fit.factors.set_index("type")
+    fitted = load_objects(magnetics={**fit.laws.magnetics(),
+                                     "type_factor": f["factor"].to_dict(),
+                                     "type_engine_factor": f["engine_factor"].to_dict()})
+    true = load_objects(magnetics={**TRUTH, "type_factor": FACTORS,
+                                   "type_engine_factor": engines})
+
+    def ratio(o):
+        m = {p.name: p.moment for p in o.parts}
+        return m["engine_0"] / m["main_gear_l0"]
+
+    for t in ("A320", "B738", "A333", "E75L"):
+        assert ratio(fitted[t]) == pytest.approx(ratio(true[t]), rel=0.05), t
 
 
 def test_the_laws_and_field_are_exact_on_their_own_model():
@@ -154,6 +185,49 @@ def test_pass_scales_find_a_known_factor():
     # held cells (within the deadband of a report): any factor inside explains them
     wide = dataclasses.replace(s, low=pred * 0.5, high=pred * 2.0)
     assert pass_scales(theta, wide, prior, 40.0) == pytest.approx([0.0, 0.0])
+
+
+def test_pass_scales_per_part_find_a_wheel_and_an_engine_factor():
+    """Recordings whose wheels and engines differ from the laws by two known factors per
+    pass: the per-part Gauss-Newton finds both; a pass with no engine field keeps its
+    engine factor at 0 (the law)."""
+    rng = np.random.default_rng(2)
+    n = 600
+    bases = np.zeros((3, 3, 3, n))
+    bases[:, 2] = rng.normal(0, 300, (3, 3, n))          # moments along z, any component
+    passes = np.repeat([0, 1, 2], 200)
+    bases[2, :, :, passes == 2] = 0.0                    # pass 2: no engine in range
+    s = Signals(np.zeros(n), np.zeros(n), bases, passes, np.ones(3), np.ones(3),
+                np.zeros(3, int), ("Jet",))
+    prior = {"wheel_load_share": 1.0, "wheel_load_ref_kg": 1.0}
+    theta = np.array([0.0, 0.0, 0.0, 0.0, np.pi / 2, 0.0, 0.0])
+    want = np.log([[1.4, 0.6], [0.7, 2.0], [1.2, 1.0]])
+    f = np.exp(want)[passes]
+    wheel = -(bases[0, 2] + bases[1, 2])                 # (component, N), the field down
+    engine = -bases[2, 2]
+    exact = np.linalg.norm(f[:, 0] * wheel + f[:, 1] * engine, axis=0)
+    s = dataclasses.replace(s, low=exact, high=exact)
+    got = pass_scales(theta, s, prior, 40.0, parts="per_part")
+    assert got == pytest.approx(want, abs=1e-6)
+    # one factor on every part: recordings 1.3 times the laws' field give ln 1.3 a pass
+    whole = 1.3 * np.linalg.norm(wheel + engine, axis=0)
+    one = pass_scales(theta, dataclasses.replace(s, low=whole, high=whole), prior, 40.0)
+    assert one == pytest.approx(np.full(3, np.log(1.3)), abs=1e-6)
+
+
+def test_per_part_type_factors_shrink_each_part_alone():
+    """Each column of (P, 2) log-factors is shrunk as one column alone would be."""
+    types = ["A", "A", "B", "B", "C"]
+    b = np.array([[0.1, 0.9], [0.3, 0.5], [-0.2, -0.1], [-0.4, 0.3], [0.5, -0.6]])
+    both = type_factors(types, b).set_index("type")
+    wheels = type_factors(types, b[:, 0]).set_index("type")
+    engines = type_factors(types, b[:, 1]).set_index("type")
+    assert both["factor"].to_numpy() == pytest.approx(wheels["factor"].to_numpy())
+    assert both["engine_factor"].to_numpy() == pytest.approx(engines["factor"].to_numpy())
+    assert both["engine_weight"].to_numpy() == pytest.approx(engines["weight"].to_numpy())
+    assert both.attrs["engine_within_var"] == pytest.approx(engines.attrs["within_var"])
+    # one column: the engines share the wheels' factor
+    assert wheels["engine_factor"].to_numpy() == pytest.approx(wheels["factor"].to_numpy())
 
 
 def test_a_held_cell_counts_only_outside_the_deadband():

@@ -84,3 +84,19 @@ def test_duplicate_type_is_refused(tmp_path):
     path, _ = _catalog_with(tmp_path, "A320", type="A321")
     with pytest.raises(CatalogError, match="duplicate type A321"):
         load_objects(aircraft_csv=path)
+
+
+def test_type_factors_scale_their_parts(objects):
+    """``type_factor`` scales every part of its type; ``type_engine_factor`` replaces it
+    on the engines alone; other types keep the laws."""
+    def moments(o):
+        return {p.name: p.moment for p in o.parts}
+
+    scaled = load_objects(magnetics={"type_factor": {"A320": 2.0},
+                                     "type_engine_factor": {"A320": 0.5}})
+    base, got = moments(objects["A320"]), moments(scaled["A320"])
+    for name, m in base.items():
+        assert got[name] == pytest.approx(m * (0.5 if name.startswith("engine") else 2.0))
+    assert moments(scaled["B738"]) == moments(objects["B738"])
+    one = load_objects(magnetics={"type_factor": {"A320": 2.0}})
+    assert moments(one["A320"]) == pytest.approx({k: 2.0 * v for k, v in base.items()})
