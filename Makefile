@@ -114,7 +114,8 @@ cold-start: $(STAMP)
 	$(BIN)/cavebank coldstart --config catalog/coldstart.yaml
 
 ## check-worlds: the whole pipeline on three 120-day worlds nothing was tuned on (another
-## seed, noisier sensors, another traffic mix), sharing the default bank of make two-year
+## seed, noisier sensors, another traffic mix), each calibrating its own forward model and
+## building its own bank from it (a calibrated bank belongs to the site that fitted it)
 check-worlds: $(STAMP)
 	for w in seed noisy mix; do $(BIN)/cavebank pipeline run \
 	    --config catalog/pipelines/check-$$w.yaml || exit 1; done

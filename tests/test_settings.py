@@ -123,10 +123,14 @@ def test_bad_files(tmp_path):
 
 
 def test_pipeline_paths_are_absolute_and_bank_is_the_shared_bank():
-    c = pipeline_settings(CATALOG / "pipelines" / "check-seed.yaml")
+    c = pipeline_settings(CATALOG / "pipelines" / "paper-apron.yaml")
     assert c.shared_bank == str(ROOT / "data" / "default" / "bank.zarr") == c.bank
-    assert c.events == str(ROOT / "data" / "check-seed" / "events.zarr")
+    assert c.events == str(ROOT / "data" / "paper-apron" / "events.zarr")
     assert Path(c.space).is_absolute() and Path(c.space).is_file()
+    # a check world fits its own forward model, so it builds its own bank
+    check = pipeline_settings(CATALOG / "pipelines" / "check-seed.yaml")
+    assert check.shared_bank is None and check.bank == check.store("bank.zarr")
+    assert check.calibrate == str(CATALOG / "calibrate.yaml")
     demo = pipeline_settings(CATALOG / "pipelines" / "demo.yaml")
     assert demo.shared_bank is None and demo.bank == demo.store("bank.zarr")
 

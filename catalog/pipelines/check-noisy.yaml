@@ -1,11 +1,11 @@
-# The whole pipeline on a check world (catalog/worlds/check-noisy.yaml) and the default bank.
+# The whole pipeline on a check world (catalog/worlds/check-noisy.yaml), nothing tuned on it:
+# its own calibration (catalog/calibrate.yaml) after training, its own bank built from it,
+# both matchings re-ranked by the signal score, as catalog/pipelines/default-calibrated.yaml.
 name: check-noisy
 space: catalog/spaces/default.yaml
 world: catalog/worlds/check-noisy.yaml
 data: data/check-noisy
-match: catalog/match.yaml
-probabilistic_match: catalog/match-probabilistic.yaml
-motion_match: catalog/match-motion.yaml
+match: catalog/match-signal.yaml
+motion_match: catalog/match-motion-signal.yaml
+calibrate: catalog/calibrate.yaml
 inbox: null
-# one bank for every world of the default space (built by make two-year)
-bank: data/default/bank.zarr
