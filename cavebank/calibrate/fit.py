@@ -322,9 +322,6 @@ def censored(pred: np.ndarray, s: Signals, scale_nT: float) -> np.ndarray:
     return np.log1p(np.clip(pred, s.low, s.high) / scale_nT) - np.log1p(pred / scale_nT)
 
 
-PART_FACTORS = {"one": 1, "per_part": 2}   # type_factors setting -> factors per pass
-
-
 def pass_scales(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float,
                 iterations: int = 20, parts: str = "one") -> np.ndarray:
     """Each pass's log-factors b (Gauss-Newton on its cells' censored residuals, within
