@@ -369,7 +369,7 @@ def type_factors(types: list[str], b: np.ndarray) -> pd.DataFrame:
     """
     b = np.asarray(b, dtype=float).reshape(len(types), -1)
     wheels = _shrunk(types, b[:, 0])
-    engines = _shrunk(types, b[:, -1])
+    engines = wheels if b.shape[1] == 1 else _shrunk(types, b[:, 1])
     out = wheels.assign(engine_mean_log_factor=engines["mean_log_factor"],
                         engine_weight=engines["weight"], engine_factor=engines["factor"])
     out.attrs.update(wheels.attrs, **{f"engine_{k}": v for k, v in engines.attrs.items()})
