@@ -333,6 +333,21 @@ class EarthField(Schema):
     declination_deg: Annotated[float, Field(ge=-180, le=180)]
 
 
+class TypeGeometrySearch(Schema):
+    """How :mod:`cavebank.calibrate.shape` searches each type's own geometry: on the
+    types with at least ``min_passes`` passes, ``rounds`` rounds of a pattern search
+    whose first steps are ``log_step`` on the logarithms of the gear height and the tyre
+    factor and ``engine_step_m`` (m) on the engines' shift, halved each round, in
+    ``workers`` processes (``fit: false`` keeps every type's rules)."""
+
+    fit: bool
+    min_passes: Annotated[int, Field(ge=2)]
+    rounds: Count
+    log_step: Annotated[float, Field(gt=0, le=1)]
+    engine_step_m: Positive
+    workers: Count
+
+
 class CalibrationSettings(Schema):
     """``catalog/calibrate.yaml``: which training events a calibration reads
     (``max_per_type`` of each type, ``max_events`` in all, by ``seed``), the quiet
@@ -341,7 +356,7 @@ class CalibrationSettings(Schema):
     ``scale_nT`` (nT), the ``gear_height_m`` interval the profile searches (m), the
     ``earth_field`` the fit starts from where the prior geometry names none, and
     ``type_factors``: one factor per type on every moment, or one on its wheels and one
-    on its engines (``per_part``)."""
+    on its engines (``per_part``), and the search of each type's own ``type_geometry``."""
 
     max_per_type: Count
     max_events: Count
@@ -353,6 +368,7 @@ class CalibrationSettings(Schema):
     gear_height_m: HeightBounds
     earth_field: EarthField
     type_factors: Literal["one", "per_part"]
+    type_geometry: TypeGeometrySearch
 
 
 # --- worlds (catalog/worlds/*.yaml) ----------------------------------------------------

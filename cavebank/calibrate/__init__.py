@@ -2,8 +2,9 @@
 
 Owns the passes a fit reads (:mod:`.passes`: each training event's recorded deviations
 beside the forward model's unit signals at its known motion), the fit of the moment
-laws, the gear height and the per-type factors on those signals (:mod:`.fit`), and the
-calibration store that the bank build takes (:mod:`.store`). May import scene, forward,
+laws, the gear height and the per-type factors on those signals (:mod:`.fit`), each
+type's own shape (:mod:`.shape`), the whole fit in its order (:mod:`.calibration`), and
+the calibration store that the bank build takes (:mod:`.store`). May import scene, forward,
 readings (the archive's readings and movement log), inverse and classify (the split saved
 with the models): never :mod:`cavebank.world`, its physics or its files, which the layout
 test and a test of the files it opens check.
@@ -11,4 +12,4 @@ test and a test of the files it opens check.
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the
 # output changes for the same input
-VERSION = 4
+VERSION = 5

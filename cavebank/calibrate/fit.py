@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import yaml
-from scipy.optimize import least_squares, minimize_scalar
+from scipy.optimize import least_squares
 from tqdm import tqdm
 
 from cavebank.calibrate.passes import PART_CLASSES, UNIT_MAGNETICS, Pass, align, aligned, unit_bases
@@ -104,19 +104,28 @@ class Selection:
 REACH_MARGIN = 4.0
 
 
-def _reach_objects(geometry_yaml) -> dict[str, ObjectType]:
+def reach_objects(geometry_yaml) -> dict[str, ObjectType]:
     prior = yaml.safe_load(Path(geometry_yaml).read_text())["magnetics"]
     return load_objects(geometry_yaml=geometry_yaml, magnetics={
         "moment_per_wheel": REACH_MARGIN * prior["moment_per_wheel"],
         "engine_moment_2m": {k: REACH_MARGIN * v for k, v in prior["engine_moment_2m"].items()}})
 
 
-def _unit_objects(geometry_yaml, gear_height_m: float) -> dict[str, ObjectType]:
-    prior = load_objects(geometry_yaml=geometry_yaml)
-    classes = {str(o.record.get("engine_class", "")).strip() for o in prior.values()}
-    return load_objects(geometry_yaml=geometry_yaml, magnetics={
-        **UNIT_MAGNETICS, "engine_moment_2m": dict.fromkeys(classes, 1.0),
-        "gear_height_m": gear_height_m})
+def unit_magnetics(geometry_yaml, gear_height_m: float) -> dict:
+    """The geometry's magnetics under :data:`UNIT_MAGNETICS` (every engine class's
+    moment 1) at gear height ``gear_height_m`` (m)."""
+    prior = yaml.safe_load(Path(geometry_yaml).read_text())["magnetics"]
+    return {**prior, **UNIT_MAGNETICS, "engine_moment_2m": dict.fromkeys(
+        prior["engine_moment_2m"], 1.0), "gear_height_m": gear_height_m}
+
+
+def unit_objects(geometry_yaml, gear_height_m: float,
+                  type_geometry: dict | None = None) -> dict[str, ObjectType]:
+    """The catalog under :func:`unit_magnetics`, with each type's own ``type_geometry``
+    where given."""
+    return load_objects(geometry_yaml=geometry_yaml,
+                        magnetics=unit_magnetics(geometry_yaml, gear_height_m),
+                        type_geometry=type_geometry)
 
 
 def select(passes: list[Pass], prior: dict[str, ObjectType], layout: Layout,
@@ -141,12 +150,22 @@ def select(passes: list[Pass], prior: dict[str, ObjectType], layout: Layout,
 
 def signals(passes: list[Pass], selection: Selection, geometry_yaml, layout: Layout,
             model: SensorModel, nT_per_unit: float, gear_height_m: float,
-            deadband_nT: float) -> Signals:
+            deadband_nT: float, type_geometry: dict | None = None) -> Signals:
     """The selected cells' recorded deviation intervals and unit signals at gear height
-    ``gear_height_m`` (m)."""
-    unit = _unit_objects(geometry_yaml, gear_height_m)
-    far = _reach_objects(geometry_yaml)
-    at_h = dataclasses.replace(model, gear_height=gear_height_m)
+    ``gear_height_m`` (m), each type in its own ``type_geometry`` where given."""
+    return cell_signals(passes, selection, unit_objects(geometry_yaml, gear_height_m,
+                                                         type_geometry),
+                        reach_objects(geometry_yaml),
+                        dataclasses.replace(model, gear_height=gear_height_m), layout,
+                        nT_per_unit, deadband_nT)
+
+
+def cell_signals(passes: list[Pass], selection: Selection, unit: dict[str, ObjectType],
+                 far: dict[str, ObjectType], model: SensorModel, layout: Layout,
+                 nT_per_unit: float, deadband_nT: float) -> Signals:
+    """The selected cells' recorded deviation intervals and the unit signals of the
+    passes' types in ``unit`` (built with :data:`UNIT_MAGNETICS`), each part evaluated as
+    far as in ``far`` (:data:`REACH_MARGIN` times the prior's moments)."""
     sizes = [len(r) * len(j) for r, j in zip(selection.rows, selection.sensors, strict=True)]
     ends = np.cumsum([0, *sizes])
     bases = np.zeros((len(PART_CLASSES), 3, 3, int(ends[-1])), np.float32)  # filled in place
@@ -154,16 +173,20 @@ def signals(passes: list[Pass], selection: Selection, geometry_yaml, layout: Lay
     load, diam, eclass = [], [], []
     for i, p in enumerate(passes):
         obj = unit[p.type]
-        k_lo, b = unit_bases(obj, layout, p.motion, at_h, nT_per_unit, far[p.type])
+        k_lo, b = unit_bases(obj, layout, p.motion, model, nT_per_unit, far[p.type])
         shift = int(selection.shifts[i]) + k_lo - int(selection.first[i])   # b's first step
-        on = aligned(np.moveaxis(b, (0, 1), (-3, -2)), p.recorded.shape[0],
-                     shift)                                    # (rows, sensors, 3, 3, 3)
-        r, j = np.meshgrid(selection.rows[i], selection.sensors[i], indexing="ij")
+        rows, sensors = selection.rows[i], selection.sensors[i]
+        r, j = np.meshgrid(rows, sensors, indexing="ij")
         x, exact = p.recorded[r, j].ravel(), p.reported[r, j].ravel()
         low.append(np.where(exact, x, np.maximum(x - deadband_nT, 0.0)).astype(np.float32))
         high.append(np.where(exact, x, x + deadband_nT).astype(np.float32))
-        bases[..., ends[i]:ends[i + 1]] = np.moveaxis(
-            on[r, j].reshape(r.size, len(PART_CLASSES), 3, 3), 0, -1)
+        # recorded row r faces step r - shift of b (:func:`aligned`), zero outside b
+        step = rows - shift
+        inside = (step >= 0) & (step < b.shape[2])
+        cells = np.zeros((len(PART_CLASSES), 3, len(rows), len(sensors), 3), np.float32)
+        cells[:, :, inside] = b[:, :, step[inside]][:, :, :, sensors]
+        bases[..., ends[i]:ends[i + 1]] = np.moveaxis(cells, 4, 2).reshape(
+            len(PART_CLASSES), 3, 3, -1)
         which.append(np.full(r.size, i, dtype=np.int64))
         wheels = sum(q.moment for q in obj.parts if q.name.startswith(("main_gear", "body_gear")))
         rec = obj.record
@@ -213,7 +236,7 @@ class Laws:
                                 "declination_deg": self.earth_field[1]}}
 
 
-def _theta0(prior: dict, s: Signals, field: tuple[float, float]) -> np.ndarray:
+def prior_theta(prior: dict, s: Signals, field: tuple[float, float]) -> np.ndarray:
     """theta of the prior magnetics and Earth field (degrees); an engine class the prior
     lacks starts at 10."""
     return np.array([np.log(prior["moment_per_wheel"]), prior["wheel_load_exponent"],
@@ -223,6 +246,9 @@ def _theta0(prior: dict, s: Signals, field: tuple[float, float]) -> np.ndarray:
 
 
 N_LAW = 6   # theta's entries before the engine classes' ln c_e
+# the soft-L1 loss's scale on the censored log-residuals: a cell off by more than a
+# factor e^0.3 (35 %) counts as an outlier (a part the model lacks, a sensor's fault)
+F_SCALE = 0.3
 
 
 def _direction(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -295,9 +321,9 @@ def fit_laws(s: Signals, prior: dict, field: tuple[float, float], scale_nT: floa
         cols += [d(engine * (sub.engine_class[sub.passes] == k)) for k in range(len(s.classes))]
         return np.stack(cols, axis=1)
 
-    theta0 = _theta0(prior, s, field) if start is None else start
-    fit = least_squares(residual, theta0, jac=jacobian, loss="soft_l1", f_scale=0.3,
-                        x_scale="jac", max_nfev=200, bounds=_bounds(_theta0(prior, s, field)))
+    theta0 = prior_theta(prior, s, field) if start is None else start
+    fit = least_squares(residual, theta0, jac=jacobian, loss="soft_l1", f_scale=F_SCALE,
+                        x_scale="jac", max_nfev=200, bounds=_bounds(prior_theta(prior, s, field)))
     return fit.x, float(fit.cost)
 
 
@@ -394,116 +420,8 @@ def _shrunk(types: list[str], b: np.ndarray) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
-@dataclass(frozen=True)
-class Fit:
-    """A calibration's result: the laws, the per-type factors and how well each
-    explains the cells (``rms``: root mean square censored log-residual at the prior, the
-    laws, and the laws with the type factors; ``profile``: the gear heights tried and
-    their costs; ``bounds``: the profile's interval, m; ``parts``: ``one`` factor per
-    type, or one on its wheels and one on its engines, ``per_part``)."""
-
-    laws: Laws
-    factors: pd.DataFrame
-    rms: dict[str, float]
-    profile: list[tuple[float, float]]
-    n_cells: int
-    bounds: tuple[float, float]
-    parts: str = "one"
-
-    @property
-    def at_bound(self) -> bool:
-        """Whether the gear height ended within 2 cm of the profile's interval: the data
-        wanted a height beyond it, and the laws compensate."""
-        return min(abs(self.laws.gear_height_m - b) for b in self.bounds) < 0.02
-
-
-def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: SensorModel,
-                     prior: dict, earth_field: tuple[float, float], scale_nT: float,
-                     row_step: int, max_cells: int, gear_height_bounds: tuple[float, float],
-                     seed: int, parts: str = "one") -> Fit:
-    """Fit the laws (the gear height profiled within ``gear_height_bounds``, m) and the
-    per-type factors on the passes, in the vector model: from the sensor model's Earth
-    field, or ``earth_field`` (inclination, declination, degrees) where it has none.
-    ``parts``: one factor per type on every moment (``one``), or one on its wheels and
-    one on its engines (``per_part``).
-
-    Raises
-    ------
-    ValueError
-        If there are no passes, or the sensor model has no reporting model (nT).
-    """
-    if not passes:
-        raise ValueError("no passes to calibrate on")
-    if model.reporting is None:
-        raise ValueError("calibration needs a sensor model with a reporting section (nT)")
-    a, deadband = model.reporting.nT_per_unit, model.reporting.deadband_nT
-    field = model.earth_field or tuple(earth_field)
-    model = dataclasses.replace(model, earth_field=field)
-    prior_objects = load_objects(geometry_yaml=geometry_yaml)
-    selection = select(passes, prior_objects, layout, model, a, scale_nT, deadband, row_step)
-    profile: dict[float, tuple[float, np.ndarray]] = {}    # the cells are not kept
-    bar = tqdm(desc="gear-height profile", unit="fit")
-
-    def cost(h: float) -> float:
-        s = signals(passes, selection, geometry_yaml, layout, model, a, h, deadband)
-        theta, c = fit_laws(s, prior, field, scale_nT, max_cells, seed)
-        profile[h] = (c, theta)
-        bar.set_postfix(h_m=f"{h:.3f}", cost=f"{c:.1f}")
-        bar.update()
-        return c
-
-    lo, hi = gear_height_bounds
-    best = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 0.02})
-    bar.close()
-    h = float(best.x) if float(best.x) in profile else min(profile, key=lambda k: profile[k][0])
-    c, theta = profile[h]
-    s = signals(passes, selection, geometry_yaml, layout, model, a, h, deadband)
-    types = [p.type for p in passes]
-    factors = type_factors(types, pass_scales(theta, s, prior, scale_nT, parts=parts))
-    # backfitting: the laws again with each pass's type factor held, then the factors
-    # again under those laws, so that types far off the law do not bend it
-    theta, _ = fit_laws(s, prior, field, scale_nT, max_cells, seed,
-                        _per_pass(factors, types), theta)
-    factors = type_factors(types, pass_scales(theta, s, prior, scale_nT, parts=parts))
-    laws = Laws(float(np.exp(theta[0])), float(theta[1]), float(np.exp(theta[2])),
-                {**{k: float(v) * float(np.exp(theta[0])) / prior["moment_per_wheel"]
-                    for k, v in prior["engine_moment_2m"].items()},
-                 **{k: float(np.exp(theta[N_LAW + i])) for i, k in enumerate(s.classes)}},
-                float(theta[3]), h, _degrees(theta))
-    rms = _rms(passes, selection, geometry_yaml, layout, model, prior, field, s, theta,
-               factors, scale_nT)
-    return Fit(laws, factors, rms, sorted((k, v[0]) for k, v in profile.items()),
-               int(s.low.size), (lo, hi), parts)
-
-
-def _per_pass(factors: pd.DataFrame, types: list[str]) -> np.ndarray:
-    """Each pass's type factors on its wheels and its engines, (P, 2) (1 for a type
-    without one)."""
-    f = factors.set_index("type")[["factor", "engine_factor"]]
-    return f.reindex(types).fillna(1.0).to_numpy(dtype=float)
-
-
-def _degrees(theta: np.ndarray) -> tuple[float, float]:
+def degrees_of(theta: np.ndarray) -> tuple[float, float]:
     """(I, D) of theta in degrees, I in [-90, 90] and D in (-180, 180]."""
     b = field_direction(np.degrees(theta[4]), np.degrees(theta[5]))
     return (float(np.degrees(np.arcsin(-b[2]))),
             float(np.degrees(np.arctan2(b[1], b[0]))))
-
-
-def _rms(passes, selection, geometry_yaml, layout, model, prior, field, s, theta, factors,
-         scale_nT) -> dict[str, float]:
-    """Root mean square censored log-residual of every cell: at the prior moments and
-    Earth field, the laws, and with the type factors."""
-    load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
-    law = predicted(theta, s, load_ratio)
-    per_pass = _per_pass(factors, [p.type for p in passes])
-    at_prior = signals(passes, selection, geometry_yaml, layout, model,
-                       model.reporting.nT_per_unit, prior["gear_height_m"],
-                       model.reporting.deadband_nT)
-    prior_pred = predicted(_theta0(prior, at_prior, field), at_prior, load_ratio)
-
-    def rms(pred, cells):
-        return float(np.sqrt(np.mean(censored(pred, cells, scale_nT) ** 2)))
-
-    return {"prior": rms(prior_pred, at_prior), "laws": rms(law, s),
-            "laws_and_types": rms(predicted(theta, s, load_ratio, per_pass), s)}

@@ -9,6 +9,10 @@ previous store, or none, and a rerun fits again to the same bytes)::
                          that ``cavebank bank build --calibration`` simulates with
       types.csv          per type: passes, and for its wheels and its engines the mean
                          log-factor, weight and factor
+      shapes.csv         per type: its shape's search (cavebank.calibrate.shape): the best
+                         height, tyre factor and engine shift, the costs at the rules and
+                         there, the leave-one-out gain and whether it was accepted (empty
+                         when the settings search none)
       rejected.csv       training events that are not passes, with their reason
 
 The fingerprint is the stage's version, its settings, and its inputs: the events store,
@@ -31,7 +35,7 @@ import yaml
 
 from cavebank import versioning
 from cavebank.calibrate import VERSION
-from cavebank.calibrate.fit import Fit, calibrate_passes
+from cavebank.calibrate.calibration import Fit, calibrate_passes
 from cavebank.calibrate.passes import training_passes
 from cavebank.classify.dataset import LABELS_FILE
 from cavebank.errors import RefusedInput
@@ -45,6 +49,7 @@ from cavebank.settings import CATALOG, calibration_settings
 
 FORMAT = "cavebank-calibration/1"
 META, GEOMETRY, TYPES, REJECTED = "calibration.json", "geometry.yaml", "types.csv", "rejected.csv"
+SHAPES = "shapes.csv"
 
 
 class CalibrationMismatch(RefusedInput, RuntimeError):
@@ -166,7 +171,7 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
                            (field.inclination_deg, field.declination_deg), settings.scale_nT,
                            settings.row_step, settings.max_cells,
                            (settings.gear_height_m.min, settings.gear_height_m.max),
-                           settings.seed, settings.type_factors)
+                           settings.seed, settings.type_factors, settings.type_geometry)
     meta = {"format": FORMAT, "fingerprint": fp, "fingerprint_scheme": versioning.SCHEME,
             "version": VERSION, "inputs": inputs, "settings": settings.model_dump(),
             "site": {"archive": str(Path(archive_url).resolve()) if "://" not in archive_url
@@ -179,7 +184,9 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
                     "earth_field_deg": list(fit.laws.earth_field),
                     "motion_source": pd.Series([p.motion_source for p in passes])
                     .value_counts().to_dict(),
-                    "type_factor_variance": dict(fit.factors.attrs)}}
+                    "type_factor_variance": dict(fit.factors.attrs),
+                    "type_geometry": {"searched": int((fit.shapes["n_candidates"] > 0).sum()),
+                                      "accepted": len(fit.type_geometry)}}}
     _write(target, meta, fit, prior, rejected)
     return read_calibration(target)
 
@@ -194,7 +201,10 @@ def calibrated_geometry(prior: dict, fit: Fit) -> dict:
     magnetics = {**prior["magnetics"], **fit.laws.magnetics(), "type_factor": per_type("factor")}
     if fit.parts == "per_part":
         magnetics["type_engine_factor"] = per_type("engine_factor")
-    return {**prior, "magnetics": magnetics}
+    out = {**prior, "magnetics": magnetics}
+    if fit.type_geometry:
+        out["type_geometry"] = fit.type_geometry
+    return out
 
 
 def _write(target: Path, meta: dict, fit: Fit, prior: dict, rejected: pd.DataFrame) -> None:
@@ -207,6 +217,7 @@ def _write(target: Path, meta: dict, fit: Fit, prior: dict, rejected: pd.DataFra
     (tmp / GEOMETRY).write_text(header + yaml.safe_dump(calibrated_geometry(prior, fit),
                                                         sort_keys=False))
     fit.factors.to_csv(tmp / TYPES, index=False)
+    fit.shapes.to_csv(tmp / SHAPES, index=False)
     rejected.to_csv(tmp / REJECTED, index=False)
     (tmp / META).write_text(json.dumps(meta, indent=1, sort_keys=True, default=float) + "\n")
     old = target.with_name(f".{target.name}.old-{os.getpid()}")

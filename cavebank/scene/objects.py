@@ -160,9 +160,11 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
     except ValueError as err:
         raise CatalogError(path, record, "main_gear_config", str(err)) from None
     t, mag = geometry["tyre"], geometry["magnetics"]
+    shape = {**TYPE_GEOMETRY_RULES,
+             **geometry.get("type_geometry", {}).get(str(row.get("type", "")).strip(), {})}
     gear_w = v["main_gear_width_m"]
-    tw = t["width_intercept_m"] + t["width_per_gear_width"] * gear_w
-    z_gear = mag["gear_height_m"]
+    tw = shape["tyre_factor"] * (t["width_intercept_m"] + t["width_per_gear_width"] * gear_w)
+    z_gear = shape.get("gear_height_m", mag["gear_height_m"])
     # the wing gear's legs come in pairs (left and right); a body gear group is counted
     n_main_wheels = 2 * groups[0].count * groups[0].n_axles * groups[0].wheels_per_axle \
         + sum(g.count * g.n_axles * g.wheels_per_axle for g in groups[1:])
@@ -224,7 +226,44 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
                            "wheelbase_m", wheel_grid(1, per_axle, ntw)))
     engine_factor = float(mag.get("type_engine_factor", {}).get(str(row.get("type", "")).strip(),
                                                                 factor))
-    return (*parts, *_engine_parts(row, v, n_eng, mag, engine_factor, path, record))
+    return (*parts, *_engine_parts(row, v, n_eng, mag, engine_factor, shape["engine_shift_m"],
+                                   path, record))
+
+
+# A type's own geometry where a calibration fitted one (the geometry's ``type_geometry``
+# section, by type; cavebank.calibrate.shape): its wheels' height above the ground (m; the
+# magnetics' gear_height_m where absent), a factor on the rule's tyre width (so on its
+# bogies' width, wheel spacings and length) and a fore-aft shift of its engines (m). Their
+# rules: the tyre rule as it is, the engines at the catalog's positions.
+TYPE_GEOMETRY_RULES = {"tyre_factor": 1.0, "engine_shift_m": 0.0}
+TYPE_GEOMETRY_KEYS = ("gear_height_m", *TYPE_GEOMETRY_RULES)
+
+
+def check_type_geometry(section: dict, path: str) -> None:
+    """Validate a geometry's ``type_geometry`` section: per type, a mapping of
+    :data:`TYPE_GEOMETRY_KEYS` to numbers, the height and tyre factor positive.
+
+    Raises
+    ------
+    CatalogError
+        Naming the type and the key that is unknown, not a number or not positive.
+    """
+    if not isinstance(section, dict):
+        raise CatalogError(path, "type_geometry", "type_geometry", "not a mapping of types")
+    for code, shape in section.items():
+        if not isinstance(shape, dict):
+            raise CatalogError(path, f"type_geometry.{code}", "type_geometry",
+                               "not a mapping of keys to numbers")
+        for key, value in shape.items():
+            if key not in TYPE_GEOMETRY_KEYS:
+                raise CatalogError(path, f"type_geometry.{code}", key,
+                                   f"unknown key (known: {', '.join(TYPE_GEOMETRY_KEYS)})")
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise CatalogError(path, f"type_geometry.{code}", key,
+                                   f"not a number: {value!r}")
+            if key != "engine_shift_m" and not value > 0:
+                raise CatalogError(path, f"type_geometry.{code}", key,
+                                   f"must be positive, got {value}")
 
 
 def wheel_moment(mtow_kg: float, n_main_wheels: int, magnetics: dict) -> float:
@@ -241,10 +280,10 @@ def wheel_moment(mtow_kg: float, n_main_wheels: int, magnetics: dict) -> float:
 
 
 def _engine_parts(row: dict, v: dict[str, float], n_eng: int, mag: dict, factor: float,
-                  path: str, record: str) -> list[Part]:
-    """The nacelles of one record: at their catalog positions, with the moment of their
-    engine class scaled by (nacelle diameter / 2 m)^``engine_diameter_exponent`` and the
-    type's factor."""
+                  shift_m: float, path: str, record: str) -> list[Part]:
+    """The nacelles of one record: at their catalog positions moved ``shift_m`` forward
+    (m, the type's fitted shift), with the moment of their engine class scaled by
+    (nacelle diameter / 2 m)^``engine_diameter_exponent`` and the type's factor."""
     ex = _numbers(row, "engine_x_m", path, record, n_eng)
     ey = _numbers(row, "engine_y_m", path, record, n_eng)
     ez = _numbers(row, "engine_z_m", path, record, n_eng)
@@ -257,8 +296,9 @@ def _engine_parts(row: dict, v: dict[str, float], n_eng: int, mag: dict, factor:
     for i, (x, y, z) in enumerate(zip(ex, ey, ez, strict=True)):
         if z < 0:
             raise CatalogError(path, record, "engine_z_m", f"engine {i} below ground: {z} m")
-        parts.append(_part(f"engine_{i}", x, y, v["nacelle_length_m"], v["nacelle_diameter_m"],
-                           z, engine_moment, path, record, "nacelle_diameter_m"))
+        parts.append(_part(f"engine_{i}", x + shift_m, y, v["nacelle_length_m"],
+                           v["nacelle_diameter_m"], z, engine_moment, path, record,
+                           "nacelle_diameter_m"))
     return parts
 
 
@@ -276,13 +316,16 @@ def _read_rows(path: Path, required: list[str]) -> list[tuple[str, dict]]:
 def load_objects(aircraft_csv: Path = CATALOG / "aircraft.csv",
                  vehicles_csv: Path = CATALOG / "vehicles.csv",
                  geometry_yaml: Path = CATALOG / "geometry.yaml",
-                 magnetics: dict | None = None) -> dict[str, ObjectType]:
+                 magnetics: dict | None = None,
+                 type_geometry: dict | None = None) -> dict[str, ObjectType]:
     """Load every object type of the catalog, validated.
 
     Parameters
     ----------
     magnetics : values that replace those of the geometry's ``magnetics`` section (a
         calibration's, or the unit moments the calibration fits with)
+    type_geometry : a ``type_geometry`` section that replaces the geometry's (per type,
+        :data:`TYPE_GEOMETRY_KEYS`)
 
     Returns
     -------
@@ -297,6 +340,9 @@ def load_objects(aircraft_csv: Path = CATALOG / "aircraft.csv",
     geometry = yaml.safe_load(Path(geometry_yaml).read_text())
     if magnetics:
         geometry["magnetics"] = {**geometry["magnetics"], **magnetics}
+    if type_geometry is not None:
+        geometry["type_geometry"] = type_geometry
+    check_type_geometry(geometry.get("type_geometry", {}), str(geometry_yaml))
     out: dict[str, ObjectType] = {}
     vehicle_cols = [c for c in AIRCRAFT_COLUMNS
                     if c not in ("manufacturer", "ifr_operations", "arc", "cat17")]

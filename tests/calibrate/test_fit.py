@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
-from cavebank.calibrate.fit import Signals, calibrate_passes, pass_scales, type_factors
+from cavebank.calibrate.calibration import calibrate_passes
+from cavebank.calibrate.fit import Signals, pass_scales, type_factors
 from cavebank.calibrate.passes import Pass
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
@@ -123,7 +124,7 @@ def test_the_laws_and_field_are_exact_on_their_own_model():
     """Recordings that are the fit's own model (the unit fields of each pass weighted by
     known laws and magnetised along a known field, magnitude taken): the least squares
     lands on those laws and that field from the prior's start."""
-    from cavebank.calibrate.fit import N_LAW, Selection, _degrees, fit_laws, predicted, signals
+    from cavebank.calibrate.fit import N_LAW, Selection, degrees_of, fit_laws, predicted, signals
 
     passes, layout, model = _passes(TRUTH, {}, 30, 2)
     prior = yaml.safe_load((CATALOG / "geometry.yaml").read_text())["magnetics"]
@@ -140,7 +141,7 @@ def test_the_laws_and_field_are_exact_on_their_own_model():
     s = dataclasses.replace(s, low=x, high=x)
     theta, cost = fit_laws(s, prior, START, 40.0, 400_000, 0)
     assert cost < 1e-8
-    assert _degrees(theta) == pytest.approx(FIELD, abs=1e-4)
+    assert degrees_of(theta) == pytest.approx(FIELD, abs=1e-4)
     assert np.exp(theta[[0, 2]]) == pytest.approx([1.3, 0.3], rel=1e-5)
     assert theta[[1, 3]] == pytest.approx([0.6, 2.5], abs=1e-5)
     assert np.exp(theta[N_LAW:]) == pytest.approx(np.exp(truth[N_LAW:]), rel=1e-5)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from cavebank.calibrate import store
 from cavebank.forward import bank
@@ -58,7 +59,7 @@ def _bytes(folder: Path) -> dict[str, bytes]:
 def test_the_store_holds_the_fit_and_its_forward_model(calibrated, inputs):
     cal, _ = calibrated
     assert sorted(f.name for f in cal.path.iterdir()) == [
-        "calibration.json", "geometry.yaml", "rejected.csv", "types.csv"]
+        "calibration.json", "geometry.yaml", "rejected.csv", "shapes.csv", "types.csv"]
     fit = cal.meta["fit"]
     assert fit["n_passes"] > 0 and fit["n_cells"] > 0
     rms = fit["rms_log_residual"]
@@ -75,6 +76,18 @@ def test_the_store_holds_the_fit_and_its_forward_model(calibrated, inputs):
     rejected = cal.path / "rejected.csv"
     assert set(rejected.read_text().splitlines()[0].split(",")) == {"event_id", "reason"}
     assert all(p > 0 for p in factors)
+    # the types' shapes: every type with passes has its row, the accepted ones are the
+    # calibrated geometry's type_geometry, and the catalog builds them
+    shapes = pd.read_csv(cal.path / "shapes.csv")
+    assert set(shapes["type"]) == set(cal.factors["type"])
+    kept = shapes[shapes["accepted"]]
+    section = yaml.safe_load(cal.geometry_yaml.read_text()).get("type_geometry", {})
+    assert sorted(section) == sorted(kept["type"])
+    assert fit["type_geometry"] == {"searched": int((shapes["n_candidates"] > 0).sum()),
+                                    "accepted": len(kept)}
+    for r in kept.itertuples():
+        assert {p.height_m for p in objects[r.type].parts
+                if not p.name.startswith("engine")} == {r.gear_height_m}
 
 
 def test_the_calibration_opens_no_world_file(calibrated, inputs):

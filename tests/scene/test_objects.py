@@ -100,3 +100,45 @@ def test_type_factors_scale_their_parts(objects):
     assert moments(scaled["B738"]) == moments(objects["B738"])
     one = load_objects(magnetics={"type_factor": {"A320": 2.0}})
     assert moments(one["A320"]) == pytest.approx({k: 2.0 * v for k, v in base.items()})
+
+
+def test_a_types_own_geometry_moves_its_parts(objects):
+    """``type_geometry``: the type's wheels at its height, its tyre width (so its wheel
+    spacings and bogie width) times its factor with the bogie's outer edge kept where the
+    rule puts it from the gear width, its engines moved forward; the moments unchanged,
+    other types as the rules make them."""
+    shape = {"A320": {"gear_height_m": 0.8, "tyre_factor": 1.5, "engine_shift_m": 1.2}}
+    moved = load_objects(type_geometry=shape)
+    base, got = ({p.name: p for p in o.parts} for o in (objects["A320"], moved["A320"]))
+    assert all(got[n].moment == pytest.approx(p.moment) for n, p in base.items())
+    for n, p in base.items():
+        if n.startswith("engine"):
+            assert got[n].polygon.centroid.x == pytest.approx(p.polygon.centroid.x + 1.2)
+            assert got[n].height_m == p.height_m
+        else:
+            assert got[n].height_m == 0.8
+    # A320: one axle of two wheels per leg; the dual spacing is 2.2 tyre widths
+    tw = 0.18 + 0.025 * float(objects["A320"].record["main_gear_width_m"])
+    (y0, y1) = sorted(y for _, y in base["main_gear_l0"].points)
+    (z0, z1) = sorted(y for _, y in got["main_gear_l0"].points)
+    assert y1 - y0 == pytest.approx(2.2 * tw)
+    assert z1 - z0 == pytest.approx(2.2 * 1.5 * tw)
+    # the bogie's outer edge stays at half the gear width
+    assert got["main_gear_l0"].polygon.bounds[3] == pytest.approx(
+        base["main_gear_l0"].polygon.bounds[3])
+    assert [p.points for p in moved["B738"].parts] == [p.points for p in objects["B738"].parts]
+
+
+@pytest.mark.parametrize(("section", "record", "field", "reason"), [
+    ({"A320": {"gear_height_m": -0.1}}, "type_geometry.A320", "gear_height_m", "positive"),
+    ({"A320": {"tyre_factor": "big"}}, "type_geometry.A320", "tyre_factor", "not a number"),
+    ({"A320": {"wheel_size": 1.0}}, "type_geometry.A320", "wheel_size", "unknown key"),
+    ({"A320": 1.0}, "type_geometry.A320", "type_geometry", "mapping")])
+def test_a_bad_type_geometry_names_type_and_key(tmp_path, section, record, field, reason):
+    import yaml
+    geometry = yaml.safe_load((CATALOG / "geometry.yaml").read_text())
+    path = tmp_path / "geometry.yaml"
+    path.write_text(yaml.safe_dump({**geometry, "type_geometry": section}))
+    with pytest.raises(CatalogError, match=reason) as err:
+        load_objects(geometry_yaml=path)
+    assert (err.value.path, err.value.record, err.value.field) == (str(path), record, field)

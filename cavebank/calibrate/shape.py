@@ -1,0 +1,259 @@
+"""Each type's own geometry, fitted on its passes: the height of its wheels, the size of
+its tyres and where its engines sit.
+
+The forward model places every type's parts by rules (``catalog/geometry.yaml``): one
+gear height for all, a tyre width that grows with the gear width and sets the bogies'
+wheel spacings, the engines at the catalog's positions. Real types follow them only
+roughly: a wheel's axle sits at its tyre's loaded radius, tyre sizes are chosen for the
+load, nacelles hang where the wing's structure allows. The moment factors
+(:mod:`cavebank.calibrate.fit`) scale a type's field but cannot move its parts. So per
+type, with the laws held, three numbers of its shape
+(:data:`cavebank.scene.objects.TYPE_GEOMETRY_KEYS`) are searched on its passes:
+
+- ``gear_height_m``, its wheels' height (the laws' gear height times e^u),
+- ``tyre_factor`` e^v on the rule's tyre width (so on its bogies' width, wheel spacings
+  and length; the bogie keeps its outer edge at the gear width),
+- ``engine_shift_m`` w, its engines moved forward (m).
+
+Each candidate's cost is the robust cost of the fit's censored residuals (soft-L1 of
+scale :data:`cavebank.calibrate.fit.F_SCALE`) over every sensor of the pass's rows, with
+the pass's own moment factor fitted (so the shape is not asked to explain the moment).
+The search is a pattern search: a 3 x 3 grid of (u, v) around the current point, then
+w one step either way, each round at half the step before.
+
+A type's shape is kept only where it predicts passes it did not see better than the
+rules do: leave-one-out over the type's passes, each pass scored at the candidate the
+others choose (among the candidates the search visited). A type with fewer than
+``min_passes`` passes, or whose leave-one-out gain is not positive, keeps the rules. So
+the shrinkage toward the rules is the data's own: a shape that only fits its passes'
+noise does not predict the one left out.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from cavebank.calibrate.fit import (
+    F_SCALE,
+    N_LAW,
+    Selection,
+    Signals,
+    cell_signals,
+    censored,
+    pass_scales,
+    predicted,
+)
+from cavebank.calibrate.passes import Pass
+from cavebank.errors import CatalogError
+from cavebank.forward.simulate import SensorModel
+from cavebank.scene.field import Layout
+from cavebank.scene.objects import ObjectType, build_parts
+from cavebank.settings import TypeGeometrySearch
+
+SHAPE_COLUMNS = ("type", "n_passes", "gear_height_m", "tyre_factor", "engine_shift_m",
+                 "cost_rules", "cost_best", "loo_gain", "accepted", "n_candidates")
+# the search's reach: |u|, |v| <= 0.7 (a factor 2 either way), |w| <= 4 m
+LOG_LIMIT, SHIFT_LIMIT_M = 0.7, 4.0
+
+
+@dataclass(frozen=True)
+class TypeShapeFit:
+    """One type's search.
+
+    Attributes
+    ----------
+    type, n_passes
+    point : (u, v, w) the best candidate: ln gear-height factor, ln tyre factor, engine
+        shift (m)
+    cost_rules, cost_best : the passes' summed cost at the rules and at ``point``
+    loo_gain : the leave-one-out cost at the rules less that at the others' choice
+    accepted : whether the type keeps ``point`` (enough passes, ``loo_gain`` > 0)
+    n_candidates : candidates evaluated
+    """
+
+    type: str
+    n_passes: int
+    point: tuple[float, float, float]
+    cost_rules: float
+    cost_best: float
+    loo_gain: float
+    accepted: bool
+    n_candidates: int
+
+
+def shaped(obj: ObjectType, geometry: dict, section: dict) -> ObjectType | None:
+    """``obj`` rebuilt from its record under ``geometry`` with its own ``type_geometry``
+    ``section``; None where that shape is impossible (bogies wider than the gear)."""
+    g = {**geometry, "type_geometry": {obj.type: section}}
+    try:
+        parts = build_parts(obj.record, obj.kind, g, "type geometry", obj.type)
+    except CatalogError:
+        return None
+    return dataclasses.replace(obj, parts=parts)
+
+
+def section_of(point: tuple[float, float, float], gear_height_m: float) -> dict:
+    """The ``type_geometry`` entry of a point (u, v, w) of the search at the laws' gear
+    height (m)."""
+    u, v, w = point
+    return {"gear_height_m": round(float(gear_height_m * np.exp(u)), 4),
+            "tyre_factor": round(float(np.exp(v)), 4), "engine_shift_m": round(float(w), 3)}
+
+
+def pass_costs(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float) -> np.ndarray:
+    """Each pass's robust cost sum rho(r) (rho the soft-L1 loss of scale
+    :data:`F_SCALE`) at its own best moment factor (:func:`pass_scales`)."""
+    b = pass_scales(theta, s, prior, scale_nT, iterations=8)
+    load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
+    r = censored(predicted(theta, s, load_ratio, np.exp(b)), s, scale_nT)
+    rho = 2.0 * F_SCALE**2 * (np.sqrt(1.0 + (r / F_SCALE) ** 2) - 1.0)
+    return np.bincount(s.passes, weights=rho, minlength=s.load_ratio.size)
+
+
+def leave_one_out(costs: np.ndarray, rules: int) -> float:
+    """The leave-one-out gain of choosing among candidates: ``costs`` (candidates,
+    passes); each pass is scored at the candidate with the least cost on the other
+    passes, against the ``rules`` candidate's cost on it. Positive: the choice predicts
+    passes it did not see better than the rules."""
+    others = costs.sum(axis=1, keepdims=True) - costs              # (K, P)
+    chosen = np.argmin(others, axis=0)
+    p = np.arange(costs.shape[1])
+    return float(np.sum(costs[rules, p] - costs[chosen, p]))
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """What one type's search reads (sent whole to a worker process)."""
+
+    passes: list[Pass]
+    selection: Selection
+    unit: ObjectType
+    far: ObjectType
+    geometry: dict
+    model: SensorModel
+    layout: Layout
+    nT_per_unit: float
+    deadband_nT: float
+    theta: np.ndarray
+    prior: dict
+    scale_nT: float
+    search: TypeGeometrySearch
+
+
+def _search(q: _Problem) -> TypeShapeFit:
+    h = q.geometry["magnetics"]["gear_height_m"]
+    cache: dict[tuple[float, float, float], np.ndarray] = {}
+
+    def cost(point: tuple[float, float, float]) -> float:
+        key = tuple(round(float(x), 6) for x in point)
+        if key not in cache:
+            obj = None
+            if max(abs(key[0]), abs(key[1])) <= LOG_LIMIT + 1e-9 and \
+                    abs(key[2]) <= SHIFT_LIMIT_M + 1e-9:
+                obj = shaped(q.unit, q.geometry, section_of(key, h))
+            if obj is None:
+                cache[key] = np.full(len(q.passes), np.inf)
+            else:
+                s = cell_signals(q.passes, q.selection, {q.unit.type: obj}, {q.unit.type: q.far},
+                                 q.model, q.layout, q.nT_per_unit, q.deadband_nT)
+                cache[key] = pass_costs(q.theta, s, q.prior, q.scale_nT)
+        return float(cache[key].sum())
+
+    rules = (0.0, 0.0, 0.0)
+    point, du, dw = rules, q.search.log_step, q.search.engine_step_m
+    for _ in range(q.search.rounds):
+        grid = [(point[0] + i * du, point[1] + j * du, point[2])
+                for i in (-1, 0, 1) for j in (-1, 0, 1)]
+        point = min(grid, key=cost)
+        point = min([(point[0], point[1], point[2] + k * dw) for k in (-1, 0, 1)], key=cost)
+        du, dw = du / 2, dw / 2
+    keys = list(cache)
+    costs = np.array([cache[k] for k in keys])
+    finite = np.all(np.isfinite(costs), axis=1)
+    costs, keys = costs[finite], [k for k, f in zip(keys, finite, strict=True) if f]
+    gain = leave_one_out(costs, keys.index(rules))
+    best = keys[int(np.argmin(costs.sum(axis=1)))]
+    return TypeShapeFit(q.unit.type, len(q.passes), best, float(costs[keys.index(rules)].sum()),
+                        float(costs.sum(axis=1).min()), gain,
+                        len(q.passes) >= q.search.min_passes and gain > 0 and best != rules,
+                        len(cache))
+
+
+def fit_shapes(passes: list[Pass], selection: Selection, unit: dict[str, ObjectType],
+               far: dict[str, ObjectType], geometry: dict, model: SensorModel,
+               layout: Layout, theta: np.ndarray, classes: tuple[str, ...], prior: dict,
+               scale_nT: float, search: TypeGeometrySearch) -> pd.DataFrame:
+    """Search every type's shape on its passes (the types with at least
+    ``search.min_passes``), with the laws ``theta`` (over the engine ``classes``) held.
+
+    Parameters
+    ----------
+    selection : the passes' alignment; the search reads every sensor of its rows
+    unit, far : the catalog under unit magnetics at the laws' gear height, and the
+        reach objects (:func:`cavebank.calibrate.fit.cell_signals`)
+    geometry : the prior geometry with the laws' magnetics and the unit moments (the
+        rules the shapes depart from)
+
+    Returns
+    -------
+    DataFrame, one row per type with passes: ``type``, ``n_passes``, ``gear_height_m``,
+    ``tyre_factor``, ``engine_shift_m`` (the best candidate's), ``cost_rules``,
+    ``cost_best``, ``loo_gain``, ``accepted``, ``n_candidates``
+    """
+    a, deadband = model.reporting.nT_per_unit, model.reporting.deadband_nT
+    by_type: dict[str, list[int]] = {}
+    for i, p in enumerate(passes):
+        by_type.setdefault(p.type, []).append(i)
+    problems = []
+    for t, idx in sorted(by_type.items()):
+        if len(idx) < search.min_passes:
+            continue
+        sel = Selection(selection.first[idx], selection.shifts[idx],
+                        [np.arange(passes[i].recorded.shape[1]) for i in idx],
+                        [selection.rows[i] for i in idx])
+        ce = str(unit[t].record.get("engine_class", "")).strip()
+        theta_t = np.concatenate([theta[:N_LAW], [theta[N_LAW + classes.index(ce)]]])
+        problems.append(_Problem([passes[i] for i in idx], sel, unit[t], far[t], geometry,
+                                 model, layout, a, deadband, theta_t, prior, scale_nT, search))
+    bar = tqdm(total=len(problems), desc="type geometry", unit="type")
+    if search.workers > 1 and len(problems) > 1:
+        with ProcessPoolExecutor(search.workers,
+                                 mp_context=multiprocessing.get_context("fork")) as pool:
+            fits = []
+            for f in pool.map(_search, problems):
+                fits.append(f)
+                bar.update()
+    else:
+        fits = []
+        for q in problems:
+            fits.append(_search(q))
+            bar.update()
+    bar.close()
+    h = geometry["magnetics"]["gear_height_m"]
+    rows = []
+    for t, idx in sorted(by_type.items()):
+        f = next((f for f in fits if f.type == t), None)
+        point = f.point if f is not None else (0.0, 0.0, 0.0)
+        rows.append({"type": t, "n_passes": len(idx), **section_of(point, h),
+                     "cost_rules": f.cost_rules if f else np.nan,
+                     "cost_best": f.cost_best if f else np.nan,
+                     "loo_gain": f.loo_gain if f else np.nan,
+                     "accepted": bool(f.accepted) if f else False,
+                     "n_candidates": f.n_candidates if f else 0})
+    return pd.DataFrame(rows, columns=list(SHAPE_COLUMNS))
+
+
+def type_geometry(shapes: pd.DataFrame) -> dict:
+    """The ``type_geometry`` section of the accepted shapes."""
+    kept = shapes[shapes["accepted"]]
+    return {str(r.type): {"gear_height_m": float(r.gear_height_m),
+                          "tyre_factor": float(r.tyre_factor),
+                          "engine_shift_m": float(r.engine_shift_m)}
+            for r in kept.itertuples()}
