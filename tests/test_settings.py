@@ -188,3 +188,18 @@ def test_folder_stores_take_paths_and_file_urls_only():
     assert local_folder("file:///data/matches", "results store") == "/data/matches"
     with pytest.raises(ValueError, match=r"results store s3://b/m: a local folder"):
         local_folder("s3://b/m", "results store")
+
+
+def test_the_fine_space_halves_the_default_speed_and_offset_steps():
+    """``catalog/spaces/fine.yaml`` inherits the default space and only halves its speed
+    and offset steps: 244 types x 2 directions x 21 speeds x 5 angles x 8 offsets."""
+    from cavebank.forward.hypotheses import load_space
+    from cavebank.scene.objects import load_objects
+
+    objects = load_objects()
+    default = load_space(CATALOG / "spaces" / "default.yaml", objects)
+    fine = load_space(CATALOG / "spaces" / "fine.yaml", objects)
+    assert fine.size == 244 * 2 * 21 * 5 * 8 == 409_920
+    assert default.size == 244 * 2 * 11 * 5 * 4
+    assert (fine.types, fine.angles, fine.layout, fine.reporting) == (
+        default.types, default.angles, default.layout, default.reporting)
