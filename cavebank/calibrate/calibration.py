@@ -26,6 +26,7 @@ from cavebank.calibrate.fit import (
     censored,
     degrees_of,
     fit_laws,
+    load_ratios,
     pass_scales,
     predicted,
     prior_theta,
@@ -139,9 +140,8 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
         shaped = type_geometry(searched)
         s = signals(passes, selection, geometry_yaml, layout, model, a, h, deadband, shaped)
         factors = type_factors(types, pass_scales(theta, s, prior, scale_nT, parts=parts))
-        load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
-        rms["laws_types_and_shapes"] = float(np.sqrt(np.mean(censored(
-            predicted(theta, s, load_ratio, _per_pass(factors, types)), s, scale_nT) ** 2)))
+        rms["laws_types_and_shapes"] = _rms_of(
+            predicted(theta, s, load_ratios(prior, s), _per_pass(factors, types)), s, scale_nT)
     return Fit(laws, factors, rms, sorted((k, v[0]) for k, v in profile.items()),
                int(s.low.size), (lo, hi), parts, searched, shaped)
 
@@ -157,16 +157,17 @@ def _rms(passes, selection, geometry_yaml, layout, model, prior, field, s, theta
          scale_nT) -> dict[str, float]:
     """Root mean square censored log-residual of every cell: at the prior moments and
     Earth field, the laws, and with the type factors."""
-    load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
+    load_ratio = load_ratios(prior, s)
     law = predicted(theta, s, load_ratio)
     per_pass = _per_pass(factors, [p.type for p in passes])
     at_prior = signals(passes, selection, geometry_yaml, layout, model,
                        model.reporting.nT_per_unit, prior["gear_height_m"],
                        model.reporting.deadband_nT)
     prior_pred = predicted(prior_theta(prior, at_prior, field), at_prior, load_ratio)
+    return {"prior": _rms_of(prior_pred, at_prior, scale_nT), "laws": _rms_of(law, s, scale_nT),
+            "laws_and_types": _rms_of(predicted(theta, s, load_ratio, per_pass), s, scale_nT)}
 
-    def rms(pred, cells):
-        return float(np.sqrt(np.mean(censored(pred, cells, scale_nT) ** 2)))
 
-    return {"prior": rms(prior_pred, at_prior), "laws": rms(law, s),
-            "laws_and_types": rms(predicted(theta, s, load_ratio, per_pass), s)}
+def _rms_of(pred: np.ndarray, cells, scale_nT: float) -> float:
+    """Root mean square censored log-residual of ``pred`` (nT) over ``cells``."""
+    return float(np.sqrt(np.mean(censored(pred, cells, scale_nT) ** 2)))

@@ -251,6 +251,12 @@ N_LAW = 6   # theta's entries before the engine classes' ln c_e
 F_SCALE = 0.3
 
 
+def load_ratios(prior: dict, s: Signals) -> np.ndarray:
+    """Per pass, L_t / L_ref: the load one main wheel carries (``wheel_load_share`` of
+    the maximum take-off mass over the main wheels) over the prior's reference load."""
+    return prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
+
+
 def _direction(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """b and its derivatives by I and D (theta[4], theta[5], radians)."""
     i, d = theta[4], theta[5]
@@ -292,7 +298,7 @@ def fit_laws(s: Signals, prior: dict, field: tuple[float, float], scale_nT: floa
     radians) that minimise the robust cost over (at most ``max_cells`` of) the cells,
     starting from ``start`` or the prior and the Earth field ``field`` (degrees), and
     that cost; ``scale``: a fixed factor per pass on its moments (its type's)."""
-    load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
+    load_ratio = load_ratios(prior, s)
     pick = np.arange(s.low.size)
     if pick.size > max_cells:
         pick = np.sort(np.random.default_rng(seed).choice(pick.size, max_cells, replace=False))
@@ -354,7 +360,7 @@ def pass_scales(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float,
     +-3; a pass the model already explains everywhere keeps 0): one on every moment
     (``parts`` ``one``, shape (P,)), or one on its wheels and one on its engines
     (``per_part``, (P, 2)); a part whose field no cell of the pass sees keeps 0."""
-    load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
+    load_ratio = load_ratios(prior, s)
     _, wheel, engine, _ = _field(theta, s, load_ratio, _direction(theta)[0])
     comps = [wheel + engine] if parts == "one" else [wheel, engine]
     k, n_pass = len(comps), s.load_ratio.size

@@ -34,6 +34,7 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,7 @@ from cavebank.calibrate.fit import (
     Signals,
     cell_signals,
     censored,
+    load_ratios,
     pass_scales,
     predicted,
 )
@@ -111,8 +113,7 @@ def pass_costs(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float) -> n
     """Each pass's robust cost sum rho(r) (rho the soft-L1 loss of scale
     :data:`F_SCALE`) at its own best moment factor (:func:`pass_scales`)."""
     b = pass_scales(theta, s, prior, scale_nT, iterations=8)
-    load_ratio = prior["wheel_load_share"] * s.load_ratio / prior["wheel_load_ref_kg"]
-    r = censored(predicted(theta, s, load_ratio, np.exp(b)), s, scale_nT)
+    r = censored(predicted(theta, s, load_ratios(prior, s), np.exp(b)), s, scale_nT)
     rho = 2.0 * F_SCALE**2 * (np.sqrt(1.0 + (r / F_SCALE) ** 2) - 1.0)
     return np.bincount(s.passes, weights=rho, minlength=s.load_ratio.size)
 
@@ -222,26 +223,20 @@ def fit_shapes(passes: list[Pass], selection: Selection, unit: dict[str, ObjectT
         theta_t = np.concatenate([theta[:N_LAW], [theta[N_LAW + classes.index(ce)]]])
         problems.append(_Problem([passes[i] for i in idx], sel, unit[t], far[t], geometry,
                                  model, layout, a, deadband, theta_t, prior, scale_nT, search))
-    bar = tqdm(total=len(problems), desc="type geometry", unit="type")
-    if search.workers > 1 and len(problems) > 1:
-        with ProcessPoolExecutor(search.workers,
-                                 mp_context=multiprocessing.get_context("fork")) as pool:
-            fits = []
-            for f in pool.map(_search, problems):
-                fits.append(f)
-                bar.update()
-    else:
-        fits = []
-        for q in problems:
-            fits.append(_search(q))
+    fits: dict[str, TypeShapeFit] = {}
+    parallel = search.workers > 1 and len(problems) > 1
+    pool = ProcessPoolExecutor(search.workers, mp_context=multiprocessing.get_context("fork")) \
+        if parallel else nullcontext()
+    with pool as executor, tqdm(total=len(problems), desc="type geometry", unit="type") as bar:
+        for f in (executor.map if parallel else map)(_search, problems):
+            fits[f.type] = f
             bar.update()
-    bar.close()
     h = geometry["magnetics"]["gear_height_m"]
     rows = []
     for t, idx in sorted(by_type.items()):
-        f = next((f for f in fits if f.type == t), None)
-        point = f.point if f is not None else (0.0, 0.0, 0.0)
-        rows.append({"type": t, "n_passes": len(idx), **section_of(point, h),
+        f = fits.get(t)
+        rows.append({"type": t, "n_passes": len(idx),
+                     **section_of(f.point if f else (0.0, 0.0, 0.0), h),
                      "cost_rules": f.cost_rules if f else np.nan,
                      "cost_best": f.cost_best if f else np.nan,
                      "loo_gain": f.loo_gain if f else np.nan,

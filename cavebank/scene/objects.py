@@ -160,8 +160,8 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
     except ValueError as err:
         raise CatalogError(path, record, "main_gear_config", str(err)) from None
     t, mag = geometry["tyre"], geometry["magnetics"]
-    shape = {**TYPE_GEOMETRY_RULES,
-             **geometry.get("type_geometry", {}).get(str(row.get("type", "")).strip(), {})}
+    code = str(row.get("type", "")).strip()
+    shape = {**TYPE_GEOMETRY_RULES, **geometry.get("type_geometry", {}).get(code, {})}
     gear_w = v["main_gear_width_m"]
     tw = shape["tyre_factor"] * (t["width_intercept_m"] + t["width_per_gear_width"] * gear_w)
     z_gear = shape.get("gear_height_m", mag["gear_height_m"])
@@ -171,7 +171,7 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
     mtow = _number(row, "mtow_kg", path, record)
     if not mtow > 0:
         raise CatalogError(path, record, "mtow_kg", f"must be positive, got {mtow}")
-    factor = float(mag.get("type_factor", {}).get(str(row.get("type", "")).strip(), 1.0))
+    factor = float(mag.get("type_factor", {}).get(code, 1.0))
     wheel = factor * wheel_moment(mtow, n_main_wheels, mag)     # one main wheel
     nose_wheel = wheel * mag["nose_moment_per_wheel"]
 
@@ -224,8 +224,7 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
         parts.append(_part("nose_gear", v["wheelbase_m"], 0.0, nl, nw, z_gear,
                            per_axle * nose_wheel, path, record,
                            "wheelbase_m", wheel_grid(1, per_axle, ntw)))
-    engine_factor = float(mag.get("type_engine_factor", {}).get(str(row.get("type", "")).strip(),
-                                                                factor))
+    engine_factor = float(mag.get("type_engine_factor", {}).get(code, factor))
     return (*parts, *_engine_parts(row, v, n_eng, mag, engine_factor, shape["engine_shift_m"],
                                    path, record))
 
