@@ -27,8 +27,9 @@ import numpy as np
 
 from cavebank.forward.bank import activation, open_bank, read_layout
 from cavebank.inverse import eventstore
-from cavebank.match.matching import line_columns, masked
+from cavebank.match.matching import masked
 from cavebank.match.sdist import KERNELS, SimulationSet, sdist, sdist_many
+from cavebank.scene.field import line_columns
 from cavebank.settings import match_settings
 
 

@@ -1,4 +1,4 @@
-"""Pair scores per second of the normalised scores (cavebank.match.overlap) against their
+"""Pair scores per second of the normalised scores (cavebank.overlap) against their
 literal definitions, and against sdist's kernel on the same pairs.
 
     python benchmarks/bench_overlap.py [--space catalog/spaces/default.yaml] [--types 240]
@@ -8,7 +8,7 @@ held deviations (:func:`cavebank.forward.simulate.simulate_deviation`) at a typi
 crossing (5 m/s, 1 degree, 0.3 m off the line), with only the sensors of the matching
 settings' bus lines; the event is one type's simulation at another motion (4.6 m/s,
 -0.5 degree, 0.1 m), so no pair is an identity. Each score of
-:func:`cavebank.match.overlap.score_many` scores every simulation (their cells prepared
+:func:`cavebank.overlap.score_many` scores every simulation (their cells prepared
 once, timed apart, as a bank block would be); :func:`score_literal` scores the first
 ``--literal`` of them, in this process; both must agree.
 """
@@ -23,10 +23,9 @@ import numpy as np
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
 from cavebank.forward.simulate import Motion, simulate_deviation
-from cavebank.match.matching import line_columns
-from cavebank.match.overlap import SCORES, CellSet, log_deviation, score_literal, score_many
 from cavebank.match.sdist import SimulationSet, sdist_many
-from cavebank.scene.field import load_layout
+from cavebank.overlap import SCORES, CellSet, log_deviation, score_literal, score_many
+from cavebank.scene.field import line_columns, load_layout
 from cavebank.scene.objects import load_objects
 from cavebank.settings import match_settings
 

@@ -29,7 +29,7 @@ _API = {
     "read_classification": "cavebank.inverse.eventstore",
     # matching
     "sdist": "cavebank.match.sdist", "sdist_many": "cavebank.match.sdist",
-    "SimulationSet": "cavebank.match.sdist", "line_columns": "cavebank.match.matching",
+    "SimulationSet": "cavebank.match.sdist", "line_columns": "cavebank.scene.field",
     "masked": "cavebank.match.matching", "masked_bits": "cavebank.match.matching",
     "read_matches": "cavebank.match.matching", "read_scores": "cavebank.match.matching",
     # identification

@@ -1,5 +1,5 @@
 """Held deviations as one byte per cell, shared by the events store and the bank: the
-amplitude axis of the ``signal`` score (:mod:`cavebank.match.overlap`) quantised.
+amplitude axis of the ``signal`` score (:mod:`cavebank.overlap`) quantised.
 
 A cell's code is q = round(STEPS x ln(1 + |s| / SCALE_NT)), at least 1 where the cell is
 activated and 0 where it is not, at most 255. The score reads x = q / STEPS back: within

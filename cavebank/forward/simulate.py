@@ -502,7 +502,7 @@ def _vector_literal(obj: ObjectType, layout: Layout, motion: Motion, model: Sens
 def simulate_deviation(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
                        rng: np.random.Generator) -> np.ndarray:
     """The held deviation |s| (nT) of every activated cell of B(D_S), 0 elsewhere: the
-    simulated side of the ``signal`` score (:mod:`cavebank.match.overlap`). Its nonzero
+    simulated side of the ``signal`` score (:mod:`cavebank.overlap`). Its nonzero
     cells are :func:`simulate`'s ones from the same ``rng`` state.
 
     Raises

@@ -10,6 +10,7 @@ movements (two objects in one event).
 
 from __future__ import annotations
 
+import datetime as dt
 import json
 
 import fsspec
@@ -70,6 +71,27 @@ def single_aircraft(events: pd.DataFrame, log: pd.DataFrame, types: set[str] | N
         reason[(reason == "") & ~mv["object"].isin(types).to_numpy()] = \
             "type not in the hypothesis space"
     return mv, reason
+
+
+def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
+                      types: set[str] | None = None, before: dt.date | None = None,
+                      after: dt.date | None = None, ids: set[str] | None = None
+                      ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """A random sample of ``n`` events (of days before ``before`` and from ``after`` on,
+    and among ``ids``, if given: a split's) that overlap exactly one movement, of an
+    aircraft of a known (catalog) type: the events' rows and their movements' log rows."""
+    events = eventstore.read_events(events_url)
+    if ids is not None:
+        events = events[events["event_id"].isin(ids)].reset_index(drop=True)
+    if before is not None:
+        events = events[events["day"] < before].reset_index(drop=True)
+    if after is not None:
+        events = events[events["day"] >= after].reset_index(drop=True)
+    moves, reason = single_aircraft(events, archive.read_movements(archive_url), types)
+    keep = reason == ""
+    ev, mv = events[keep].reset_index(drop=True), moves[keep].reset_index(drop=True)
+    pick = np.sort(np.random.default_rng(seed).choice(len(ev), min(n, len(ev)), replace=False))
+    return ev.iloc[pick].reset_index(drop=True), mv.iloc[pick].reset_index(drop=True)
 
 
 def _overlapped(log: pd.DataFrame, events: pd.DataFrame, slack_s: float = 2.0) -> np.ndarray:

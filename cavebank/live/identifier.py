@@ -42,6 +42,7 @@ from cavebank.match import matching
 from cavebank.match.ranking import Ranker
 from cavebank.match.reduction import BankIndex, Tolerances
 from cavebank.match.sdist import SimulationSet
+from cavebank.scene.field import line_columns
 from cavebank.settings import TASKS, MatchSettings
 
 log = logging.getLogger(__name__)
@@ -116,7 +117,7 @@ class LiveIdentifier:
                              f"of other types; run cavebank combination fit again")
         self.n_sensors = header.n_sensors
         self.layout = header.layout
-        self.columns = matching.line_columns(header.layout, settings.lines)
+        self.columns = line_columns(header.layout, settings.lines)
         self.index = BankIndex(self.coords)
         self.ranker = Ranker(self.index.labels)
         self.types = self.coords["type"].to_numpy().astype(str)

@@ -52,12 +52,12 @@ from cavebank.forward import bank
 from cavebank.forward.hypotheses import RealHypothesis
 from cavebank.inverse import eventstore
 from cavebank.match import VERSION
-from cavebank.match.overlap import CellSet, score_many
 from cavebank.match.ranking import Ranker
 from cavebank.match.reduction import BankIndex, Tolerances
 from cavebank.match.sdist import SimulationSet, packed_mask, sdist_many
+from cavebank.overlap import CellSet, score_many
 from cavebank.readings import archive
-from cavebank.scene.field import Layout
+from cavebank.scene.field import line_columns
 from cavebank.settings import TASKS, MatchSettings, match_settings
 
 FORMAT = "cavebank-matches/1"
@@ -78,24 +78,6 @@ RANKED_COLUMNS = {
 
 class MatchMismatch(RefusedInput, RuntimeError):
     """A results store made with other settings, bank, events or version."""
-
-
-def line_columns(layout: Layout, lines: list[str] | None) -> np.ndarray | None:
-    """The sensors (a bool mask over the columns of B) on the bus lines the distance
-    counts; None for every sensor.
-
-    Raises
-    ------
-    ValueError
-        If a line is not in the layout.
-    """
-    if lines is None:
-        return None
-    unknown = sorted(set(lines) - set(layout.line))
-    if unknown:
-        raise ValueError(f"layout {layout.name} has no bus line {unknown[0]!r} "
-                         f"(it has {sorted(set(layout.line))})")
-    return np.isin(layout.line, lines)
 
 
 def masked(matrix: np.ndarray, columns: np.ndarray | None) -> np.ndarray:

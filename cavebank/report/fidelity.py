@@ -33,36 +33,18 @@ from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
 from cavebank.forward.simulate import Motion, SensorModel, simulate, simulate_deviation
 from cavebank.inverse import detect, eventstore
-from cavebank.inverse.evaluation import single_aircraft
+from cavebank.inverse.evaluation import labelled_aircraft
 from cavebank.levels import thermometer
-from cavebank.match.matching import line_columns, masked
-from cavebank.match.overlap import SCORES, log_deviation, score_many
+from cavebank.match.matching import masked
 from cavebank.match.ranking import rank_event
 from cavebank.match.sdist import sdist_many
+from cavebank.overlap import SCORES, log_deviation, score_many
 from cavebank.readings import archive
-from cavebank.scene.field import Layout, load_layout
+from cavebank.scene.field import Layout, cleared, line_columns, load_layout
 from cavebank.scene.objects import CATALOG, ObjectType, load_objects
 from cavebank.settings import TASKS
 from cavebank.world import generation as world
 from cavebank.world.traffic import Movement, schedule_day
-
-
-def labelled_aircraft(events_url: str, archive_url: str, n: int, seed: int = 0,
-                      types: set[str] | None = None, before: dt.date | None = None,
-                      after: dt.date | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """A random sample of ``n`` events (of days before ``before`` and from ``after`` on,
-    if given) that overlap exactly one movement, of an aircraft of a known (catalog)
-    type: the events' rows and their movements' log rows."""
-    events = eventstore.read_events(events_url)
-    if before is not None:
-        events = events[events["day"] < before].reset_index(drop=True)
-    if after is not None:
-        events = events[events["day"] >= after].reset_index(drop=True)
-    moves, reason = single_aircraft(events, archive.read_movements(archive_url), types)
-    keep = reason == ""
-    ev, mv = events[keep].reset_index(drop=True), moves[keep].reset_index(drop=True)
-    pick = np.sort(np.random.default_rng(seed).choice(len(ev), min(n, len(ev)), replace=False))
-    return ev.iloc[pick].reset_index(drop=True), mv.iloc[pick].reset_index(drop=True)
 
 
 def _ideal_sensors(n_sensors: int, depth_m: float) -> world.SensorErrors:
@@ -190,7 +172,7 @@ class Distances:
     types : the simulated types, in column order
     labels : task -> the class of each type (``types``' order)
     scores : score name -> (n_events, n_types) distances (sdist, or
-        :mod:`cavebank.match.overlap`'s scores in [0, 1])
+        :mod:`cavebank.overlap`'s scores in [0, 1])
     """
 
     events: pd.DataFrame
@@ -228,7 +210,7 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
         change or stop, redrawn from the world's traffic model) instead of constant speed
     levels_nT : sdist on both sides thermometer-coded by these deviation thresholds, nT
         (:mod:`cavebank.levels`; empty: binary, as the bank)
-    scores : ``sdist`` and any of :data:`cavebank.match.overlap.SCORES`
+    scores : ``sdist`` and any of :data:`cavebank.overlap.SCORES`
     scale_nT : the ``signal`` score's log-deviation scale (:func:`log_deviation`), nT
     on_grid : simulate at the bank's grid point nearest the true motion (its nearest
         speed, angle and offset of the space) instead: what the grid costs
@@ -298,9 +280,9 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
                 out[name][k] = sdist_many(masked(event, cols), [masked(s, cols) for s in sims],
                                           min_overlap=min_overlap)
             elif name == "signal":
-                x = [log_deviation(_cleared(d, columns), scale_nT) for d in devs]
+                x = [log_deviation(cleared(d, columns), scale_nT) for d in devs]
                 out[name][k] = score_many(name, log_deviation(
-                    _cleared(deviations[k], columns), scale_nT), x)
+                    cleared(deviations[k], columns), scale_nT), x)
             else:
                 binary = [masked(s[:, :layout.n_sensors], columns) for s in sims]
                 out[name][k] = score_many(name, masked(recorded[k], columns), binary)
@@ -318,11 +300,6 @@ def nearest_grid_motion(motion: Motion, speeds: tuple[float, ...], angles: tuple
     return dataclasses.replace(motion, speed=near(speeds, motion.speed),
                                angle=near(angles, motion.angle),
                                offset=near(offsets, motion.offset))
-
-
-def _cleared(deviation: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
-    """A deviation matrix with the sensors outside ``columns`` set to 0."""
-    return deviation if columns is None else np.where(columns[None, :], deviation, 0.0)
 
 
 def hub_radii(distances: Distances, k: int = 10) -> pd.DataFrame:

@@ -106,3 +106,27 @@ def load_layout(path: str | Path) -> Layout:
             raise CatalogError(str(p), f"line {i + 2} ({ids[i]})", "x_m",
                                f"same position as sensor {ids[j[i, 1]]}")
     return Layout(p.stem, np.asarray(ids), pos, np.asarray(lines), p.resolve())
+
+
+def line_columns(layout: Layout, lines: list[str] | None) -> np.ndarray | None:
+    """The sensors (a bool mask over the columns of B) on the bus lines the distance
+    counts; None for every sensor.
+
+    Raises
+    ------
+    ValueError
+        If a line is not in the layout.
+    """
+    if lines is None:
+        return None
+    unknown = sorted(set(lines) - set(layout.line))
+    if unknown:
+        raise ValueError(f"layout {layout.name} has no bus line {unknown[0]!r} "
+                         f"(it has {sorted(set(layout.line))})")
+    return np.isin(layout.line, lines)
+
+
+def cleared(deviation: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
+    """A matrix of held deviations (nT, or their log-deviations) with the sensors outside
+    ``columns`` (:func:`line_columns`) set to 0."""
+    return deviation if columns is None else np.where(columns[None, :], deviation, 0.0)

@@ -127,7 +127,7 @@ def test_a_second_score_reranks_sdists_nearest_by_its_definition(matched_inputs,
     carry the second score's distance (score_literal on the event's and the bank's coded
     deviations, or their B), in millionths; every other its sdist behind them."""
     from cavebank import codes
-    from cavebank.match.overlap import score_literal
+    from cavebank.overlap import score_literal
     from cavebank.settings import Rerank
 
     archive_url, events_url, bank_url = matched_inputs

@@ -10,6 +10,7 @@ from hypothesis.extra.numpy import arrays
 from cavebank.bits import pack
 from cavebank.match import matching
 from cavebank.match.sdist import SimulationSet, sdist, sdist_many
+from cavebank.scene.field import line_columns
 
 
 def brute_force(e, s):
@@ -155,7 +156,7 @@ def test_masked_bank_bits_are_the_packed_masked_matrices(rows, sensors, seed):
 
 
 def test_line_columns_name_the_missing_line(paper):
-    assert matching.line_columns(paper, None) is None
-    assert matching.line_columns(paper, ["perpendicular"]).sum() == 53
+    assert line_columns(paper, None) is None
+    assert line_columns(paper, ["perpendicular"]).sum() == 53
     with pytest.raises(ValueError, match="no bus line 'diagonal'"):
-        matching.line_columns(paper, ["diagonal"])
+        line_columns(paper, ["diagonal"])

@@ -16,13 +16,13 @@ from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
 from cavebank.forward.simulate import Motion, simulate_deviation, simulate_literal
 from cavebank.inverse import eventstore
-from cavebank.match.overlap import log_deviation, score_literal
+from cavebank.inverse.evaluation import labelled_aircraft
 from cavebank.match.sdist import sdist
+from cavebank.overlap import log_deviation, score_literal
 from cavebank.readings import archive
 from cavebank.report.fidelity import (
     Distances,
     hub_radii,
-    labelled_aircraft,
     nearest_grid_motion,
     ranks_of,
     recorded_deviation,
@@ -89,6 +89,9 @@ def test_the_sample_keeps_to_the_days_before(recorded):
     assert len(ev) > 0 and (ev["day"] == days[0]).all() and len(mv) == len(ev)
     everything, _ = labelled_aircraft(events_url, archive_url, 1000, 0)
     assert set(ev["event_id"]) < set(everything["event_id"])
+    some = set(everything["event_id"][::2])
+    within, moves = labelled_aircraft(events_url, archive_url, 1000, 0, ids=some)
+    assert set(within["event_id"]) == some and len(moves) == len(within)
 
 
 def test_a_minimum_overlap_beyond_every_matrix_is_the_full_definition(recorded):

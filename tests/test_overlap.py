@@ -1,4 +1,4 @@
-"""Normalised scores (cavebank.match.overlap) against cases worked by hand, their
+"""Normalised scores (cavebank.overlap) against cases worked by hand, their
 literal definitions, and the property the scores exist for: a nearly empty simulation
 never beats the true object's, where sdist lets it."""
 
@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cavebank.match.overlap import (
+from cavebank.match.sdist import sdist
+from cavebank.overlap import (
     SCORES,
     CellSet,
     log_deviation,
@@ -16,7 +17,6 @@ from cavebank.match.overlap import (
     score_literal,
     score_many,
 )
-from cavebank.match.sdist import sdist
 
 
 def test_binary_scores_by_hand():
