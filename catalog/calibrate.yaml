@@ -20,20 +20,30 @@ earth_field: {inclination_deg: 66.0, declination_deg: 0.0}
 # two-year default world's validation days (cavebank fidelity, 300 events, signal score):
 # per_part puts the true type in ranks 1-3 for 45.3 % against 47.3 % with one.
 type_factors: one
-# Each type's own shape (cavebank.calibrate.shape): its wheels' height, a factor on its
-# tyre width (bogie width, wheel spacings) and its engines' fore-aft shift, searched on
-# its passes with the laws held; kept only where it predicts the type's left-out passes
-# better than the rules. The first steps: e^0.2 (22 %) on height and tyre, 1 m on the
-# engines, halved each round (2 rounds reach e^0.3 and 1.5 m). Not searched by default:
-# on the two-year default world's validation days (cavebank fidelity, 300 events, signal
-# score) the shapes put the true type / cat17 / ARC in ranks 1-3 for 48.3 / 74.3 / 81.0 %
-# against 47.3 / 79.0 / 81.7 % without (height alone 47.0 / 76.3 / 81.7, tyre and
-# engines alone 46.0 / 77.3 / 80.7): the shaped types' own events gain (50.0 -> 57.0 %)
-# and the other types' lose as much (67.2 -> 60.2 %), the shaped types now nearer to them.
+# Each type's own shape: its wheels' height, a factor on its tyre width (bogie width,
+# wheel spacings) and its engines' fore-aft shift. First steps e^0.2 (22 %) on height and
+# tyre, 1 m on the engines.
+# - passes (cavebank.calibrate.shape): searched on the type's passes with the laws held,
+#   halved each round (2 rounds reach e^0.3 and 1.5 m), kept where it predicts the type's
+#   left-out passes better than the rules. Not chosen: on the two-year default world's
+#   validation days (cavebank fidelity, 300 events, signal score) it puts the true type /
+#   cat17 / ARC in ranks 1-3 for 48.3 / 74.3 / 81.0 % against 47.3 / 79.0 / 81.7 % with
+#   the rules: the shaped types' own events gain (50.0 -> 57.0 %) and the other types'
+#   lose as much (67.2 -> 60.2 %), the shaped types now nearer to them.
+# - ranking (cavebank.calibrate.choice): the candidates one first step from the rules,
+#   kept where they raise the share of a sample of training events whose true type ranks
+#   among the 3 nearest by the matching's signal score on its perpendicular line
+#   (catalog/match-motion-signal.yaml), the type's own events losing none; kept only if
+#   the choice made without each half of the sample's days also gains on that half.
+#   400 events, seed 3 (the sample an experiment chose on first). Chosen on the two-year
+#   default world's validation days (as above): 53.3 / 78.7 / 84.0 % against the rules'
+#   47.3 / 79.0 / 81.7 %; the motion-only matching's group ranks 40.2 / 80.9 / 83.2 %
+#   against 35.7 / 79.5 / 81.5 % (catalog/match-motion-signal.yaml, 4,555 events).
 type_geometry:
-  fit: false
+  method: ranking
   min_passes: 3
   rounds: 2
   log_step: 0.2
   engine_step_m: 1.0
   workers: 2
+  ranking: {events: 400, seed: 3, min_events: 2, top: 3, lines: [perpendicular], folds: 2}

@@ -166,6 +166,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
+    from cavebank.calibrate.store import shapes_line
     from cavebank.settings import calibration_settings, resolve
 
     _require(args.events, "events store", "zarr.json")
@@ -193,6 +194,7 @@ def _calibrate(args: argparse.Namespace) -> int:
           f"{rms['laws_and_types']:.3f} (with the type factors)")
     for k, v in meta["laws"].items():
         print(f"  {k}: {v}")
+    print(shapes_line(f))
     return 0
 
 
@@ -280,7 +282,7 @@ def _levels(text: str) -> tuple[float, ...]:
 
 def _scores(text: str) -> tuple[str, ...]:
     """``--scores sdist,signal``: fidelity's distances."""
-    from cavebank.match.overlap import SCORES
+    from cavebank.overlap import SCORES
 
     names = tuple(v.strip() for v in text.split(","))
     unknown = [v for v in names if v not in ("sdist", *SCORES)]

@@ -143,7 +143,7 @@ class Reduction(Schema):
 
 
 class Rerank(Schema):
-    """A second score (:mod:`cavebank.match.overlap`) over the ``candidates`` hypotheses of
+    """A second score (:mod:`cavebank.overlap`) over the ``candidates`` hypotheses of
     each bank block that sdist puts nearest an event."""
 
     score: Literal["tanimoto", "dice", "signal"]
@@ -333,19 +333,37 @@ class EarthField(Schema):
     declination_deg: Annotated[float, Field(ge=-180, le=180)]
 
 
-class TypeGeometrySearch(Schema):
-    """How :mod:`cavebank.calibrate.shape` searches each type's own geometry: on the
-    types with at least ``min_passes`` passes, ``rounds`` rounds of a pattern search
-    whose first steps are ``log_step`` on the logarithms of the gear height and the tyre
-    factor and ``engine_step_m`` (m) on the engines' shift, halved each round, in
-    ``workers`` processes (``fit: false`` keeps every type's rules)."""
+class RankingShapes(Schema):
+    """How :mod:`cavebank.calibrate.choice` chooses shapes by the ranking: on a sample of
+    ``events`` labelled training events (by ``seed``, which also groups their days into
+    ``folds`` for the held-out check), for the types with at least ``min_events`` of
+    them, by the hits of the true type among the ``top`` nearest by the signal score on
+    the bus ``lines`` (the matching's; None: every sensor)."""
 
-    fit: bool
+    events: Count
+    seed: int
+    min_events: Count
+    top: Count
+    lines: Annotated[list[str], Field(min_length=1)] | None
+    folds: Annotated[int, Field(ge=2)]
+
+
+class TypeGeometrySearch(Schema):
+    """Each type's own geometry: kept at the rules (``method: rules``), fitted to its
+    passes (``passes``, :mod:`cavebank.calibrate.shape`: on the types with at least
+    ``min_passes`` passes, ``rounds`` rounds of a pattern search whose first steps are
+    ``log_step`` on the logarithms of the gear height and the tyre factor and
+    ``engine_step_m`` (m) on the engines' shift, halved each round) or chosen by the
+    ranking (``ranking``, :mod:`cavebank.calibrate.choice`: among the candidates one
+    first step from the rules, as ``ranking`` says), in ``workers`` processes."""
+
+    method: Literal["rules", "passes", "ranking"]
     min_passes: Annotated[int, Field(ge=2)]
     rounds: Count
     log_step: Annotated[float, Field(gt=0, le=1)]
     engine_step_m: Positive
     workers: Count
+    ranking: RankingShapes
 
 
 class CalibrationSettings(Schema):

@@ -23,8 +23,8 @@ def calibrate_forward_model(events: str, archive: str, models: str, space: str, 
                             settings: str = str(CATALOG / "calibrate.yaml"),
                             geometry: str = str(CATALOG / "geometry.yaml"),
                             overwrite: bool = False) -> dict:
-    """Fit the forward model's moment laws, gear height and per-type factors on the
-    training split of ``events`` (the split saved in ``models``) and write the
+    """Fit the forward model's moment laws, gear height, per-type factors and shapes on
+    the training split of ``events`` (the split saved in ``models``) and write the
     calibration store ``out``; a store of the same inputs is kept."""
     meta = fit(events, archive, models, space, out, settings, geometry, overwrite)
     f, laws = meta["fit"], meta["laws"]
@@ -37,7 +37,7 @@ def calibrate_forward_model(events: str, archive: str, models: str, space: str, 
         f"| ln(1 + nT / scale) | {rms['prior']:.3f} | {rms['laws']:.3f} | "
         f"{rms['laws_and_types']:.3f} |", "",
         "| law | value |", "|---|---|",
-        *[f"| {k} | {v} |" for k, v in laws.items()]])
+        *[f"| {k} | {v} |" for k, v in laws.items()], "", store.shapes_line(f)])
     create_markdown_artifact(key="calibration", markdown=md,
                              description="the forward model fitted on the archive")
     get_run_logger().info("calibration %s: rms log-residual %.3f -> %.3f", out,

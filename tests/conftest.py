@@ -147,8 +147,10 @@ def small_calibration(path: Path, **over) -> Path:
            "max_cells": 100_000, "scale_nT": 40.0, "gear_height_m": {"min": 0.2, "max": 1.0},
            "earth_field": {"inclination_deg": 66.0, "declination_deg": 0.0},
            "type_factors": "one",
-           "type_geometry": {"fit": True, "min_passes": 3, "rounds": 1, "log_step": 0.2,
-                             "engine_step_m": 1.0, "workers": 1}}
+           "type_geometry": {"method": "passes", "min_passes": 3, "rounds": 1,
+                             "log_step": 0.2, "engine_step_m": 1.0, "workers": 1,
+                             "ranking": {"events": 40, "seed": 0, "min_events": 2, "top": 3,
+                                         "lines": None, "folds": 2}}}
     path.write_text(yaml.safe_dump({**doc, **over}))
     return path
 

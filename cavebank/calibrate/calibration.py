@@ -79,7 +79,8 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
                      seed: int, parts: str = "one",
                      shapes: TypeGeometrySearch | None = None) -> Fit:
     """Fit the laws (the gear height profiled within ``gear_height_bounds``, m), the
-    per-type factors and, with ``shapes``, the types' own shapes on the passes, in the
+    per-type factors and, with ``shapes`` of method ``passes``, the types' own shapes on
+    the passes (the ranking's, :mod:`.choice`, come after the fit), in the
     vector model: from the sensor model's Earth field, or ``earth_field`` (inclination,
     declination, degrees) where it has none. ``parts``: one factor per type on every
     moment (``one``), or one on its wheels and one on its engines (``per_part``).
@@ -130,7 +131,7 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
     rms = _rms(passes, selection, geometry_yaml, layout, model, prior, field, s, theta,
                factors, scale_nT)
     searched, shaped = pd.DataFrame(columns=list(SHAPE_COLUMNS)), {}
-    if shapes is not None and shapes.fit:
+    if shapes is not None and shapes.method == "passes":
         geometry = yaml.safe_load(Path(geometry_yaml).read_text())
         geometry["magnetics"] = unit_magnetics(geometry_yaml, h)
         searched = fit_shapes(passes, selection, unit_objects(geometry_yaml, h),

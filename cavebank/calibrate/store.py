@@ -12,7 +12,11 @@ previous store, or none, and a rerun fits again to the same bytes)::
       shapes.csv         per type: its shape's search (cavebank.calibrate.shape): the best
                          height, tyre factor and engine shift, the costs at the rules and
                          there, the leave-one-out gain and whether it was accepted (empty
-                         when the settings search none)
+                         unless the shapes are fitted to the passes)
+      ranking.csv        with shapes chosen by the ranking (cavebank.calibrate.choice): per
+                         type tried, its choice and the sample's hits before and after
+      ranking-sample.csv the events it chose on, with the true type's rank at the rules,
+                         under the choice, and under the choice made without their days
       rejected.csv       training events that are not passes, with their reason
 
 The fingerprint is the stage's version, its settings, and its inputs: the events store,
@@ -23,6 +27,7 @@ built from it belongs there.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -36,6 +41,7 @@ import yaml
 from cavebank import versioning
 from cavebank.calibrate import VERSION
 from cavebank.calibrate.calibration import Fit, calibrate_passes
+from cavebank.calibrate.choice import RankingChoice, choose_shapes, ranking_sample
 from cavebank.calibrate.passes import training_passes
 from cavebank.classify.dataset import LABELS_FILE
 from cavebank.errors import RefusedInput
@@ -50,6 +56,7 @@ from cavebank.settings import CATALOG, calibration_settings
 FORMAT = "cavebank-calibration/1"
 META, GEOMETRY, TYPES, REJECTED = "calibration.json", "geometry.yaml", "types.csv", "rejected.csv"
 SHAPES = "shapes.csv"
+RANKING, RANKING_SAMPLE = "ranking.csv", "ranking-sample.csv"
 
 
 class CalibrationMismatch(RefusedInput, RuntimeError):
@@ -172,6 +179,12 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
                            settings.row_step, settings.max_cells,
                            (settings.gear_height_m.min, settings.gear_height_m.max),
                            settings.seed, settings.type_factors, settings.type_geometry)
+    search, choice = settings.type_geometry, None
+    if search.method == "ranking":
+        sample = ranking_sample(events_url, archive_url, models_dir, space, layout,
+                                search.ranking.events, search.ranking.seed, search.ranking.lines)
+        choice = choose_shapes(sample, calibrated_geometry(prior, fit), space, layout, search)
+        fit = dataclasses.replace(fit, type_geometry=choice.type_geometry)
     meta = {"format": FORMAT, "fingerprint": fp, "fingerprint_scheme": versioning.SCHEME,
             "version": VERSION, "inputs": inputs, "settings": settings.model_dump(),
             "site": {"archive": str(Path(archive_url).resolve()) if "://" not in archive_url
@@ -185,9 +198,8 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
                     "motion_source": pd.Series([p.motion_source for p in passes])
                     .value_counts().to_dict(),
                     "type_factor_variance": dict(fit.factors.attrs),
-                    "type_geometry": {"searched": int((fit.shapes["n_candidates"] > 0).sum()),
-                                      "accepted": len(fit.type_geometry)}}}
-    _write(target, meta, fit, prior, rejected)
+                    "type_geometry": _shapes_meta(search.method, fit, choice)}}
+    _write(target, meta, fit, prior, rejected, choice)
     return read_calibration(target)
 
 
@@ -207,7 +219,31 @@ def calibrated_geometry(prior: dict, fit: Fit) -> dict:
     return out
 
 
-def _write(target: Path, meta: dict, fit: Fit, prior: dict, rejected: pd.DataFrame) -> None:
+def _shapes_meta(method: str, fit: Fit, choice: RankingChoice | None) -> dict:
+    """What the types' shapes came to: the types searched (fitted or tried by the ranking)
+    and those that keep a shape, and for the ranking its sample's shares of hits."""
+    if choice is None:
+        return {"method": method, "searched": int((fit.shapes["n_candidates"] > 0).sum()),
+                "accepted": len(fit.type_geometry)}
+    return {"method": method, "searched": len(choice.table), "accepted": len(fit.type_geometry),
+            "chosen": int(choice.table["chosen"].sum()), "held_out_gain": choice.accepted,
+            "sample_events": len(choice.sample), "share": choice.share}
+
+
+def shapes_line(fit_meta: dict) -> str:
+    """One line on the types' shapes of a store's ``fit`` figures."""
+    g = fit_meta["type_geometry"]
+    line = f"type geometry ({g['method']}): {g['accepted']} of {g['searched']} types keep a shape"
+    if g["method"] != "ranking":
+        return line
+    s = g["share"]
+    return (f"{line}; the sample's true type in the ranking's top: {s['rules']:.1%} at the "
+            f"rules, {s['chosen']:.1%} chosen (in-sample), {s['held_out']:.1%} on held-out "
+            f"days ({'kept' if g['held_out_gain'] else 'not kept: no held-out gain'})")
+
+
+def _write(target: Path, meta: dict, fit: Fit, prior: dict, rejected: pd.DataFrame,
+           choice: RankingChoice | None = None) -> None:
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -218,6 +254,9 @@ def _write(target: Path, meta: dict, fit: Fit, prior: dict, rejected: pd.DataFra
                                                         sort_keys=False))
     fit.factors.to_csv(tmp / TYPES, index=False)
     fit.shapes.to_csv(tmp / SHAPES, index=False)
+    if choice is not None:
+        choice.table.to_csv(tmp / RANKING, index=False)
+        choice.sample.to_csv(tmp / RANKING_SAMPLE, index=False)
     rejected.to_csv(tmp / REJECTED, index=False)
     (tmp / META).write_text(json.dumps(meta, indent=1, sort_keys=True, default=float) + "\n")
     old = target.with_name(f".{target.name}.old-{os.getpid()}")

@@ -17,7 +17,7 @@ from cavebank.forward.hypotheses import load_space
 from cavebank.forward.simulate import Motion, unit_signal
 from cavebank.scene.field import load_layout
 from cavebank.scene.objects import CATALOG, load_objects
-from cavebank.settings import TypeGeometrySearch
+from cavebank.settings import RankingShapes, TypeGeometrySearch
 
 GEOMETRY = CATALOG / "geometry.yaml"
 TRUTH = {"moment_per_wheel": 1.3, "wheel_load_exponent": 0.6, "nose_moment_per_wheel": 0.3,
@@ -26,8 +26,10 @@ TRUTH = {"moment_per_wheel": 1.3, "wheel_load_exponent": 0.6, "nose_moment_per_w
 FIELD = (58.0, 12.0)
 # the A320's own shape: a point of the search's first round (u, v, w) = (-0.2, 0.2, 1.0)
 SHAPE = section_of((-0.2, 0.2, 1.0), TRUTH["gear_height_m"])
-SEARCH = TypeGeometrySearch(fit=True, min_passes=3, rounds=2, log_step=0.2,
-                            engine_step_m=1.0, workers=1)
+SEARCH = TypeGeometrySearch(method="passes", min_passes=3, rounds=2, log_step=0.2,
+                            engine_step_m=1.0, workers=1,
+                            ranking=RankingShapes(events=10, seed=0, min_events=2, top=3,
+                                                  lines=None, folds=2))
 
 
 def test_leave_one_out_by_hand():

@@ -83,7 +83,8 @@ def test_the_store_holds_the_fit_and_its_forward_model(calibrated, inputs):
     kept = shapes[shapes["accepted"]]
     section = yaml.safe_load(cal.geometry_yaml.read_text()).get("type_geometry", {})
     assert sorted(section) == sorted(kept["type"])
-    assert fit["type_geometry"] == {"searched": int((shapes["n_candidates"] > 0).sum()),
+    assert fit["type_geometry"] == {"method": "passes",
+                                    "searched": int((shapes["n_candidates"] > 0).sum()),
                                     "accepted": len(kept)}
     for r in kept.itertuples():
         assert {p.height_m for p in objects[r.type].parts
@@ -160,3 +161,40 @@ def test_no_passes_is_a_clear_error(inputs, tmp_path):
     with pytest.raises(ValueError, match="no labelled aircraft events"):
         store.calibrate(events_url, archive_url, str(empty), SPACE, str(tmp_path / "c"),
                         settings)
+
+
+def test_shapes_chosen_by_the_ranking_come_from_training_events(inputs, calibrated):
+    """With ``method: ranking`` (in two processes) the store writes the choice and its
+    sample: training events only, each with its ranks; the sample's shares are those
+    ranks'; the geometry carries the chosen shapes only where the held-out days gained;
+    the laws and factors are those of the same fit without the ranking."""
+    tmp, archive_url, events_url, models, settings = inputs
+    doc = yaml.safe_load(settings.read_text())
+    doc["type_geometry"] = {**doc["type_geometry"], "method": "ranking", "workers": 2}
+    ranked = tmp / "ranked.yaml"
+    ranked.write_text(yaml.safe_dump(doc))
+    cal = store.calibrate(events_url, archive_url, models, SPACE, str(tmp / "ranked"), ranked)
+    files = sorted(f.name for f in cal.path.iterdir())
+    assert "ranking.csv" in files and "ranking-sample.csv" in files
+    sample = pd.read_csv(cal.path / "ranking-sample.csv")
+    labels = pd.read_parquet(Path(models) / "labels.parquet")
+    train = set(labels.loc[labels["split"] == "train", "event_id"])
+    assert len(sample) > 0 and set(sample["event_id"]) <= train
+    assert len(sample) == min(doc["type_geometry"]["ranking"]["events"], len(sample))
+    top = doc["type_geometry"]["ranking"]["top"]
+    meta = cal.meta["fit"]["type_geometry"]
+    assert meta["method"] == "ranking" and meta["sample_events"] == len(sample)
+    for key, column in (("rules", "rank_rules"), ("chosen", "rank_chosen"),
+                        ("held_out", "rank_held_out")):
+        assert meta["share"][key] == pytest.approx(np.mean(sample[column] <= top))
+    assert meta["held_out_gain"] == (meta["share"]["held_out"] > meta["share"]["rules"])
+    table = pd.read_csv(cal.path / "ranking.csv")
+    section = yaml.safe_load(cal.geometry_yaml.read_text()).get("type_geometry", {})
+    chosen = table[table["chosen"]]
+    assert sorted(section) == (sorted(chosen["type"]) if meta["held_out_gain"] else [])
+    assert meta["chosen"] == len(chosen)
+    # the shapes come after the laws, which are those of the other store's fit (whose
+    # shapes, fitted to the passes, come after the laws too)
+    passes_fit, _ = calibrated
+    assert cal.meta["laws"] == passes_fit.meta["laws"]
+    assert cal.fingerprint != passes_fit.fingerprint

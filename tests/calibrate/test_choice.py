@@ -1,0 +1,180 @@
+"""Shapes chosen by the ranking (cavebank.calibrate.choice): the greedy choice and its
+held-out check against cases worked by hand, ranks against their definition, and a known
+shape chosen, exactly, on events that a forward model in that shape recorded."""
+
+import datetime as dt
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from cavebank import codes
+from cavebank.calibrate.choice import (
+    RankingSample,
+    candidates,
+    choose_shapes,
+    cross_fitted,
+    eligible,
+    greedy_choice,
+    ranks,
+)
+from cavebank.calibrate.shape import section_of, shaped
+from cavebank.forward.bank import sensor_model
+from cavebank.forward.hypotheses import load_space
+from cavebank.forward.simulate import Motion, simulate_deviation
+from cavebank.scene.field import load_layout
+from cavebank.scene.objects import CATALOG, load_objects
+from cavebank.settings import RankingShapes, TypeGeometrySearch
+
+
+def test_the_candidates_are_one_first_step_from_the_rules():
+    points = candidates(0.2, 1.0)
+    assert len(points) == 10 and len(set(points)) == 10 and (0.0, 0.0, 0.0) not in points
+    assert {(u, v) for u, v, w in points if w == 0.0} == {
+        (u, v) for u in (-0.2, 0.0, 0.2) for v in (-0.2, 0.0, 0.2)} - {(0.0, 0.0)}
+    assert [w for u, v, w in points if w != 0.0] == [-1.0, 1.0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 6), st.integers(1, 5)),
+              elements=st.sampled_from([0.0, 0.25, 0.5, 0.75, 1.0])), st.data())
+def test_ranks_are_one_plus_the_types_strictly_nearer(d, data):
+    truth = np.array(data.draw(st.lists(st.integers(0, d.shape[1] - 1), min_size=d.shape[0],
+                                        max_size=d.shape[0])))
+    expect = [1 + sum(d[k, j] < d[k, truth[k]] for j in range(d.shape[1]))
+              for k in range(d.shape[0])]
+    assert ranks(d, truth).tolist() == expect
+
+
+def test_the_greedy_choice_by_hand():
+    """Four events, three types, top 1; events 0 and 1 are type 0's, event 2 type 1's,
+    event 3 type 2's. At the rules only event 0 is a hit (each other event has a type
+    nearer than its own)."""
+    base = np.array([[0.2, 0.6, 0.7],
+                     [0.5, 0.3, 0.8],
+                     [0.1, 0.2, 0.9],
+                     [0.4, 0.9, 0.5]])
+    truth = np.array([0, 0, 1, 2])
+    columns = {0: np.array([
+        [0.1, 0.2, 0.3, 0.6],    # every event a hit: 4, own 2
+        [0.9, 0.1, 0.5, 0.9],    # event 0 lost, 1, 2, 3 hit: 3, own 1
+        [0.9, 0.9, 0.9, 0.9],    # events 2, 3 hit: 2, own 0
+    ])}
+    assert (ranks(base, truth) <= 1).tolist() == [True, False, False, False]
+    chosen, trace = greedy_choice(base, truth, columns, [0], top=1)
+    assert chosen == {0: 0}
+    assert trace.iloc[0][["hits_before", "hits_after", "own_before", "own_after"]].tolist() \
+        == [1, 4, 1, 2]
+    # without the best candidate the next is chosen; the first of equals wins
+    chosen, _ = greedy_choice(base, truth, {0: columns[0][[1, 1, 2]]}, [0], top=1)
+    assert chosen == {0: 0}
+
+
+def test_a_candidate_that_costs_its_own_events_is_refused():
+    """Pushing type 0 away wins events 1 and 2 (type 1's) but loses event 0, its own."""
+    base = np.array([[0.1, 0.5], [0.2, 0.3], [0.2, 0.3]])
+    truth = np.array([0, 1, 1])
+    columns = {0: np.array([[0.9, 0.9, 0.9]])}
+    assert (ranks(base, truth) <= 1).sum() == 1
+    assert (ranks(np.column_stack([columns[0][0], base[:, 1]]), truth) <= 1).sum() == 2
+    chosen, trace = greedy_choice(base, truth, columns, [0], top=1)
+    assert chosen == {} and trace["candidate"].tolist() == [-1]
+
+
+def test_eligible_types_the_most_frequent_first():
+    assert eligible(np.array([2, 1, 1, 3, 3, 2, 0]), 2) == [1, 2, 3]
+    assert eligible(np.array([2, 2, 1, 1, 1]), 1) == [1, 2]
+
+
+def test_the_held_out_ranks_use_the_choice_made_without_the_fold():
+    """Type 0's one candidate helps the fold-0 events and hurts none: chosen on fold 0,
+    it ranks fold 1's events; chosen on fold 1, where it does nothing, it is not."""
+    base = np.array([[0.5, 0.3],      # fold 0, type 0: miss; the candidate's 0.1 hits
+                     [0.5, 0.3],      # fold 0, type 0: miss; hits
+                     [0.5, 0.3],      # fold 1, type 0: miss at the rules; 0.1 hits
+                     [0.2, 0.3]])     # fold 1, type 0: hit either way
+    truth = np.array([0, 0, 0, 0])
+    columns = {0: np.array([[0.1, 0.1, 0.1, 0.1]])}
+    fold = np.array([0, 0, 1, 1])
+    held = cross_fitted(base, truth, columns, fold, min_events=1, top=1)
+    # fold 1 held out: chosen on fold 0 (2 more hits) -> events 2, 3 at the candidate
+    # fold 0 held out: on fold 1 the candidate gains event 2 -> chosen too
+    assert held.tolist() == [1, 1, 1, 1]
+    columns = {0: np.array([[0.1, 0.1, 0.5, 0.5]])}
+    held = cross_fitted(base, truth, columns, fold, min_events=1, top=1)
+    # fold 1 held out: chosen on fold 0 -> event 2 stays at 0.5 > 0.3 (rank 2), event 3
+    # at 0.5 > 0.3 (rank 2); fold 0 held out: on fold 1 the candidate loses event 3 -> not
+    # chosen, events 0, 1 at the rules (rank 2)
+    assert held.tolist() == [2, 2, 2, 2]
+
+
+def _search(workers: int) -> TypeGeometrySearch:
+    return TypeGeometrySearch(method="ranking", min_passes=3, rounds=1, log_step=0.2,
+                              engine_step_m=1.0, workers=workers,
+                              ranking=RankingShapes(events=12, seed=0, min_events=2, top=1,
+                                                    lines=None, folds=2))
+
+
+@pytest.fixture(scope="module")
+def known_shape(tmp_path_factory):
+    """Events that a forward model recorded with the A320 in a known shape (lower wheels,
+    narrower tyres: a candidate) and the B738 by the rules, and the choice made on them.
+
+    The geometry gives the A20N (the A320's twin but for 1 t of take-off mass) that shape
+    too, so that at the rules the A20N, not the A320, is nearest to the A320's events:
+    only the A320 in its own shape comes nearer still."""
+    geometry = yaml.safe_load((CATALOG / "geometry.yaml").read_text())
+    h = geometry["magnetics"]["gear_height_m"]
+    section = section_of((-0.2, -0.2, 0.0), h)
+    geometry["type_geometry"] = {"A20N": section}
+    doc = yaml.safe_load((CATALOG / "spaces" / "demo.yaml").read_text())
+    doc["objects"]["types"] = ["A320", "A20N", "A319", "A321", "B738", "CRJ9"]
+    space_yaml = tmp_path_factory.mktemp("choice") / "space.yaml"
+    space_yaml.write_text(yaml.safe_dump(doc))
+    objects = load_objects()
+    space = load_space(space_yaml, objects)
+    layout, model = load_layout(space.layout), sensor_model(space)
+    truth = {"A320": shaped(objects["A320"], geometry, section), "B738": objects["B738"]}
+    types = list(space.types)
+    rng = np.random.default_rng(1)
+    rows, motions, x = [], [], []
+    for k in range(12):
+        t = "A320" if k % 2 == 0 else "B738"
+        m = Motion(1 if k % 3 else -1, float(rng.uniform(3, 9)), float(rng.normal(0, 1.5)),
+                   float(rng.normal(0, 1.0)), space.start_position)
+        dev = simulate_deviation(truth[t], layout, m, model,
+                                 np.random.default_rng([space.seed, types.index(t)]))
+        rows.append({"event_id": f"e{k}", "day": dt.date(2024, 1, 1 + k), "type": t,
+                     "motion_source": "log"})
+        motions.append(m)
+        x.append(codes.log_deviation(codes.encode(dev, dev > 0)))
+    sample = RankingSample(pd.DataFrame(rows), motions, x)
+    args = (sample, geometry, space, layout)
+    return choose_shapes(*args, _search(1)), section, args
+
+
+def test_a_known_shape_is_chosen_exactly(known_shape):
+    choice, section, _ = known_shape
+    s = choice.sample.set_index("event_id")
+    a320 = s[s["type"] == "A320"]
+    # at the rules the A20N in the A320's shape is nearer to its events
+    assert (a320["rank_rules"] > 1).all()
+    assert choice.type_geometry == {"A320": section}
+    assert choice.accepted and choice.share["held_out"] > choice.share["rules"]
+    assert (a320["rank_chosen"] == 1).all()
+    # the B738s were recorded by the rules: they keep them
+    assert not bool(choice.table.set_index("type").loc["B738", "chosen"])
+    assert choice.share["chosen"] == pytest.approx(np.mean(s["rank_chosen"] <= 1))
+    assert choice.share["rules"] == pytest.approx(np.mean(s["rank_rules"] <= 1))
+
+
+def test_the_process_pool_chooses_as_one_process_does(known_shape):
+    choice, _, args = known_shape
+    pooled = choose_shapes(*args, _search(2))
+    assert pooled.type_geometry == choice.type_geometry
+    pd.testing.assert_frame_equal(pooled.table, choice.table)
+    pd.testing.assert_frame_equal(pooled.sample, choice.sample)
