@@ -42,8 +42,8 @@ import yaml
 from tqdm import tqdm
 
 from cavebank import codes
+from cavebank.calibrate.passes import known_motion, training_ids
 from cavebank.calibrate.shape import section_of, shaped
-from cavebank.classify.dataset import read_labels
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import HypothesisSpace
 from cavebank.forward.simulate import Motion, SensorModel, simulate_deviation
@@ -195,9 +195,8 @@ def ranking_sample(events_url: str, archive_url: str, models_dir: str,
     ValueError
         If the training split has no labelled aircraft events of the space's types.
     """
-    labels = read_labels(models_dir)
-    train = set(labels.loc[labels["split"] == "train", "event_id"])
-    ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types), ids=train)
+    ev, mv = labelled_aircraft(events_url, archive_url, n, seed, set(space.types),
+                               ids=training_ids(models_dir))
     if ev.empty:
         raise ValueError(f"{events_url}: no labelled training events of the space's types "
                          "for the ranking to choose shapes on")
@@ -207,14 +206,8 @@ def ranking_sample(events_url: str, archive_url: str, models_dir: str,
         ids, devs = eventstore.read_day_deviations(events_url, day)
         x.update((i, cleared(codes.log_deviation(d), columns)) for i, d in
                  zip(ids, devs, strict=True))
-    motions, source = [], []
-    for e, m in zip(ev.itertuples(index=False), mv.itertuples(index=False), strict=True):
-        logged = all(np.isfinite(float(getattr(m, c))) for c in ("speed", "angle", "offset"))
-        motions.append(Motion(int(m.direction), float(m.speed), float(m.angle),
-                              float(m.offset), space.start_position) if logged else
-                       Motion(int(e.direction), float(e.speed), float(e.angle), 0.0,
-                              space.start_position))
-        source.append("log" if logged else "estimate")
+    known = [known_motion(mv.iloc[k], ev.iloc[k], space.start_position) for k in range(len(ev))]
+    motions, source = [m for m, _ in known], [s for _, s in known]
     table = pd.DataFrame({"event_id": ev["event_id"].astype(str).to_numpy(),
                           "day": ev["day"].to_numpy(), "type": mv["object"].astype(str).to_numpy(),
                           "motion_source": source})

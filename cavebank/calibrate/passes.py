@@ -104,10 +104,8 @@ def training_passes(events_url: str, archive_url: str, models_dir: str,
     passes : in day order
     rejected : ``event_id``, ``reason`` for every training event that is not a pass
     """
-    labels = read_labels(models_dir)
-    train = set(labels.loc[labels["split"] == "train", "event_id"])
     events = eventstore.read_events(events_url)
-    events = events[events["event_id"].isin(train)].reset_index(drop=True)
+    events = events[events["event_id"].isin(training_ids(models_dir))].reset_index(drop=True)
     log = archive.read_movements(archive_url)
     mv, reason = single_aircraft(events, log, types)
     ok = np.flatnonzero(reason == "")
@@ -140,14 +138,29 @@ def training_passes(events_url: str, archive_url: str, models_dir: str,
                                               n_sensors, dt_s)
             reported = report_cells(t0, t[lo:hi], s[lo:hi], recorded.shape, dt_s)
             m = moves.iloc[i]
-            logged = all(np.isfinite(float(m[c])) for c in ("speed", "angle", "offset"))
-            motion = Motion(int(m["direction"]), float(m["speed"]), float(m["angle"]),
-                            float(m["offset"]), start_position) if logged else \
-                Motion(int(chosen["direction"][i]), float(chosen["speed"][i]),
-                       float(chosen["angle"][i]), 0.0, start_position)
+            motion, source = known_motion(m, chosen.iloc[i], start_position)
             passes.append(Pass(str(chosen["event_id"][i]), day, str(m["object"]), motion,
-                               "log" if logged else "estimate", recorded, reported))
+                               source, recorded, reported))
     return passes, rejected
+
+
+def training_ids(models_dir: str) -> set[str]:
+    """The event ids of the training split saved with the models."""
+    labels = read_labels(models_dir)
+    return set(labels.loc[labels["split"] == "train", "event_id"])
+
+
+def known_motion(movement: pd.Series, event: pd.Series, start_position: float
+                 ) -> tuple[Motion, str]:
+    """An event's known motion and where it comes from: its movement's logged one
+    (``log``), or where the log has none the event's own estimate with offset 0
+    (``estimate``)."""
+    if all(np.isfinite(float(movement[c])) for c in ("speed", "angle", "offset")):
+        return Motion(int(movement["direction"]), float(movement["speed"]),
+                      float(movement["angle"]), float(movement["offset"]),
+                      start_position), "log"
+    return Motion(int(event["direction"]), float(event["speed"]), float(event["angle"]), 0.0,
+                  start_position), "estimate"
 
 
 def report_cells(t0_ns: int, time_ns: np.ndarray, sensor: np.ndarray, shape: tuple[int, int],
