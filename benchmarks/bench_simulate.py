@@ -5,6 +5,9 @@
 1. Simulations per second of ``cavebank.forward.simulate.simulate`` and of the literal
    reference ``simulate_literal`` (shapely distance per sensor, part and step) on the
    same random sample of default-space hypotheses, in this process; both must agree.
+   Once with the prior's scalar model, once with the vector model that a calibration
+   fits (point dipoles along an Earth field 64 degrees below the horizontal, 8 degrees
+   off the guiding line; the two-year world's calibrations find 31-66 degrees).
 2. The wall time of the whole default bank built by the Prefect flow on a LocalCluster
    (what ``make bank`` runs), with its store size.
 """
@@ -12,6 +15,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import shutil
 import tempfile
@@ -26,10 +30,11 @@ from cavebank.forward.simulate import Motion, simulate, simulate_literal
 from cavebank.scene.objects import CATALOG, load_objects
 
 
-def throughput(sample: int, seed: int) -> dict:
+def throughput(sample: int, seed: int, earth_field: tuple[float, float] | None) -> dict:
     objects = load_objects()
     space = load_space(CATALOG / "spaces" / "default.yaml", objects)
     plan = bank.plan_bank(space, objects)
+    model = dataclasses.replace(plan.model, earth_field=earth_field)
     rows = np.random.default_rng(seed).choice(len(plan.hypotheses), sample, replace=False)
     cases = []
     for i in rows:
@@ -40,7 +45,7 @@ def throughput(sample: int, seed: int) -> dict:
 
     def run(fn):
         t0 = time.perf_counter()
-        out = [fn(o, plan.layout, m, plan.model, np.random.default_rng([space.seed, i]))
+        out = [fn(o, plan.layout, m, model, np.random.default_rng([space.seed, i]))
                for i, o, m in cases]
         return out, time.perf_counter() - t0
 
@@ -77,14 +82,15 @@ def main() -> None:
     p.add_argument("--no-bank", action="store_true", help="skip the full default bank")
     a = p.parse_args()
     os.environ.setdefault("DO_NOT_TRACK", "1")
-    r = throughput(a.sample, a.seed)
-    print(f"forward model, {r['sample']} default-space hypotheses "
-          f"(mean {r['mean_rows']:.0f} rows x 121 sensors):")
-    print(f"  literal shapely baseline  {r['literal_per_s']:10.1f} simulations/s")
-    print(f"  cavebank.forward.simulate         {r['fast_per_s']:10.1f} simulations/s")
-    print(f"  ratio                     {r['ratio']:10.0f} x   (outputs equal: {r['equal']})")
-    if not r["equal"]:
-        raise SystemExit("fast and literal forward models disagree")
+    for name, field in (("scalar model", None), ("vector model", (64.0, 8.0))):
+        r = throughput(a.sample, a.seed, field)
+        print(f"forward model, {name}, {r['sample']} default-space hypotheses "
+              f"(mean {r['mean_rows']:.0f} rows x 121 sensors):")
+        print(f"  literal shapely baseline  {r['literal_per_s']:10.1f} simulations/s")
+        print(f"  cavebank.forward.simulate {r['fast_per_s']:10.1f} simulations/s")
+        print(f"  ratio                     {r['ratio']:10.0f} x   (outputs equal: {r['equal']})")
+        if not r["equal"]:
+            raise SystemExit(f"fast and literal forward models disagree ({name})")
     if not a.no_bank:
         b = default_bank()
         print(f"default bank: {b['hypotheses']:,} hypotheses in {b['wall_s']:.0f} s wall "

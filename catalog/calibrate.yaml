@@ -31,14 +31,25 @@ type_factors: one
 #   the rules: the shaped types' own events gain (50.0 -> 57.0 %) and the other types'
 #   lose as much (67.2 -> 60.2 %), the shaped types now nearer to them.
 # - ranking (cavebank.calibrate.choice): the candidates one first step from the rules,
-#   kept where they raise the share of a sample of training events whose true type ranks
-#   among the 3 nearest by the matching's signal score on its perpendicular line
+#   kept where they raise the score of a sample of training events by the ranks of their
+#   true types by the matching's signal score on its perpendicular line
 #   (catalog/match-motion-signal.yaml), the type's own events losing none; kept only if
 #   the choice made without each half of the sample's days also gains on that half.
-#   400 events, seed 3 (the sample an experiment chose on first). Chosen on the two-year
-#   default world's validation days (as above): 53.3 / 78.7 / 84.0 % against the rules'
-#   47.3 / 79.0 / 81.7 %; the motion-only matching's group ranks 40.2 / 80.9 / 83.2 %
-#   against 35.7 / 79.5 / 81.5 % (catalog/match-motion-signal.yaml, 4,555 events).
+#   400 events, seed 3 (the sample an experiment chose on first). Tried: the types with 2
+#   or more events in the sample, then the 10 aircraft types most often among the 3
+#   nearest of the events whose own type is not (the thieves: the P8 was the nearest
+#   type of 16 of 300 validation events with no event of its own in the sample).
+#   Objective graded (an event scores its hits at depths 1, 2 and 3: 3 at rank 1, 1 at
+#   rank 3). Both chosen on the training days first: a choice made on 400 events of half
+#   of them and scored on the other half's (1,600 events cached, 4 draws of the halves)
+#   adds 4.2 points to the held-out share with the plain hits, 5.7 graded, 5.2 with the
+#   hits and thieves, 7.9 graded with thieves, each in every draw; 800 events add 1 point
+#   more at twice the cost, and a cap of 8 events per type loses. Then on the two-year
+#   default world's validation days (as above), against the rules' 47.3 / 79.0 / 81.7 %:
+#   the plain hits 53.3 / 78.7 / 84.0 % (group ranks 40.2 / 80.9 / 83.2 % motion-only,
+#   4,555 events), graded without thieves 52.0 / 78.3 / 84.3 % (40.6 / 79.9 / 83.5 %),
+#   graded with thieves 52.7 / 78.0 / 84.7 % (43.1 / 80.3 / 84.3 %: type +2.8 [+1.9,
+#   +3.8], cat17 -0.6 [-1.2, 0.0], ARC +1.1 [+0.6, +1.7] over the plain hits, by day).
 type_geometry:
   method: ranking
   min_passes: 3
@@ -46,4 +57,5 @@ type_geometry:
   log_step: 0.2
   engine_step_m: 1.0
   workers: 2
-  ranking: {events: 400, seed: 3, min_events: 2, top: 3, lines: [perpendicular], folds: 2}
+  ranking: {events: 400, seed: 3, min_events: 2, top: 3, objective: graded, thieves: 10,
+            lines: [perpendicular], folds: 2}

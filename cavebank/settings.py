@@ -337,13 +337,19 @@ class RankingShapes(Schema):
     """How :mod:`cavebank.calibrate.choice` chooses shapes by the ranking: on a sample of
     ``events`` labelled training events (by ``seed``, which also groups their days into
     ``folds`` for the held-out check), for the types with at least ``min_events`` of
-    them, by the hits of the true type among the ``top`` nearest by the signal score on
-    the bus ``lines`` (the matching's; None: every sensor)."""
+    them, by the ranks of the true types by the signal score on the bus ``lines`` (the
+    matching's; None: every sensor): the ``objective`` counts an event's true type among
+    the ``top`` nearest (``hits``), or its hits at every depth 1 .. ``top`` summed
+    (``graded``; :func:`cavebank.calibrate.choice.points_of`). After those types, up to
+    ``thieves`` aircraft types are tried that are most often among the ``top`` nearest
+    of the events whose own type is not (:func:`cavebank.calibrate.choice.thieves`)."""
 
     events: Count
     seed: int
     min_events: Count
     top: Count
+    objective: Literal["hits", "graded"]
+    thieves: Annotated[int, Field(ge=0)]
     lines: Annotated[list[str], Field(min_length=1)] | None
     folds: Annotated[int, Field(ge=2)]
 

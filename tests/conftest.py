@@ -150,6 +150,7 @@ def small_calibration(path: Path, **over) -> Path:
            "type_geometry": {"method": "passes", "min_passes": 3, "rounds": 1,
                              "log_step": 0.2, "engine_step_m": 1.0, "workers": 1,
                              "ranking": {"events": 40, "seed": 0, "min_events": 2, "top": 3,
+                                         "objective": "graded", "thieves": 2,
                                          "lines": None, "folds": 2}}}
     path.write_text(yaml.safe_dump({**doc, **over}))
     return path

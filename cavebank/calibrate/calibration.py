@@ -104,7 +104,12 @@ def calibrate_passes(passes: list[Pass], geometry_yaml, layout: Layout, model: S
 
     def cost(h: float) -> float:
         s = signals(passes, selection, geometry_yaml, layout, model, a, h, deadband)
-        theta, c = fit_laws(s, prior, field, scale_nT, max_cells, seed)
+        # started from the fit at the nearest gear height tried (a continuation: the
+        # laws move little between neighbouring heights, and the least squares takes
+        # half the iterations); the first from the prior
+        near = min(profile, key=lambda k: (abs(k - h), k)) if profile else None
+        theta, c = fit_laws(s, prior, field, scale_nT, max_cells, seed,
+                            start=None if near is None else profile[near][1])
         profile[h] = (c, theta)
         bar.set_postfix(h_m=f"{h:.3f}", cost=f"{c:.1f}")
         bar.update()

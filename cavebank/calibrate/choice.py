@@ -14,17 +14,22 @@ the matching's bus lines: the distances the matching's signal re-rank computes, 
 true motion. An event's hit is its true type among the ``top`` nearest.
 
 Then, one type at a time (the types with at least ``min_events`` events in the sample,
-the most frequent first), each candidate (:func:`candidates`: the gear height and the
-tyre factor one ``log_step`` either way on a 3 x 3 grid without its centre, and the
-engines one ``engine_step_m`` fore or aft, the first steps of :mod:`.shape`'s search)
-replaces the type's distances, and the one that most raises the sample's hits is kept,
-provided the type's own events lose none (:func:`greedy_choice`). The sample's share is
-then in-sample, so the choice is also made without each of ``folds`` groups of days and
+the most frequent first, then the ``thieves``: the aircraft types most often among the
+``top`` nearest of the events whose own type is not, at the rules, which have few or no
+events of their own and so would never be tried), each candidate (:func:`candidates`:
+the gear height and the tyre factor one ``log_step`` either way on a 3 x 3 grid without
+its centre, and the engines one ``engine_step_m`` fore or aft, the first steps of
+:mod:`.shape`'s search) replaces the type's distances, and the one that most raises the
+sample's score (:func:`points_of`: its hits, or its graded hits) is kept, provided the
+type's own events lose none (:func:`greedy_choice`). The sample's share is then
+in-sample, so the choice is also made without each of ``folds`` groups of days and
 scored on the group left out (:func:`cross_fitted`); the shapes are kept only where
 those held-out events gain.
 
 A candidate's distances do not depend on the other types' shapes, so every one is
-simulated once, before the greedy pass, in ``workers`` processes.
+simulated once, before the greedy pass, in ``workers`` processes, one event at a time
+(its simulations scored together): first every type by the rules, then the candidates of
+the types tried (the thieves follow from the rules' distances).
 """
 
 from __future__ import annotations
@@ -55,7 +60,8 @@ from cavebank.scene.objects import ObjectType, load_objects
 from cavebank.settings import TypeGeometrySearch
 
 CHOICE_COLUMNS = ("type", "n_events", "gear_height_m", "tyre_factor", "engine_shift_m",
-                  "hits_before", "hits_after", "own_before", "own_after", "chosen")
+                  "score_before", "score_after", "own_before", "own_after", "chosen")
+OBJECTIVES = ("hits", "graded")
 SAMPLE_COLUMNS = ("event_id", "day", "type", "motion_source", "fold", "rank_rules",
                   "rank_chosen", "rank_held_out")
 
@@ -81,13 +87,25 @@ def ranks(distances: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return 1 + (distances < own[:, None]).sum(axis=1)
 
 
+def points_of(rank: np.ndarray, top: int, objective: str) -> np.ndarray:
+    """What each event scores for the choice: ``hits``, 1 if its true type is ranked
+    ``top`` or better; ``graded``, its hits at every depth 1 .. ``top`` summed,
+    max(0, top + 1 - rank) (a rank-1 event scores ``top``)."""
+    if objective == "hits":
+        return (rank <= top).astype(np.int64)
+    if objective == "graded":
+        return np.maximum(0, top + 1 - rank)
+    raise ValueError(f"unknown objective {objective!r}; expected one of {', '.join(OBJECTIVES)}")
+
+
 def greedy_choice(base: np.ndarray, truth: np.ndarray, columns: dict[int, np.ndarray],
-                  order: list[int], top: int) -> tuple[dict[int, int], pd.DataFrame]:
+                  order: list[int], top: int, objective: str = "hits"
+                  ) -> tuple[dict[int, int], pd.DataFrame]:
     """Choose one candidate or the rules for each type of ``order``, in that order.
 
-    A type's candidate replaces its column in turn; the one with the most hits (true
-    type ranked ``top`` or better) over every event is kept if that beats the current
-    hits and the type's own events' hits do not fall (the first of equals wins).
+    A type's candidate replaces its column in turn; the one with the highest score (the
+    events' :func:`points_of`, summed) is kept if that beats the current score and the
+    type's own events' score does not fall (the first of equals wins).
 
     Parameters
     ----------
@@ -100,29 +118,29 @@ def greedy_choice(base: np.ndarray, truth: np.ndarray, columns: dict[int, np.nda
     Returns
     -------
     chosen : type column -> candidate index, for the types that keep one
-    trace : per type tried: ``column``, ``hits_before``, ``hits_after``, ``own_before``,
-        ``own_after``, ``candidate`` (-1: the rules)
+    trace : per type tried: ``column``, ``score_before``, ``score_after`` (every event's),
+        ``own_before``, ``own_after`` (its own events'), ``candidate`` (-1: the rules)
     """
     d = base.copy()
     chosen: dict[int, int] = {}
     rows = []
     for j in order:
         own = truth == j
-        hit = ranks(d, truth) <= top
+        hit = points_of(ranks(d, truth), top, objective)
         best, best_own, pick = int(hit.sum()), int(hit[own].sum()), -1
         before = (best, best_own)
         for c, col in enumerate(columns[j]):
             trial = d.copy()
             trial[:, j] = col
-            h = ranks(trial, truth) <= top
+            h = points_of(ranks(trial, truth), top, objective)
             if h.sum() > best and h[own].sum() >= before[1]:
                 best, best_own, pick = int(h.sum()), int(h[own].sum()), c
         if pick >= 0:
             d[:, j] = columns[j][pick]
             chosen[j] = pick
-        rows.append({"column": j, "hits_before": before[0], "hits_after": best,
+        rows.append({"column": j, "score_before": before[0], "score_after": best,
                      "own_before": before[1], "own_after": best_own, "candidate": pick})
-    return chosen, pd.DataFrame(rows, columns=["column", "hits_before", "hits_after",
+    return chosen, pd.DataFrame(rows, columns=["column", "score_before", "score_after",
                                                "own_before", "own_after", "candidate"])
 
 
@@ -143,22 +161,46 @@ def substituted(base: np.ndarray, columns: dict[int, np.ndarray], chosen: dict[i
     return d
 
 
+def thieves(base: np.ndarray, truth: np.ndarray, top: int, count: int,
+            allowed: np.ndarray) -> list[int]:
+    """The types most often among the ``top`` nearest of the events whose true type is
+    not (their misses), the most often first (ties by column): at most ``count``, of the
+    ``allowed`` columns only (bool per column of ``base``)."""
+    missed = np.flatnonzero(ranks(base, truth) > top)
+    tally = np.zeros(base.shape[1], dtype=np.int64)
+    for e in missed:
+        tally[np.argsort(base[e], kind="stable")[:top]] += 1
+    found = [j for j in np.flatnonzero((tally > 0) & allowed)]
+    return [int(j) for _, j in sorted(zip(-tally[found], found, strict=True))][:count]
+
+
+def tried(base: np.ndarray, truth: np.ndarray, min_events: int, top: int, count: int,
+          allowed: np.ndarray) -> list[int]:
+    """The types the choice tries, in its order: :func:`eligible`, then the
+    :func:`thieves` that are not."""
+    order = eligible(truth, min_events)
+    return order + [j for j in thieves(base, truth, top, count, allowed) if j not in order]
+
+
 def cross_fitted(base: np.ndarray, truth: np.ndarray, columns: dict[int, np.ndarray],
-                 fold: np.ndarray, min_events: int, top: int) -> np.ndarray:
+                 fold: np.ndarray, min_events: int, top: int, objective: str = "hits",
+                 n_thieves: int = 0, allowed: np.ndarray | None = None) -> np.ndarray:
     """Each event's rank of its true type under the choice made without its fold
-    (:func:`greedy_choice` on the other folds' events, their own eligible types).
+    (:func:`greedy_choice` on the other folds' events, the types :func:`tried` on them).
 
     Parameters
     ----------
     fold : (n_events,) each event's fold (its day's group)
+    n_thieves, allowed : as :func:`tried` takes them (``allowed`` None: every column)
     """
+    allowed = np.ones(base.shape[1], bool) if allowed is None else allowed
     out = np.zeros(truth.size, dtype=np.int64)
     for f in np.unique(fold):
         train, held = fold != f, fold == f
+        order = tried(base[train], truth[train], min_events, top, n_thieves, allowed)
         chosen, _ = greedy_choice(base[train], truth[train],
                                   {j: c[:, train] for j, c in columns.items()},
-                                  [j for j in eligible(truth[train], min_events)
-                                   if j in columns], top)
+                                  [j for j in order if j in columns], top, objective)
         d = substituted(base[held], {j: c[:, held] for j, c in columns.items()}, chosen)
         out[held] = ranks(d, truth[held])
     return out
@@ -219,37 +261,56 @@ class _Work:
     """What each simulation process reads (set before the processes fork)."""
 
     sample: RankingSample
-    objects: dict[str, ObjectType]
-    types: list[str]
-    geometry: dict
+    shapes: list[ObjectType | None]
+    column: list[int]
     layout: Layout
     model: SensorModel
     columns: np.ndarray | None
     seed: int
-    points: list[tuple[float, float, float]]
 
 
 _WORK: _Work | None = None
+_BATCH = 64   # simulations scored at once: the score's set-up is paid once per batch
 
 
-def _distances(item: tuple[int, int]) -> tuple[int, int, np.ndarray]:
-    """One type (column ``j``) in one shape (candidate ``c``, -1 the rules) against every
-    sampled event: the signal score of its coded deviation at the event's motion."""
-    j, c = item
+def _event_distances(k: int) -> tuple[int, np.ndarray]:
+    """Sampled event ``k`` against every shape of :data:`_WORK` (inf where a shape
+    cannot be built): the signal score of each one's coded deviation at the event's
+    motion, scored in batches of :data:`_BATCH`."""
     w = _WORK
-    obj = w.objects[w.types[j]]
-    if c >= 0:
-        obj = shaped(obj, w.geometry, section_of(w.points[c],
-                                                 w.geometry["magnetics"]["gear_height_m"]))
-        if obj is None:
-            return j, c, np.full(len(w.sample.motions), np.inf)
-    out = np.empty(len(w.sample.motions))
-    for k, (motion, x) in enumerate(zip(w.sample.motions, w.sample.deviations, strict=True)):
-        dev = simulate_deviation(obj, w.layout, motion, w.model,
-                                 np.random.default_rng([w.seed, j]))
-        sim = cleared(codes.log_deviation(codes.encode(dev, dev > 0)), w.columns)
-        out[k] = score_many("signal", x, [sim])[0]
-    return j, c, out
+    motion, x = w.sample.motions[k], w.sample.deviations[k]
+    out = np.full(len(w.shapes), np.inf)
+    built = [i for i, obj in enumerate(w.shapes) if obj is not None]
+    for lo in range(0, len(built), _BATCH):
+        batch = built[lo:lo + _BATCH]
+        sims = []
+        for i in batch:
+            dev = simulate_deviation(w.shapes[i], w.layout, motion, w.model,
+                                     np.random.default_rng([w.seed, w.column[i]]))
+            sims.append(cleared(codes.log_deviation(codes.encode(dev, dev > 0)), w.columns))
+        out[batch] = score_many("signal", x, sims)
+    return k, out
+
+
+def _simulated(work: _Work, workers: int, desc: str) -> np.ndarray:
+    """:func:`_event_distances` of every sampled event: (n_events, n_shapes), in
+    ``workers`` processes forked with ``work``."""
+    global _WORK
+    n = len(work.sample.motions)
+    out = np.zeros((n, len(work.shapes)))
+    _WORK = work
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) \
+        if workers > 1 else nullcontext()
+    try:
+        with pool as executor, tqdm(total=n, desc=desc, unit="event") as bar:
+            run = executor.map(_event_distances, range(n)) if workers > 1 \
+                else map(_event_distances, range(n))
+            for k, row in run:
+                out[k] = row
+                bar.update()
+    finally:
+        _WORK = None
+    return out
 
 
 @dataclass(frozen=True)
@@ -280,7 +341,6 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
     with every type simulated by the calibrated ``geometry`` (a geometry document: the
     prior with the fitted magnetics) and the space's sensor model, and check the choice
     on held-out days (:func:`cross_fitted`)."""
-    global _WORK
     r = search.ranking
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "geometry.yaml"
@@ -288,48 +348,43 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
         objects, model = load_objects(geometry_yaml=path), sensor_model(space, path)
     types = list(space.types)
     truth = np.array([types.index(t) for t in sample.events["type"]])
-    order = eligible(truth, r.min_events)
     points = candidates(search.log_step, search.engine_step_m)
-    items = [(j, -1) for j in range(len(types))] + [(j, c) for j in order
-                                                    for c in range(len(points))]
-    _WORK = _Work(sample, objects, types, geometry, layout, model,
-                  line_columns(layout, r.lines), space.seed, points)
-    base = np.zeros((truth.size, len(types)))
-    columns = {j: np.zeros((len(points), truth.size)) for j in order}
-    parallel = search.workers > 1
-    pool = ProcessPoolExecutor(search.workers, mp_context=multiprocessing.get_context("fork")) \
-        if parallel else nullcontext()
-    try:
-        with pool as executor, tqdm(total=len(items), desc="ranking shapes",
-                                    unit="shape") as bar:
-            run = executor.map(_distances, items, chunksize=4) if parallel \
-                else map(_distances, items)
-            for j, c, d in run:
-                if c < 0:
-                    base[:, j] = d
-                else:
-                    columns[j][c] = d
-                bar.update()
-    finally:
-        _WORK = None
-    chosen, trace = greedy_choice(base, truth, columns, order, r.top)
+    columns_scored = line_columns(layout, r.lines)
+    base = _simulated(_Work(sample, [objects[t] for t in types], list(range(len(types))),
+                            layout, model, columns_scored, space.seed),
+                      search.workers, "ranking the rules")
     days = np.array(sorted(set(sample.events["day"])), dtype=object)
     group = dict(zip(np.random.default_rng(r.seed).permutation(days),
                      np.arange(days.size) % r.folds, strict=True))
     fold = np.array([group[d] for d in sample.events["day"]])
+    aircraft = np.array([objects[t].kind == "aircraft" for t in types])
+    order = tried(base, truth, r.min_events, r.top, r.thieves, aircraft)
+    # the folds' own thieves too, so that the held-out check tries what it would
+    every = list(order)
+    for f in range(r.folds):
+        train = fold != f
+        every += [j for j in tried(base[train], truth[train], r.min_events, r.top,
+                                   r.thieves, aircraft) if j not in every]
+    h = geometry["magnetics"]["gear_height_m"]
+    items = [(j, c) for j in every for c in range(len(points))]
+    d = _simulated(_Work(sample, [shaped(objects[types[j]], geometry, section_of(points[c], h))
+                                  for j, c in items], [j for j, _ in items], layout, model,
+                         columns_scored, space.seed), search.workers, "ranking shapes")
+    columns = {j: d[:, n * len(points):(n + 1) * len(points)].T for n, j in enumerate(every)}
+    chosen, trace = greedy_choice(base, truth, columns, order, r.top, r.objective)
     rank_rules = ranks(base, truth)
     rank_chosen = ranks(substituted(base, columns, chosen), truth)
-    rank_held = cross_fitted(base, truth, columns, fold, r.min_events, r.top)
+    rank_held = cross_fitted(base, truth, columns, fold, r.min_events, r.top, r.objective,
+                             r.thieves, aircraft)
     share = {"rules": float(np.mean(rank_rules <= r.top)),
              "chosen": float(np.mean(rank_chosen <= r.top)),
              "held_out": float(np.mean(rank_held <= r.top))}
     accepted = share["held_out"] > share["rules"]
-    h = geometry["magnetics"]["gear_height_m"]
     count = np.bincount(truth, minlength=len(types))
     table = pd.DataFrame(
         [{"type": types[t.column], "n_events": int(count[t.column]),
           **section_of(points[t.candidate] if t.candidate >= 0 else (0.0, 0.0, 0.0), h),
-          "hits_before": t.hits_before, "hits_after": t.hits_after,
+          "score_before": t.score_before, "score_after": t.score_after,
           "own_before": t.own_before, "own_after": t.own_after,
           "chosen": bool(t.candidate >= 0)} for t in trace.itertuples(index=False)],
         columns=list(CHOICE_COLUMNS))

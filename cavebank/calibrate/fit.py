@@ -173,9 +173,12 @@ def cell_signals(passes: list[Pass], selection: Selection, unit: dict[str, Objec
     load, diam, eclass = [], [], []
     for i, p in enumerate(passes):
         obj = unit[p.type]
-        k_lo, b = unit_bases(obj, layout, p.motion, model, nT_per_unit, far[p.type])
-        shift = int(selection.shifts[i]) + k_lo - int(selection.first[i])   # b's first step
         rows, sensors = selection.rows[i], selection.sensors[i]
+        # only the selected sensors' fields: a sensor's field is its own sum over the
+        # parts, and steps outside their window are zero
+        k_lo, b = unit_bases(obj, layout.subset(sensors), p.motion, model, nT_per_unit,
+                             far[p.type])
+        shift = int(selection.shifts[i]) + k_lo - int(selection.first[i])   # b's first step
         r, j = np.meshgrid(rows, sensors, indexing="ij")
         x, exact = p.recorded[r, j].ravel(), p.reported[r, j].ravel()
         low.append(np.where(exact, x, np.maximum(x - deadband_nT, 0.0)).astype(np.float32))
@@ -184,7 +187,7 @@ def cell_signals(passes: list[Pass], selection: Selection, unit: dict[str, Objec
         step = rows - shift
         inside = (step >= 0) & (step < b.shape[2])
         cells = np.zeros((len(PART_CLASSES), 3, len(rows), len(sensors), 3), np.float32)
-        cells[:, :, inside] = b[:, :, step[inside]][:, :, :, sensors]
+        cells[:, :, inside] = b[:, :, step[inside]]
         bases[..., ends[i]:ends[i + 1]] = np.moveaxis(cells, 4, 2).reshape(
             len(PART_CLASSES), 3, 3, -1)
         which.append(np.full(r.size, i, dtype=np.int64))

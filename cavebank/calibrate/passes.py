@@ -36,7 +36,7 @@ from scipy.signal import fftconvolve
 from tqdm import tqdm
 
 from cavebank.classify.dataset import read_labels
-from cavebank.forward.simulate import Motion, SensorModel, unit_field
+from cavebank.forward.simulate import Motion, SensorModel, unit_field, window
 from cavebank.inverse import detect, eventstore
 from cavebank.inverse.evaluation import single_aircraft
 from cavebank.readings import archive
@@ -189,8 +189,9 @@ def unit_bases(obj: ObjectType, layout: Layout, motion: Motion, model: SensorMod
     bases : float (3, 3, n_steps, n_sensors, 3), nT per unit moment: part class (main,
         nose, engine), field-frame axis of the moment, time step, sensor, component
     """
-    k_lo, whole = unit_field(obj, layout, motion, model, reach_from)
-    out = np.zeros((len(PART_CLASSES), *whole.shape))
+    win = window(obj, layout, motion, model, reach_from)
+    k_lo, n_steps = (0, 0) if win is None else (win[0], win[1] - win[0] + 1)
+    out = np.zeros((len(PART_CLASSES), 3, n_steps, layout.n_sensors, 3))
     for c, name in enumerate(PART_CLASSES):
         mine = [i for i, p in enumerate(obj.parts) if part_class(p.name) == name]
         if not mine:

@@ -337,7 +337,10 @@ def _signal(obj: ObjectType, layout: Layout, motion: Motion, model: SensorModel,
     if model.earth_field is not None:
         f, in_range = _field(obj, layout, motion, model, k_lo, k_hi,
                              field_direction(*model.earth_field)[None])
-        return np.sqrt(np.sum(f[0] ** 2, axis=-1)), in_range
+        v = f[0]
+        # the components written out: numpy's reduction over an axis of 3 costs 5 times
+        # more, and sums them in the same order
+        return np.sqrt(v[..., 0] ** 2 + v[..., 1] ** 2 + v[..., 2] ** 2), in_range
     n_steps, n_sensors = k_hi - k_lo + 1, layout.n_sensors
     (s_idx, p_idx, height, moment), pair, k, d = _steps(obj, layout, motion, model, k_lo, k_hi)
     contrib = model.response(d, height[p_idx[pair]], moment[p_idx[pair]])

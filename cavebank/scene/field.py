@@ -45,6 +45,12 @@ class Layout:
         """Number of sensors."""
         return len(self.sensor_id)
 
+    def subset(self, sensors: np.ndarray) -> Layout:
+        """The layout of only ``sensors`` (indices, or a bool mask over the columns), in
+        their order: what a computation that needs some sensors' fields evaluates."""
+        return Layout(self.name, self.sensor_id[sensors], self.xy[sensors], self.line[sensors],
+                      self.path)
+
 
 def load_layout(path: str | Path) -> Layout:
     """Read a layout CSV (``sensor_id,x_m,y_m,line``), validated.

@@ -20,7 +20,10 @@ from cavebank.calibrate.choice import (
     cross_fitted,
     eligible,
     greedy_choice,
+    points_of,
     ranks,
+    thieves,
+    tried,
 )
 from cavebank.calibrate.shape import section_of, shaped
 from cavebank.forward.bank import sensor_model
@@ -67,7 +70,7 @@ def test_the_greedy_choice_by_hand():
     assert (ranks(base, truth) <= 1).tolist() == [True, False, False, False]
     chosen, trace = greedy_choice(base, truth, columns, [0], top=1)
     assert chosen == {0: 0}
-    assert trace.iloc[0][["hits_before", "hits_after", "own_before", "own_after"]].tolist() \
+    assert trace.iloc[0][["score_before", "score_after", "own_before", "own_after"]].tolist() \
         == [1, 4, 1, 2]
     # without the best candidate the next is chosen; the first of equals wins
     chosen, _ = greedy_choice(base, truth, {0: columns[0][[1, 1, 2]]}, [0], top=1)
@@ -83,6 +86,51 @@ def test_a_candidate_that_costs_its_own_events_is_refused():
     assert (ranks(np.column_stack([columns[0][0], base[:, 1]]), truth) <= 1).sum() == 2
     chosen, trace = greedy_choice(base, truth, columns, [0], top=1)
     assert chosen == {} and trace["candidate"].tolist() == [-1]
+
+
+def test_the_graded_objective_by_hand():
+    """Top 3, ranks 1, 2, 3, 4 and 7 score 3, 2, 1, 0 and 0 (with top 1 it is the hits).
+    Two events of type 0 at ranks 2 and 2 (graded 4), a candidate that takes one to rank
+    1 and the other to rank 3 (graded 4 too, hits unchanged) is not kept; one that takes
+    both to rank 1 (graded 6) is."""
+    r = np.array([1, 2, 3, 4, 7])
+    assert points_of(r, 3, "graded").tolist() == [3, 2, 1, 0, 0]
+    assert points_of(r, 1, "graded").tolist() == points_of(r, 1, "hits").tolist()
+    assert points_of(r, 3, "hits").tolist() == [1, 1, 1, 0, 0]
+    with pytest.raises(ValueError, match="objective"):
+        points_of(r, 3, "mean")
+    base = np.array([[0.5, 0.4, 0.6, 0.9],     # type 0 at rank 2
+                     [0.5, 0.9, 0.4, 0.6]])    # type 0 at rank 2
+    truth = np.array([0, 0])
+    columns = {0: np.array([[0.3, 0.65],       # ranks 1 and 3
+                            [0.3, 0.3]])}      # ranks 1 and 1
+    chosen, trace = greedy_choice(base, truth, {0: columns[0][:1]}, [0], 3, "graded")
+    assert chosen == {} and trace.iloc[0][["score_before", "score_after"]].tolist() == [4, 4]
+    chosen, trace = greedy_choice(base, truth, columns, [0], 3, "graded")
+    assert chosen == {0: 1} and trace.iloc[0]["score_after"] == 6
+    # by the hits neither candidate gains: both events are hits at the rules
+    assert greedy_choice(base, truth, columns, [0], 3, "hits")[0] == {}
+
+
+def test_thieves_by_hand():
+    """Top 1. Events 0-2 are type 0's, event 3 type 1's. Type 2 is nearest for events 0
+    and 1 (misses), type 3 for event 2 (a miss) and type 0 for event 3 (a miss). So the
+    thieves are 2 (twice), then 0 and 3 (once each, by column); a type not allowed is
+    left out, and the eligible types come first in what is tried."""
+    base = np.array([[0.5, 0.9, 0.1, 0.8],
+                     [0.5, 0.9, 0.2, 0.8],
+                     [0.5, 0.9, 0.8, 0.3],
+                     [0.1, 0.5, 0.9, 0.9]])
+    truth = np.array([0, 0, 0, 1])
+    every = np.ones(4, bool)
+    assert thieves(base, truth, 1, 5, every) == [2, 0, 3]
+    assert thieves(base, truth, 1, 1, every) == [2]
+    assert thieves(base, truth, 1, 5, np.array([True, True, False, True])) == [0, 3]
+    assert tried(base, truth, 2, 1, 5, every) == [0, 2, 3]
+    # a thief with no events of its own is tried, and pushed away where that gains
+    columns = {2: np.array([[0.9, 0.9, 0.9, 0.9]])}
+    chosen, trace = greedy_choice(base, truth, columns, [2], top=1)
+    assert chosen == {2: 0} and trace.iloc[0][["score_before", "score_after"]].tolist() == [0, 2]
 
 
 def test_eligible_types_the_most_frequent_first():
@@ -116,7 +164,8 @@ def _search(workers: int) -> TypeGeometrySearch:
     return TypeGeometrySearch(method="ranking", min_passes=3, rounds=1, log_step=0.2,
                               engine_step_m=1.0, workers=workers,
                               ranking=RankingShapes(events=12, seed=0, min_events=2, top=1,
-                                                    lines=None, folds=2))
+                                                    objective="hits", thieves=0, lines=None,
+                                                    folds=2))
 
 
 @pytest.fixture(scope="module")

@@ -34,3 +34,31 @@ def test_part_classes():
         ["main", "main", "nose", "nose", "engine"]
     with pytest.raises(ValueError, match="no moment law"):
         part_class("tail")
+
+
+@pytest.mark.parametrize("t", ["A320", "B77W", "C208"])
+def test_unit_bases_of_some_sensors_are_those_columns_of_the_whole_layout(objects, paper, t):
+    """What the calibration's cells take (the selected sensors only) is the whole
+    layout's unit fields in those columns, exactly: steps outside the subset's window
+    hold nothing in those columns."""
+    import dataclasses
+
+    from cavebank.calibrate.passes import unit_bases
+    from cavebank.forward.emulation import ReportingModel
+    from cavebank.forward.simulate import Motion, SensorModel
+
+    model = SensorModel(detection_range=6.0, noise_level=0.0, earth_field=(64.0, 8.0),
+                        reporting=ReportingModel(1400.0, 40.0, 3.0, 10, 3.0, 0.3))
+    motion = Motion(1, 5.0, 1.5, 0.4, 120.0)
+    obj = objects[t]
+    far = dataclasses.replace(obj, parts=tuple(dataclasses.replace(p, moment=3 * p.moment)
+                                               for p in obj.parts))
+    k0, whole = unit_bases(obj, paper, motion, model, 1400.0, far)
+    some = np.flatnonzero(paper.line == "perpendicular")[::3]
+    k1, part = unit_bases(obj, paper.subset(some), motion, model, 1400.0, far)
+    assert part.shape[3] == some.size and part.shape[2] > 0
+    lo = k1 - k0
+    assert np.array_equal(whole[:, :, lo:lo + part.shape[2]][:, :, :, some], part)
+    outside = np.ones(whole.shape[2], bool)
+    outside[lo:lo + part.shape[2]] = False
+    assert not whole[:, :, outside][:, :, :, some].any()

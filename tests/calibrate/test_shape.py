@@ -29,6 +29,7 @@ SHAPE = section_of((-0.2, 0.2, 1.0), TRUTH["gear_height_m"])
 SEARCH = TypeGeometrySearch(method="passes", min_passes=3, rounds=2, log_step=0.2,
                             engine_step_m=1.0, workers=1,
                             ranking=RankingShapes(events=10, seed=0, min_events=2, top=3,
+                                                  objective="hits", thieves=0,
                                                   lines=None, folds=2))
 
 
