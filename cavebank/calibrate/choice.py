@@ -170,7 +170,7 @@ def thieves(base: np.ndarray, truth: np.ndarray, top: int, count: int,
     tally = np.zeros(base.shape[1], dtype=np.int64)
     for e in missed:
         tally[np.argsort(base[e], kind="stable")[:top]] += 1
-    found = [j for j in np.flatnonzero((tally > 0) & allowed)]
+    found = np.flatnonzero((tally > 0) & allowed)
     return [int(j) for _, j in sorted(zip(-tally[found], found, strict=True))][:count]
 
 
