@@ -39,7 +39,7 @@ def throughput(sample: int, seed: int, earth_field: tuple[float, float] | None) 
     cases = []
     for i in rows:
         h = plan.hypotheses.iloc[int(i)]
-        cases.append((int(i), plan.objects[(h.type, int(h.shape))],
+        cases.append((int(i), plan.objects[h.type],
                       Motion(int(h.direction), float(h.speed), float(h.angle), float(h.offset),
                              space.start_position)))
 

@@ -230,10 +230,6 @@ class SpaceSettings(Schema):
     noise_level : the threshold model's noise (a share of its threshold), or
     reporting : the detection emulation's sensor; exactly one of the two
     seed : seed of the simulation noise; chunk_size : hypotheses per bank chunk
-    shape_variants : shapes every type is simulated in beside its own, each a point
-        (u, v, w) from the laws' rules: the gear height times e^u, the tyre factor e^v,
-        the engines shifted w (m) (:func:`cavebank.scene.objects.section_of`); the
-        bank's ``shape`` axis (0 the type's own, k the k-th of these)
     """
 
     name: str
@@ -250,19 +246,6 @@ class SpaceSettings(Schema):
     reporting: SpaceReporting | None = Field(None, validate_default=True)
     seed: int = 0
     chunk_size: Count = 512
-    shape_variants: list[tuple[Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)],
-                               Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)],
-                               Annotated[float, Field(ge=-5, le=5, allow_inf_nan=False)]]] = []
-
-    @field_validator("shape_variants")
-    @classmethod
-    def _distinct_variants(cls, v: list[tuple[float, float, float]]
-                           ) -> list[tuple[float, float, float]]:
-        if (0.0, 0.0, 0.0) in v:
-            raise ValueError("(0, 0, 0) is each type's own shape, always simulated")
-        if len(set(v)) < len(v):
-            raise ValueError("a shape variant is listed twice")
-        return v
 
     @field_validator("reporting")
     @classmethod

@@ -29,11 +29,7 @@ those held-out events gain.
 A candidate's distances do not depend on the other types' shapes, so every one is
 simulated once, before the greedy pass, in ``workers`` processes, one event at a time
 (its simulations scored together): first every type by the rules, then the candidates of
-the types tried (the thieves follow from the rules' distances). Where the hypothesis
-space holds shape variants (every type also simulated in other shapes about the rules:
-:func:`cavebank.forward.hypotheses.shape_objects`), they are simulated with the rules,
-and a type's distance is its nearest shape's, its own or a variant's, as the bank's
-group ranks take it.
+the types tried (the thieves follow from the rules' distances).
 """
 
 from __future__ import annotations
@@ -52,14 +48,15 @@ from tqdm import tqdm
 
 from cavebank import codes
 from cavebank.calibrate.passes import known_motion, training_ids
+from cavebank.calibrate.shape import section_of, shaped
 from cavebank.forward.bank import sensor_model
-from cavebank.forward.hypotheses import HypothesisSpace, shape_objects
+from cavebank.forward.hypotheses import HypothesisSpace
 from cavebank.forward.simulate import Motion, SensorModel, simulate_deviation
 from cavebank.inverse import eventstore
 from cavebank.inverse.evaluation import labelled_aircraft
 from cavebank.overlap import score_many
 from cavebank.scene.field import Layout, cleared, line_columns
-from cavebank.scene.objects import ObjectType, load_objects, section_of, shaped
+from cavebank.scene.objects import ObjectType, load_objects
 from cavebank.settings import TypeGeometrySearch
 
 CHOICE_COLUMNS = ("type", "n_events", "gear_height_m", "tyre_factor", "engine_shift_m",
@@ -343,9 +340,7 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
     """Choose the types' shapes by the ranking on ``sample`` (:func:`greedy_choice`),
     with every type simulated by the calibrated ``geometry`` (a geometry document: the
     prior with the fitted magnetics) and the space's sensor model, and check the choice
-    on held-out days (:func:`cross_fitted`). Where the space has shape variants, a
-    type's distance is that of its nearest shape, its own (the rules or a candidate) or
-    a variant, as the bank's group ranks take it."""
+    on held-out days (:func:`cross_fitted`)."""
     r = search.ranking
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "geometry.yaml"
@@ -355,17 +350,9 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
     truth = np.array([types.index(t) for t in sample.events["type"]])
     points = candidates(search.log_step, search.engine_step_m)
     columns_scored = line_columns(layout, r.lines)
-    every_shape = shape_objects(space, objects, geometry)
-    first = _simulated(_Work(sample, [every_shape[(t, k)] for k in range(space.n_shapes)
-                                      for t in types],
-                             list(range(len(types))) * space.n_shapes, layout, model,
-                             columns_scored, space.seed),
-                       search.workers, "ranking the rules")
-    first = first.reshape(len(first), space.n_shapes, len(types))
-    # a type's distance is its nearest shape's: its own (rules or candidate) or a variant's
-    variant = first[:, 1:].min(axis=1) if space.n_shapes > 1 else np.full(first[:, 0].shape,
-                                                                          np.inf)
-    base = np.minimum(first[:, 0], variant)
+    base = _simulated(_Work(sample, [objects[t] for t in types], list(range(len(types))),
+                            layout, model, columns_scored, space.seed),
+                      search.workers, "ranking the rules")
     days = np.array(sorted(set(sample.events["day"])), dtype=object)
     group = dict(zip(np.random.default_rng(r.seed).permutation(days),
                      np.arange(days.size) % r.folds, strict=True))
@@ -383,8 +370,7 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
     d = _simulated(_Work(sample, [shaped(objects[types[j]], geometry, section_of(points[c], h))
                                   for j, c in items], [j for j, _ in items], layout, model,
                          columns_scored, space.seed), search.workers, "ranking shapes")
-    columns = {j: np.minimum(d[:, n * len(points):(n + 1) * len(points)].T, variant[:, j])
-               for n, j in enumerate(every)}
+    columns = {j: d[:, n * len(points):(n + 1) * len(points)].T for n, j in enumerate(every)}
     chosen, trace = greedy_choice(base, truth, columns, order, r.top, r.objective)
     rank_rules = ranks(base, truth)
     rank_chosen = ranks(substituted(base, columns, chosen), truth)

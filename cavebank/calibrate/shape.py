@@ -31,6 +31,7 @@ noise does not predict the one left out.
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import nullcontext
@@ -52,9 +53,10 @@ from cavebank.calibrate.fit import (
     predicted,
 )
 from cavebank.calibrate.passes import Pass
+from cavebank.errors import CatalogError
 from cavebank.forward.simulate import SensorModel
 from cavebank.scene.field import Layout
-from cavebank.scene.objects import ObjectType, section_of, shaped
+from cavebank.scene.objects import ObjectType, build_parts
 from cavebank.settings import TypeGeometrySearch
 
 SHAPE_COLUMNS = ("type", "n_passes", "gear_height_m", "tyre_factor", "engine_shift_m",
@@ -86,6 +88,25 @@ class TypeShapeFit:
     loo_gain: float
     accepted: bool
     n_candidates: int
+
+
+def shaped(obj: ObjectType, geometry: dict, section: dict) -> ObjectType | None:
+    """``obj`` rebuilt from its record under ``geometry`` with its own ``type_geometry``
+    ``section``; None where that shape is impossible (bogies wider than the gear)."""
+    g = {**geometry, "type_geometry": {obj.type: section}}
+    try:
+        parts = build_parts(obj.record, obj.kind, g, "type geometry", obj.type)
+    except CatalogError:
+        return None
+    return dataclasses.replace(obj, parts=parts)
+
+
+def section_of(point: tuple[float, float, float], gear_height_m: float) -> dict:
+    """The ``type_geometry`` entry of a point (u, v, w) of the search at the laws' gear
+    height (m)."""
+    u, v, w = point
+    return {"gear_height_m": round(float(gear_height_m * np.exp(u)), 4),
+            "tyre_factor": round(float(np.exp(v)), 4), "engine_shift_m": round(float(w), 3)}
 
 
 def pass_costs(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float) -> np.ndarray:

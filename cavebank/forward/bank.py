@@ -45,7 +45,7 @@ from cavebank.bits import pack, unpack
 from cavebank.errors import CatalogError, RefusedInput
 from cavebank.forward import VERSION
 from cavebank.forward.emulation import ReportingModel
-from cavebank.forward.hypotheses import HypothesisSpace, shape_objects
+from cavebank.forward.hypotheses import HypothesisSpace
 from cavebank.forward.simulate import Motion, SensorModel, _pairs, simulate, simulate_with_deviation
 from cavebank.scene.field import Layout, load_layout
 from cavebank.scene.objects import CATALOG, ObjectType
@@ -53,7 +53,7 @@ from cavebank.settings import inverse_settings
 
 FORMAT = "cavebank-bank/1"
 REBUILD = "cavebank bank build --space SPACE --out URL --overwrite"
-COORDS = ("type", "arc", "cat17", "shape", "direction", "speed", "angle", "offset", "n_rows")
+COORDS = ("type", "arc", "cat17", "direction", "speed", "angle", "offset", "n_rows")
 class BankMismatch(RefusedInput, RuntimeError):
     """An existing store was made from another catalog, space or forward version."""
 
@@ -71,8 +71,7 @@ class BankPlan:
     space : HypothesisSpace
     layout : Layout
     objects : dict of ObjectType
-        The object types of the space, keyed by (type, shape)
-        (:func:`cavebank.forward.hypotheses.shape_objects`).
+        The object types of the space.
     model : SensorModel
     hypotheses : pandas.DataFrame
         The grid (see :meth:`HypothesisSpace.grid`).
@@ -90,7 +89,7 @@ class BankPlan:
 
     space: HypothesisSpace
     layout: Layout
-    objects: dict[tuple[str, int], ObjectType]
+    objects: dict[str, ObjectType]
     model: SensorModel
     hypotheses: pd.DataFrame
     max_rows: int
@@ -175,9 +174,9 @@ def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
     """
     layout = load_layout(space.layout)
     model = sensor_model(space, geometry_yaml)
-    used = shape_objects(space, objects, yaml.safe_load(Path(geometry_yaml).read_text()))
+    used = {t: objects[t] for t in space.types}
     extent = 0.0
-    for (t, _), obj in used.items():
+    for t, obj in used.items():
         for d in space.directions:
             for a in space.angles:
                 for off in space.offsets:
@@ -232,7 +231,7 @@ def simulate_chunk(plan: BankPlan, c: int) -> tuple[np.ndarray, np.ndarray, np.n
         motion = Motion(int(row.direction), float(row.speed), float(row.angle),
                         float(row.offset), plan.space.start_position)
         rng = np.random.default_rng([plan.space.seed, i])
-        obj = plan.objects[(row.type, int(row.shape))]
+        obj = plan.objects[row.type]
         if coded:
             b, dev = simulate_with_deviation(obj, plan.layout, motion, plan.model, rng)
             deviation[j, :dev.shape[0]] = codes.encode(dev, dev > 0)
@@ -295,8 +294,6 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
     coord("arc", h["arc"].to_numpy(dtype=strings), "hypothesis",
           {"long_name": "ICAO Aerodrome Reference Code letter"})
     coord("cat17", h["cat17"].to_numpy(), "hypothesis", {"long_name": "geometric category"})
-    coord("shape", h["shape"].to_numpy(), "hypothesis",
-          {"long_name": "0: the type's own shape; k: the space's k-th shape variant"})
     coord("direction", h["direction"].to_numpy(), "hypothesis",
           {"long_name": "+1 towards +x, -1 towards -x"})
     coord("speed", h["speed"].to_numpy(), "hypothesis", {"units": "m/s"})
@@ -397,9 +394,6 @@ def open_bank(url: str, allow_partial: bool = False,
     ds = xr.open_zarr(url, consolidated=False, chunks={}, storage_options=storage_options)
     loaded = {}
     for c in (*COORDS, "hypothesis", "sensor", "sensor_x", "sensor_y", "sensor_line"):
-        if c not in root:    # the shape axis of a bank built before it: shape 0
-            loaded[c] = (("hypothesis",), np.zeros(ds.sizes["hypothesis"], np.int8), {})
-            continue
         v = integrity.read(root[c], store=url)     # small: with zarr, no Dask computation
         if v.dtype.kind in "OT":      # zarr's variable-length strings as fixed-width numpy
             v = np.array(v.tolist(), dtype=str)
@@ -417,19 +411,15 @@ def activation(ds: xr.Dataset, i: int) -> np.ndarray:
 def _coordinates(root: zarr.Group) -> pd.DataFrame:
     cols = {}
     for c in COORDS:
-        if c == "shape" and c not in root:     # a bank from before the shape axis
-            cols[c] = np.zeros(root["n_rows"].shape[0], np.int8)
-            continue
         v = root[c][:]
         cols[c] = np.array(v.tolist(), dtype=str) if v.dtype.kind in "OT" else v
     return pd.DataFrame(cols)
 
 
 def read_coordinates(url: str, storage_options: dict | None = None) -> pd.DataFrame:
-    """The bank's hypothesis coordinates (``type``, ``arc``, ``cat17``, ``shape``,
-    ``direction``, ``speed`` m/s, ``angle`` degrees, ``offset`` m, ``n_rows``), one row
-    per hypothesis in store order; reads no activation matrix. A bank built before the
-    shape axis reads as shape 0 throughout."""
+    """The bank's hypothesis coordinates (``type``, ``arc``, ``cat17``, ``direction``,
+    ``speed`` m/s, ``angle`` degrees, ``offset`` m, ``n_rows``), one row per hypothesis
+    in store order; reads no activation matrix."""
     return _coordinates(stores.open_group(url, "r", storage_options))
 
 

@@ -1,12 +1,8 @@
-"""The hypothesis space H0: object types x shape x direction x speed x angle x lateral
-offset.
+"""The hypothesis space H0: object types x direction x speed x angle x lateral offset.
 
 A space is read from ``catalog/spaces/*.yaml`` into a frozen :class:`HypothesisSpace`;
 its :meth:`~HypothesisSpace.grid` enumerates the hypotheses in a fixed order (type, then
-shape, direction, speed, angle, offset), which is the bank's ``hypothesis`` index. The
-shape axis is each type's own shape (0) and the space's shape variants (1, 2, ...): the
-same type simulated in other geometries, for what the catalog record does not fix
-(:func:`shape_objects`).
+direction, speed, angle, offset), which is the bank's ``hypothesis`` index.
 """
 
 from __future__ import annotations
@@ -20,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from cavebank.errors import CatalogError
-from cavebank.scene.objects import ObjectType, section_of, shaped
+from cavebank.scene.objects import ObjectType
 from cavebank.settings import ObjectSelection, space_settings
 
 
@@ -62,9 +58,6 @@ class HypothesisSpace:
         The detection emulation's sensor (``reporting:`` in the YAML: ``nT_per_unit``,
         ``deadband_nT``, ``noise_nT``; cavebank.forward.emulation), or None for the threshold
         model.
-    shape_variants : tuple of (u, v, w)
-        Shapes every type is simulated in beside its own, from the laws' rules (the gear
-        height times e^u, the tyre factor e^v, the engines shifted w m); empty: its own only.
     """
 
     name: str
@@ -81,17 +74,11 @@ class HypothesisSpace:
     seed: int = 0
     chunk_size: int = 512
     reporting: tuple[tuple[str, float], ...] | None = None
-    shape_variants: tuple[tuple[float, float, float], ...] = ()
-
-    @property
-    def n_shapes(self) -> int:
-        """Shapes per type: its own and the variants."""
-        return 1 + len(self.shape_variants)
 
     @property
     def size(self) -> int:
         """Number of hypotheses."""
-        return (len(self.types) * self.n_shapes * len(self.directions) * len(self.speeds)
+        return (len(self.types) * len(self.directions) * len(self.speeds)
                 * len(self.angles) * len(self.offsets))
 
     def grid(self, objects: dict[str, ObjectType]) -> pd.DataFrame:
@@ -100,45 +87,22 @@ class HypothesisSpace:
         Returns
         -------
         pandas.DataFrame
-            Columns ``type``, ``arc``, ``cat17``, ``shape`` (0: the type's own, k: the k-th
-            shape variant), ``direction``, ``speed``, ``angle``, ``offset``; index
-            0..size-1 is the hypothesis index.
+            Columns ``type``, ``arc``, ``cat17``, ``direction``, ``speed``, ``angle``,
+            ``offset``; index 0..size-1 is the hypothesis index.
         """
-        rows = itertools.product(self.types, range(self.n_shapes), self.directions,
-                                 self.speeds, self.angles, self.offsets)
-        df = pd.DataFrame(list(rows), columns=["type", "shape", "direction", "speed", "angle",
-                                               "offset"])
+        rows = itertools.product(self.types, self.directions, self.speeds, self.angles,
+                                 self.offsets)
+        df = pd.DataFrame(list(rows), columns=["type", "direction", "speed", "angle", "offset"])
         df.insert(1, "arc", [objects[t].arc for t in df["type"]])
         df.insert(2, "cat17", np.array([objects[t].cat17 for t in df["type"]], dtype=np.int8))
-        df["shape"] = df["shape"].astype(np.int8)
         df["direction"] = df["direction"].astype(np.int8)
         for c in ("speed", "angle", "offset"):
             df[c] = df[c].astype(np.float32)
         return df
 
     def canonical(self) -> str:
-        """A canonical JSON text of the space (for fingerprints; a space without shape
-        variants has the text it had before they existed)."""
-        doc = asdict(self)
-        if not self.shape_variants:
-            del doc["shape_variants"]
-        return json.dumps(doc, sort_keys=True, separators=(",", ":"))
-
-
-def shape_objects(space: HypothesisSpace, objects: dict[str, ObjectType], geometry: dict
-                  ) -> dict[tuple[str, int], ObjectType]:
-    """Each (type, shape) of the space as the forward model simulates it: shape 0 the
-    type as loaded (its calibrated shape), shape k its record rebuilt in the k-th shape
-    variant about ``geometry``'s rules (a geometry document; :func:`cavebank.scene.
-    objects.shaped`). A variant the type cannot take (bogies wider than its gear) is its
-    own shape again."""
-    h = geometry["magnetics"]["gear_height_m"]
-    out: dict[tuple[str, int], ObjectType] = {}
-    for t in space.types:
-        out[(t, 0)] = objects[t]
-        for k, point in enumerate(space.shape_variants, start=1):
-            out[(t, k)] = shaped(objects[t], geometry, section_of(point, h)) or objects[t]
-    return out
+        """A canonical JSON text of the space (for fingerprints)."""
+        return json.dumps(asdict(self), sort_keys=True, separators=(",", ":"))
 
 
 def _select_types(sel: ObjectSelection, objects: dict[str, ObjectType],
@@ -193,7 +157,6 @@ def load_space(path: str | Path, objects: dict[str, ObjectType]) -> HypothesisSp
         start_position=s.start_position_m, detection_range=s.detection_range_m,
         noise_level=s.noise_level or 0.0, dt=s.dt_s, seed=s.seed, chunk_size=s.chunk_size,
         reporting=None if s.reporting is None else tuple(s.reporting.model_dump().items()),
-        shape_variants=tuple(tuple(float(x) for x in p) for p in s.shape_variants),
     )
 
 

@@ -8,9 +8,7 @@ angle, offset) with the sensor model of a hypothesis space and the geometry of a
 matching would rank it (dissimilarity groups, :func:`cavebank.match.ranking.rank_event`). The
 share of true classes in group ranks 1-3 then measures the forward model alone, free of
 motion estimation, the bank's grid and H_red: the figure to compare forward-model
-calibrations by (each costs seconds, a bank rebuild and rematch minutes). Where the space
-has shape variants, each type is simulated in each of its shapes and its nearest counts,
-as in the bank.
+calibrations by (each costs seconds, a bank rebuild and rematch minutes).
 
 With a world configuration (``world=``), the types are instead simulated by the world's
 own physics (:func:`world_simulation`: its point dipoles at their mean moments, without
@@ -28,12 +26,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import yaml
 from tqdm import tqdm
 
 from cavebank.forward import emulation
 from cavebank.forward.bank import sensor_model
-from cavebank.forward.hypotheses import load_space, shape_objects
+from cavebank.forward.hypotheses import load_space
 from cavebank.forward.simulate import Motion, SensorModel, simulate, simulate_deviation
 from cavebank.inverse import detect, eventstore
 from cavebank.inverse.evaluation import labelled_aircraft
@@ -234,9 +231,6 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
         raise ValueError("on_grid simulates the bank's grid: not with the world's physics")
     objects = load_objects(geometry_yaml=Path(geometry_yaml))
     space = load_space(space_path, objects)
-    # each type in each of the space's shapes (the forward model's only), nearest kept
-    n_shapes = space.n_shapes if world_path is None else 1
-    every_shape = shape_objects(space, objects, yaml.safe_load(Path(geometry_yaml).read_text()))
     layout, model = load_layout(space.layout), sensor_model(space, Path(geometry_yaml))
     needs_deviation = bool(levels_nT) or "signal" in scores
     if needs_deviation and model.reporting is None:
@@ -256,7 +250,6 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
               "cat17": np.array([str(objects[t].record.get("cat17", "")) for t in types]),
               "arc": np.array([str(objects[t].record.get("arc", "")) for t in types])}
     out = {k: np.zeros((len(ev), types.size)) for k in scores}
-    shapes = [(i, every_shape[(t, s)]) for s in range(n_shapes) for i, t in enumerate(types)]
     n_ones = np.zeros(len(ev), dtype=np.int64)
     rows = tqdm(mv.itertuples(index=False), total=len(mv), desc="events", unit="event")
     for k, m in enumerate(rows):
@@ -267,33 +260,32 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
         movement = world_movement(w, str(m.movement_id), objects, days) \
             if true_kinematics else None
         if needs_deviation:
-            devs = [simulate_deviation(obj, layout, motion, model,
+            devs = [simulate_deviation(objects[t], layout, motion, model,
                                        np.random.default_rng([space.seed, i])) if w is None
-                    else world_simulation(w, obj, layout, motion, model, movement,
+                    else world_simulation(w, objects[t], layout, motion, model, movement,
                                           deviation=True)
-                    for i, obj in shapes]
+                    for i, t in enumerate(types)]
             sims = [thermometer(d > 0, d, levels_nT) for d in devs]
             event = thermometer(recorded[k], deviations[k], levels_nT)
         else:
-            sims = [simulate(obj, layout, motion, model,
+            sims = [simulate(objects[t], layout, motion, model,
                              np.random.default_rng([space.seed, i])) if w is None
-                    else world_simulation(w, obj, layout, motion, model, movement)
-                    for i, obj in shapes]
+                    else world_simulation(w, objects[t], layout, motion, model, movement)
+                    for i, t in enumerate(types)]
             event = recorded[k]
         n_ones[k] = int(event.sum())
         for name in scores:
             if name == "sdist":
                 cols = None if columns is None else np.tile(columns, n_planes)
-                d = sdist_many(masked(event, cols), [masked(s, cols) for s in sims],
-                               min_overlap=min_overlap)
+                out[name][k] = sdist_many(masked(event, cols), [masked(s, cols) for s in sims],
+                                          min_overlap=min_overlap)
             elif name == "signal":
                 x = [log_deviation(cleared(d, columns), scale_nT) for d in devs]
-                d = score_many(name, log_deviation(cleared(deviations[k], columns), scale_nT),
-                               x)
+                out[name][k] = score_many(name, log_deviation(
+                    cleared(deviations[k], columns), scale_nT), x)
             else:
                 binary = [masked(s[:, :layout.n_sensors], columns) for s in sims]
-                d = score_many(name, masked(recorded[k], columns), binary)
-            out[name][k] = np.asarray(d).reshape(n_shapes, types.size).min(axis=0)
+                out[name][k] = score_many(name, masked(recorded[k], columns), binary)
     table = pd.DataFrame({"event_id": ev["event_id"].to_numpy(), "day": ev["day"].to_numpy(),
                           "type": mv["object"].to_numpy(), "n_ones": n_ones})
     return Distances(table, types, labels, out)

@@ -10,12 +10,10 @@ moment. Geometry comes from ``catalog/aircraft.csv`` (FAA ACD, see cavebank.scen
 from __future__ import annotations
 
 import csv
-import dataclasses
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 from pathlib import Path
 
-import numpy as np
 import yaml
 from shapely import Polygon, box
 
@@ -369,23 +367,3 @@ def load_objects(aircraft_csv: Path = CATALOG / "aircraft.csv",
                 out[code] = ObjectType(code, kind, VEHICLE_ARC, VEHICLE_CAT17, 0, parts,
                                        dict(row))
     return out
-
-
-def shaped(obj: ObjectType, geometry: dict, section: dict) -> ObjectType | None:
-    """``obj`` rebuilt from its record under ``geometry`` (a geometry document) with its
-    own ``type_geometry`` ``section`` (:data:`TYPE_GEOMETRY_KEYS`); None where that shape
-    is impossible (bogies wider than the gear)."""
-    g = {**geometry, "type_geometry": {obj.type: section}}
-    try:
-        parts = build_parts(obj.record, obj.kind, g, "type geometry", obj.type)
-    except CatalogError:
-        return None
-    return dataclasses.replace(obj, parts=parts)
-
-
-def section_of(point: tuple[float, float, float], gear_height_m: float) -> dict:
-    """The ``type_geometry`` entry of a shape point (u, v, w): the gear height
-    ``gear_height_m`` e^u (m), the tyre factor e^v and the engines shifted w (m)."""
-    u, v, w = point
-    return {"gear_height_m": round(float(gear_height_m * np.exp(u)), 4),
-            "tyre_factor": round(float(np.exp(v)), 4), "engine_shift_m": round(float(w), 3)}

@@ -2,10 +2,7 @@
 held-out check against cases worked by hand, ranks against their definition, and a known
 shape chosen, exactly, on events that a forward model in that shape recorded."""
 
-import dataclasses
 import datetime as dt
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -28,12 +25,12 @@ from cavebank.calibrate.choice import (
     thieves,
     tried,
 )
+from cavebank.calibrate.shape import section_of, shaped
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
 from cavebank.forward.simulate import Motion, simulate_deviation
-from cavebank.overlap import score_literal
 from cavebank.scene.field import load_layout
-from cavebank.scene.objects import CATALOG, load_objects, section_of, shaped
+from cavebank.scene.objects import CATALOG, load_objects
 from cavebank.settings import RankingShapes, TypeGeometrySearch
 
 
@@ -230,35 +227,3 @@ def test_the_process_pool_chooses_as_one_process_does(known_shape):
     assert pooled.type_geometry == choice.type_geometry
     pd.testing.assert_frame_equal(pooled.table, choice.table)
     pd.testing.assert_frame_equal(pooled.sample, choice.sample)
-
-
-def test_with_shape_variants_a_type_ranks_by_its_nearest_shape(known_shape):
-    """A space whose shape variant is the A320's recorded shape: each event's rank at the
-    rules is the rank of the literal signal scores, each type's the least of its own
-    simulation's and its variant's, and so every A320 event now ranks its type first
-    without a shape being chosen for it."""
-    _, section, (sample, geometry, space, layout) = known_shape
-    shaped_space = dataclasses.replace(space, shape_variants=((-0.2, -0.2, 0.0),))
-    choice = choose_shapes(sample, geometry, shaped_space, layout, _search(1))
-    with tempfile.TemporaryDirectory() as tmp:
-        g = Path(tmp) / "g.yaml"
-        g.write_text(yaml.safe_dump(geometry))
-        objects, model = load_objects(geometry_yaml=g), sensor_model(space, g)
-    types = list(space.types)
-    variant = {t: shaped(objects[t], geometry, section) for t in types}
-    expect = []
-    for k, motion in enumerate(sample.motions):
-        d = []
-        for j, t in enumerate(types):
-            best = np.inf
-            for obj in (objects[t], variant[t]):
-                dev = simulate_deviation(obj, layout, motion, model,
-                                         np.random.default_rng([space.seed, j]))
-                best = min(best, score_literal("signal", sample.deviations[k],
-                                               codes.log_deviation(codes.encode(dev, dev > 0))))
-            d.append(best)
-        own = d[types.index(sample.events["type"].iloc[k])]
-        expect.append(1 + sum(x < own - 1e-9 for x in d))
-    assert choice.sample["rank_rules"].tolist() == expect
-    a320 = choice.sample[choice.sample["type"] == "A320"]
-    assert (a320["rank_rules"] == 1).all() and "A320" not in choice.type_geometry

@@ -11,12 +11,12 @@ import yaml
 
 from cavebank.calibrate.fit import N_LAW, Selection, reach_objects, unit_magnetics, unit_objects
 from cavebank.calibrate.passes import Pass
-from cavebank.calibrate.shape import fit_shapes, leave_one_out, type_geometry
+from cavebank.calibrate.shape import fit_shapes, leave_one_out, section_of, type_geometry
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
 from cavebank.forward.simulate import Motion, unit_signal
 from cavebank.scene.field import load_layout
-from cavebank.scene.objects import CATALOG, load_objects, section_of
+from cavebank.scene.objects import CATALOG, load_objects
 from cavebank.settings import RankingShapes, TypeGeometrySearch
 
 GEOMETRY = CATALOG / "geometry.yaml"

@@ -60,7 +60,7 @@ def test_every_matrix_round_trips_exactly(small_bank, small_plan):
     ds = bank.open_bank(small_bank)
     assert ds.sizes["hypothesis"] == len(small_plan.hypotheses) == 64
     for i, h in enumerate(small_plan.hypotheses.itertuples(index=False)):
-        expected = simulate(small_plan.objects[(h.type, int(h.shape))], small_plan.layout,
+        expected = simulate(small_plan.objects[h.type], small_plan.layout,
                             Motion(h.direction, float(h.speed), float(h.angle), float(h.offset),
                                    small_plan.space.start_position),
                             small_plan.model,
@@ -247,7 +247,7 @@ def test_the_bank_holds_each_cells_coded_deviation(reporting_bank):
     for i, h in enumerate(plan.hypotheses.itertuples(index=False)):
         m = Motion(h.direction, float(h.speed), float(h.angle), float(h.offset),
                    plan.space.start_position)
-        dev = simulate_deviation(plan.objects[(h.type, int(h.shape))], plan.layout, m, plan.model,
+        dev = simulate_deviation(plan.objects[h.type], plan.layout, m, plan.model,
                                  np.random.default_rng([plan.space.seed, i]))
         n = int(ds.n_rows[i])
         assert n == dev.shape[0]
@@ -259,45 +259,3 @@ def test_the_bank_holds_each_cells_coded_deviation(reporting_bank):
 def test_a_bank_without_nT_holds_no_deviations(small_bank):
     with pytest.raises(bank.BankMismatch, match="no deviations"):
         bank.read_deviation_rows(small_bank, np.array([0]))
-
-
-def test_a_bank_with_shape_variants_simulates_each_type_in_each_shape(objects, tmp_path):
-    """Every hypothesis of a space with a shape variant is its (type, shape)'s literal
-    simulation: shape 1 the type's record rebuilt in the variant
-    (:func:`cavebank.scene.objects.shaped`), not its own shape; the store carries the
-    shape coordinate, and a bank built before the axis existed reads as shape 0."""
-    import yaml
-
-    from cavebank.scene.objects import CATALOG, section_of, shaped
-    from tests.conftest import SMALL_SPACE
-
-    path = tmp_path / "shaped.yaml"
-    path.write_text(yaml.safe_dump({**SMALL_SPACE, "objects": {"types": ["A320"]},
-                                    "speeds_mps": [5], "shape_variants": [[-0.2, -0.2, 0.0]]}))
-    plan = bank.plan_bank(load_space(path, objects), objects)
-    geometry = yaml.safe_load((CATALOG / "geometry.yaml").read_text())
-    variant = shaped(objects["A320"], geometry,
-                     section_of((-0.2, -0.2, 0.0), geometry["magnetics"]["gear_height_m"]))
-    url = str(tmp_path / "shaped.zarr")
-    build_in_process(url, plan)
-    ds = bank.open_bank(url)
-    assert ds.sizes["hypothesis"] == 16 and ds["shape"].values.tolist() == [0] * 8 + [1] * 8
-    differ = 0
-    for i, h in enumerate(plan.hypotheses.itertuples(index=False)):
-        motion = Motion(h.direction, float(h.speed), float(h.angle), float(h.offset),
-                        plan.space.start_position)
-        rng = np.random.default_rng([plan.space.seed, i])
-        obj = variant if h.shape == 1 else objects["A320"]
-        assert np.array_equal(bank.activation(ds, i), simulate(obj, plan.layout, motion,
-                                                                plan.model, rng)), i
-        if h.shape == 1:
-            other = simulate(objects["A320"], plan.layout, motion, plan.model,
-                             np.random.default_rng([plan.space.seed, i]))
-            differ += not np.array_equal(bank.activation(ds, i), other)
-    assert differ > 0
-    # a store without the shape coordinate (built before it) reads as shape 0
-    import zarr
-    root = zarr.open_group(url, mode="a")
-    del root["shape"]
-    assert bank.read_coordinates(url)["shape"].tolist() == [0] * 16
-    assert bank.open_bank(url)["shape"].values.tolist() == [0] * 16

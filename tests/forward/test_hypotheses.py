@@ -1,14 +1,13 @@
 """Hypothesis spaces: the default and demo grids, validation, order, pruning."""
 
 import itertools
-import math
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cavebank.errors import CatalogError
-from cavebank.forward.hypotheses import load_space, shape_objects
+from cavebank.forward.hypotheses import load_space
 from cavebank.scene.objects import CATALOG
 
 
@@ -33,46 +32,6 @@ def test_grid_order_and_labels(objects, write_space):
     a388 = grid[grid["type"] == "A388"]
     assert set(a388["arc"]) == {"F"} and set(a388["cat17"]) == {objects["A388"].cat17}
     assert set(grid.loc[grid["type"] == "TUG", "arc"]) == {"-"}
-
-
-VARIANTS = [[-0.2, -0.2, 0.0], [0.1, 0.0, 1.0]]
-
-
-def test_shape_variants_make_the_shape_axis(objects, write_space):
-    """Each type comes once per shape, its own (0) first, before the motion axes; a
-    space without variants keeps its fingerprint text, one with them changes it."""
-    plain = load_space(write_space(), objects)
-    space = load_space(write_space("shaped.yaml", shape_variants=VARIANTS), objects)
-    assert space.shape_variants == ((-0.2, -0.2, 0.0), (0.1, 0.0, 1.0))
-    assert space.n_shapes == 3 and space.size == 3 * plain.size
-    grid = space.grid(objects)
-    expected = list(itertools.product(space.types, range(3), space.directions, space.speeds,
-                                      space.angles, space.offsets))
-    got = list(grid[["type", "shape", "direction", "speed", "angle", "offset"]]
-               .itertuples(index=False, name=None))
-    assert [(t, k, d, float(s), float(a), float(o)) for t, k, d, s, a, o in got] == expected
-    assert set(plain.grid(objects)["shape"]) == {0}
-    assert "shape_variants" not in plain.canonical() and "shape_variants" in space.canonical()
-
-
-def test_a_shape_variant_is_the_record_rebuilt_about_the_rules(objects, write_space):
-    """The A320's variant (-0.2, -0.2, 0): its wheels at the geometry's gear height
-    times e^-0.2 and its main gears' tyre footprints narrower, by the record; shape 0 is
-    the type as loaded."""
-    import yaml
-    geometry = yaml.safe_load((CATALOG / "geometry.yaml").read_text())
-    space = load_space(write_space(shape_variants=VARIANTS[:1]), objects)
-    made = shape_objects(space, objects, geometry)
-    assert set(made) == {(t, k) for t in space.types for k in (0, 1)}
-    own, low = made[("A320", 0)], made[("A320", 1)]
-    assert own is objects["A320"]
-    h = geometry["magnetics"]["gear_height_m"]
-    wheels = [p for p in low.parts if p.name.startswith("main_gear")]
-    assert wheels and all(p.height_m == pytest.approx(round(h * math.exp(-0.2), 4))
-                          for p in wheels)
-    width = {p.name: p.polygon.bounds[3] - p.polygon.bounds[1] for p in own.parts}
-    assert all(p.polygon.bounds[3] - p.polygon.bounds[1] < width[p.name] for p in wheels)
-    assert [p.name for p in low.parts] == [p.name for p in own.parts]
 
 
 REPORTING = {"nT_per_unit": 1000.0, "deadband_nT": 40.0, "noise_nT": 3.0}
@@ -127,11 +86,6 @@ def test_range_axis(objects, write_space):
     ({"noise_level": None, "reporting": {"nT_per_unit": 1000.0, "noise_nT": 0.0}},
      "reporting.deadband_nT", "deadband_nT"),
     ({"noise_level": None, "reporting": {**REPORTING, "gain": 2}}, "reporting.gain", "gain"),
-    ({"shape_variants": [[0.0, 0.0, 0.0]]}, "shape_variants", "shape_variants"),
-    ({"shape_variants": [[0.1, 0.0, 0.0], [0.1, 0.0, 0.0]]}, "shape_variants",
-     "shape_variants"),
-    ({"shape_variants": [[1.5, 0.0, 0.0]]}, "shape_variants[0][0]", "shape_variants"),
-    ({"shape_variants": [[0.1, 0.0]]}, "shape_variants[0][2]", "shape_variants"),
 ])
 def test_bad_space_names_file_record_field(objects, write_space, override, record, field):
     path = write_space(**override)

@@ -329,29 +329,3 @@ def test_an_event_that_tells_no_type_apart_is_a_miss():
     assert ranks["rank_type"].tolist() == [1, 0] and ranks["nearest"].tolist() == ["A", ""]
     s = summary(ranks).iloc[0]
     assert s["top3_type"] == 0.5 and s["n_uninformative"] == 1 and s["hub_rate"] == 1.0
-
-
-def test_with_shape_variants_each_type_counts_its_nearest_shape(recorded, objects, tmp_path):
-    """A space with a shape variant: each type's distance is the lesser of its own
-    shape's (the plain space) and the variant's (the plain space with every type given
-    the variant's section in the geometry)."""
-    import yaml
-
-    from cavebank.scene.objects import section_of
-    archive_url, events_url = recorded
-    doc = yaml.safe_load(SPACE.read_text())
-    shaped_space = tmp_path / "shaped.yaml"
-    shaped_space.write_text(yaml.safe_dump({**doc, "shape_variants": [[-0.2, -0.2, 0.0]]}))
-    geometry = yaml.safe_load((CATALOG / "geometry.yaml").read_text())
-    section = section_of((-0.2, -0.2, 0.0), geometry["magnetics"]["gear_height_m"])
-    geometry["type_geometry"] = {t: section for t in load_space(SPACE, objects).types}
-    every = tmp_path / "variant.yaml"
-    every.write_text(yaml.safe_dump(geometry))
-    run = {"n": 2, "seed": 3, "scores": ("sdist", "signal")}
-    own = true_motion_distances(events_url, archive_url, SPACE, **run)
-    variant = true_motion_distances(events_url, archive_url, SPACE, geometry_yaml=every, **run)
-    both = true_motion_distances(events_url, archive_url, shaped_space, **run)
-    for name in run["scores"]:
-        assert np.array_equal(both.scores[name],
-                              np.minimum(own.scores[name], variant.scores[name])), name
-        assert (variant.scores[name] != own.scores[name]).any(), name
