@@ -58,6 +58,7 @@ from cavebank.overlap import score_many
 from cavebank.scene.field import Layout, cleared, line_columns
 from cavebank.scene.objects import ObjectType, load_objects
 from cavebank.settings import TypeGeometrySearch
+from cavebank.shares import per_class_share
 
 CHOICE_COLUMNS = ("type", "n_events", "gear_height_m", "tyre_factor", "engine_shift_m",
                   "score_before", "score_after", "own_before", "own_after", "chosen")
@@ -324,7 +325,9 @@ class RankingChoice:
     table : per type tried (:data:`CHOICE_COLUMNS`), on the whole sample
     sample : per event (:data:`SAMPLE_COLUMNS`): its ranks at the rules, under the choice
         on the whole sample, and under the choice made without its fold
-    share : the sample's share of hits at the rules, chosen (in-sample) and held out
+    share : the sample's share of hits at the rules, chosen (in-sample) and held out,
+        and each averaged over the true types (``<key>_per_type``:
+        :func:`cavebank.shares.per_class_share`)
     accepted : whether the held-out events gained (the shapes are kept)
     """
 
@@ -379,6 +382,8 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
     share = {"rules": float(np.mean(rank_rules <= r.top)),
              "chosen": float(np.mean(rank_chosen <= r.top)),
              "held_out": float(np.mean(rank_held <= r.top))}
+    share.update({f"{k}_per_type": per_class_share(v <= r.top, truth) for k, v in
+                  (("rules", rank_rules), ("chosen", rank_chosen), ("held_out", rank_held))})
     accepted = share["held_out"] > share["rules"]
     count = np.bincount(truth, minlength=len(types))
     table = pd.DataFrame(

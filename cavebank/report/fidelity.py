@@ -43,6 +43,7 @@ from cavebank.readings import archive
 from cavebank.scene.field import Layout, cleared, line_columns, load_layout
 from cavebank.scene.objects import CATALOG, ObjectType, load_objects
 from cavebank.settings import TASKS
+from cavebank.shares import per_class_share
 from cavebank.world import generation as world
 from cavebank.world.traffic import Movement, schedule_day
 
@@ -379,9 +380,10 @@ def true_motion_ranks(events_url: str, archive_url: str, space_path: str | Path,
 
 def summary(ranks: pd.DataFrame) -> pd.DataFrame:
     """Per score and hubness: the share of events whose true class lies in group ranks
-    1-3 per task, the median group rank of the true type, the mean number of types in
-    those groups, the hub rate (the share of
-    events whose nearest type is the most frequent nearest type) and the largest hub
+    1-3 per task, the type's share averaged over the true types (``per_type_top3``:
+    :func:`cavebank.shares.per_class_share`), the median group rank of the true
+    type, the mean number of types in those groups, the hub rate (the share of events
+    whose nearest type is the most frequent nearest type) and the largest hub
     ratio (a type's events as the nearest over its events as the truth, at least 1).
     """
     rows = []
@@ -389,6 +391,8 @@ def summary(ranks: pd.DataFrame) -> pd.DataFrame:
         row = {"score": name, "hubness": hub, "n_events": len(g)}
         for t in TASKS:
             row[f"top3_{t}"] = float(((g[f"rank_{t}"] >= 1) & (g[f"rank_{t}"] <= 3)).mean())
+        row["per_type_top3"] = per_class_share(g["rank_type"].between(1, 3).to_numpy(),
+                                               g["type"].to_numpy())
         row["median_rank_type"] = float(g.loc[g["rank_type"] > 0, "rank_type"].median())
         row["mean_n_top3"] = float(g["n_top3"].mean())
         answered = g[g["nearest"] != ""]

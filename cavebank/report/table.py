@@ -52,6 +52,7 @@ from cavebank.identify import vocabulary
 from cavebank.match import matching  # noqa: E402
 from cavebank.report.bootstrap import day_bootstrap, interval  # noqa: E402
 from cavebank.settings import TASKS  # noqa: E402
+from cavebank.shares import per_class_share  # noqa: E402
 
 TASK_NAMES = {"type": "aircraft type", "cat17": "17 geometric categories", "arc": "ARC"}
 MAX_RANK = 20
@@ -174,11 +175,15 @@ def since_training(ident: pd.DataFrame, ranked: pd.DataFrame, last_day,
 def _group_ranks(test: pd.DataFrame, ranked: pd.DataFrame, name: str, out: Path,
                  pngs: list) -> dict:
     """Mean H_red and the share in ranks 1-3 per task of the test events of a results
-    store; their histograms written as PNGs (appended to ``pngs``)."""
+    store, plain and per class (:func:`cavebank.shares.per_class_share`); their
+    histograms written as PNGs (appended to ``pngs``)."""
     m = test[["event_id"]].merge(ranked, on="event_id", how="inner")
     f = {"mean_hred": float(m["n_hred"].mean()) if len(m) else math.nan}
     for t in TASKS:
         f[f"top3_{t}"] = rank_counts(m[f"rank_{t}"].to_numpy())[1]
+        known = m[m[f"rank_{t}"] >= 0]
+        f[f"per_class_top3_{t}"] = per_class_share(
+            known[f"rank_{t}"].between(1, 3).to_numpy(), known[f"true_{t}"].astype(str).to_numpy())
         png = plot_group_ranks(m[f"rank_{t}"].to_numpy(),
                                out / f"group-rank-{_slug(name)}-{t}.png",
                                f"{name}: {TASK_NAMES[t]}")
@@ -358,11 +363,15 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
              "Every CavePerception row uses it; its row alone is `phi(E)`.", "",
              "## Table 1 ([CSV](table1.csv))", "", md, "",
              "## Group ranks of the true class", "",
-             "| results | " + " | ".join(f"{t} in ranks 1-3" for t in TASKS) + " | mean H_red |",
+             "Each share beside its mean over the true classes (each class counted once: "
+             "a gain there is not the frequent classes taking the ranks).", "",
+             "| results | " + " | ".join(f"{t} in ranks 1-3 (per class)" for t in TASKS)
+             + " | mean H_red |",
              "|---|" + "---|" * (len(TASKS) + 1)]
     for name, f in figures["stores"].items():
-        lines.append(f"| {name} | " + " | ".join(f"{f[f'top3_{t}']:.1%}" for t in TASKS)
-                     + f" | {f['mean_hred']:,.0f} |")
+        lines.append(f"| {name} | " + " | ".join(
+            f"{f[f'top3_{t}']:.1%} ({f[f'per_class_top3_{t}']:.1%})" for t in TASKS)
+            + f" | {f['mean_hred']:,.0f} |")
     lines += [""] + [f"- {c}" for c in caveats] + [""]
     lines += [f"- {name}: the nearest type is the {f['hub']['type']} for "
               f"{f['hub']['rate']:.1%} of the test events, the true type of "

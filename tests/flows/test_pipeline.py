@@ -98,6 +98,13 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space, monkeypatch):
     assert len(m) >= len(events) > 0 and (m["n_hred"] > 0).mean() > 0.9
     for name, f in figures["stores"].items():
         assert all(0 <= f[f"top3_{t}"] <= 1 for t in ("type", "cat17", "arc")), name
+    # the per-class share of the type, literally: each true type's share in ranks 1-3
+    scored = labels[labels["split"] == "test"][["event_id"]].merge(m, on="event_id")
+    scored = scored[scored["rank_type"] >= 0]
+    own = [((g["rank_type"] >= 1) & (g["rank_type"] <= 3)).mean()
+           for _, g in scored.groupby("true_type")]
+    assert figures["stores"]["CavePerception"]["per_class_top3_type"] == pytest.approx(
+        np.mean(own))
     # a second run finds every stage done and changes nothing
     before = matching.read_matches(c.matches)
     pipeline(config=cfg)

@@ -78,6 +78,8 @@ def test_ranks_follow_the_literal_forward_model(recorded, objects):
     s = summary(ranks).iloc[0]
     assert (s["score"], s["hubness"]) == ("sdist", "none")
     assert s["top3_type"] == np.mean((ranks["rank_type"] >= 1) & (ranks["rank_type"] <= 3))
+    own = [g["rank_type"].between(1, 3).mean() for _, g in ranks.groupby("type")]
+    assert s["per_type_top3"] == pytest.approx(np.mean(own))
     counts = ranks["nearest"].value_counts()
     assert s["hub_rate"] == counts.iloc[0] / len(ranks)
 
@@ -329,3 +331,5 @@ def test_an_event_that_tells_no_type_apart_is_a_miss():
     assert ranks["rank_type"].tolist() == [1, 0] and ranks["nearest"].tolist() == ["A", ""]
     s = summary(ranks).iloc[0]
     assert s["top3_type"] == 0.5 and s["n_uninformative"] == 1 and s["hub_rate"] == 1.0
+    # per type: A's one event a hit, B's one a miss
+    assert s["per_type_top3"] == 0.5
