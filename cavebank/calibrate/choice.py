@@ -324,7 +324,8 @@ class RankingChoice:
         held-out events did not gain)
     table : per type tried (:data:`CHOICE_COLUMNS`), on the whole sample
     sample : per event (:data:`SAMPLE_COLUMNS`): its ranks at the rules, under the choice
-        on the whole sample, and under the choice made without its fold
+        on the whole sample, and under the choice made without its fold (0 for an event
+        that tells no type apart: every distance equal at the rules)
     share : the sample's share of hits at the rules, chosen (in-sample) and held out,
         and each averaged over the true types (``<key>_per_type``:
         :func:`cavebank.shares.per_class_share`)
@@ -375,15 +376,17 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
                          columns_scored, space.seed), search.workers, "ranking shapes")
     columns = {j: d[:, n * len(points):(n + 1) * len(points)].T for n, j in enumerate(every)}
     chosen, trace = greedy_choice(base, truth, columns, order, r.top, r.objective)
-    rank_rules = ranks(base, truth)
-    rank_chosen = ranks(substituted(base, columns, chosen), truth)
-    rank_held = cross_fitted(base, truth, columns, fold, r.min_events, r.top, r.objective,
-                             r.thieves, aircraft)
-    share = {"rules": float(np.mean(rank_rules <= r.top)),
-             "chosen": float(np.mean(rank_chosen <= r.top)),
-             "held_out": float(np.mean(rank_held <= r.top))}
-    share.update({f"{k}_per_type": per_class_share(v <= r.top, truth) for k, v in
-                  (("rules", rank_rules), ("chosen", rank_chosen), ("held_out", rank_held))})
+    # an event whose distances to every type are equal at the rules (no counted cell on
+    # the lines) tells no type apart: rank 0, a miss, as cavebank fidelity counts it
+    told = np.ptp(base, axis=1) > 0
+    rank_rules = np.where(told, ranks(base, truth), 0)
+    rank_chosen = np.where(told, ranks(substituted(base, columns, chosen), truth), 0)
+    rank_held = np.where(told, cross_fitted(base, truth, columns, fold, r.min_events, r.top,
+                                            r.objective, r.thieves, aircraft), 0)
+    hits = {k: (v >= 1) & (v <= r.top) for k, v in
+            (("rules", rank_rules), ("chosen", rank_chosen), ("held_out", rank_held))}
+    share = {k: float(np.mean(h)) for k, h in hits.items()}
+    share.update({f"{k}_per_type": per_class_share(h, truth) for k, h in hits.items()})
     accepted = share["held_out"] > share["rules"]
     count = np.bincount(truth, minlength=len(types))
     table = pd.DataFrame(

@@ -2,6 +2,7 @@
 held-out check against cases worked by hand, ranks against their definition, and a known
 shape chosen, exactly, on events that a forward model in that shape recorded."""
 
+import dataclasses
 import datetime as dt
 
 import numpy as np
@@ -219,6 +220,23 @@ def test_a_known_shape_is_chosen_exactly(known_shape):
     assert not bool(choice.table.set_index("type").loc["B738", "chosen"])
     assert choice.share["chosen"] == pytest.approx(np.mean(s["rank_chosen"] <= 1))
     assert choice.share["rules"] == pytest.approx(np.mean(s["rank_rules"] <= 1))
+
+
+def test_an_event_that_tells_no_type_apart_is_a_miss(known_shape):
+    """An event without a counted cell ties every type: rank 0 in every column and a miss
+    in the shares (as cavebank fidelity counts it), and the choice is the same."""
+    choice, _, (sample, geometry, space, layout) = known_shape
+    empty = dataclasses.replace(sample, events=pd.concat(
+        [sample.events, pd.DataFrame([{"event_id": "empty", "day": dt.date(2024, 2, 1),
+                                       "type": "B738", "motion_source": "log"}])],
+        ignore_index=True), motions=[*sample.motions, sample.motions[1]],
+        deviations=[*sample.deviations, np.zeros_like(sample.deviations[1])])
+    more = choose_shapes(empty, geometry, space, layout, _search(1))
+    row = more.sample.set_index("event_id").loc["empty"]
+    assert (row["rank_rules"], row["rank_chosen"], row["rank_held_out"]) == (0, 0, 0)
+    n = len(sample.motions)
+    assert more.share["rules"] == pytest.approx(choice.share["rules"] * n / (n + 1))
+    assert more.type_geometry == choice.type_geometry
 
 
 def test_the_process_pool_chooses_as_one_process_does(known_shape):

@@ -186,9 +186,9 @@ def test_shapes_chosen_by_the_ranking_come_from_training_events(inputs, calibrat
     assert meta["method"] == "ranking" and meta["sample_events"] == len(sample)
     for key, column in (("rules", "rank_rules"), ("chosen", "rank_chosen"),
                         ("held_out", "rank_held_out")):
-        assert meta["share"][key] == pytest.approx(np.mean(sample[column] <= top))
+        assert meta["share"][key] == pytest.approx(np.mean(sample[column].between(1, top)))
         # each type's own share, averaged over the types: literally
-        own = [np.mean(g[column] <= top) for _, g in sample.groupby("type")]
+        own = [np.mean(g[column].between(1, top)) for _, g in sample.groupby("type")]
         assert meta["share"][f"{key}_per_type"] == pytest.approx(np.mean(own))
     assert meta["held_out_gain"] == (meta["share"]["held_out"] > meta["share"]["rules"])
     table = pd.read_csv(cal.path / "ranking.csv")
