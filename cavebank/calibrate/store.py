@@ -239,10 +239,9 @@ def shapes_line(fit_meta: dict) -> str:
     s = g["share"]
     return (f"{line}; the sample's true type in the ranking's top: {s['rules']:.1%} at the "
             f"rules, {s['chosen']:.1%} chosen (in-sample), {s['held_out']:.1%} on held-out "
-            f"days ({'kept' if g['held_out_gain'] else 'not kept: no held-out gain'})"
-            + ("" if "rules_per_type" not in s else   # a store written before it
-               f"; per type {s['rules_per_type']:.1%}, {s['chosen_per_type']:.1%}, "
-               f"{s['held_out_per_type']:.1%}"))
+            f"days ({'kept' if g['held_out_gain'] else 'not kept: no held-out gain'}); per "
+            f"type {s['rules_per_type']:.1%}, {s['chosen_per_type']:.1%}, "
+            f"{s['held_out_per_type']:.1%}")
 
 
 def _write(target: Path, meta: dict, fit: Fit, prior: dict, rejected: pd.DataFrame,
