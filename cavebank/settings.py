@@ -497,6 +497,9 @@ class GeometryDrawn(Schema):
     engine_height_sd: NonNegative
     min_nacelle_clearance_m: NonNegative
     type_moment_sd: NonNegative
+    # groups of the per-type draws held at their centre (:data:`cavebank.world.geometry.
+    # DRAW_GROUPS`): the types then follow the world's laws in those respects
+    held: tuple[Literal["tyre", "moment", "engines", "gear"], ...] = ()
 
 
 class Geometry(Schema):

@@ -71,8 +71,12 @@ class World:
     def fingerprint(self) -> str:
         """What makes a day (:mod:`cavebank.versioning`): the world stage's version, the
         configuration less its span (``days``, so that a longer span appends to an
-        archive) and the catalog it draws its objects from."""
+        archive) and the catalog it draws its objects from. A geometry that holds no
+        draw (``held`` empty, the default) reads as one written before ``held`` was."""
         doc = {k: getattr(self, k) for k in ("name", "layout", "seed", *_SECTIONS)}
+        if not self.geometry["drawn"]["held"]:   # holding no draw is the world it was
+            drawn = {k: v for k, v in self.geometry["drawn"].items() if k != "held"}
+            doc["geometry"] = {**self.geometry, "drawn": drawn}
         doc["start_date"] = self.start_date.isoformat()
         catalog = hashlib.sha256(b"".join(f.read_bytes() for f in (
             CATALOG / "aircraft.csv", CATALOG / "vehicles.csv", TYRES))).hexdigest()

@@ -42,6 +42,12 @@ record, from the ranges real aircraft show:
   nacelle diameter cubed, times a factor of its type. These magnitudes are knobs; no
   cited figure exists.
 
+``held`` (in the ``drawn`` section) names groups of these draws (:data:`DRAW_GROUPS`)
+that every type takes at their centre: the types then follow the world's laws there,
+and only the other groups differ from type to type. `cavebank fidelity --world` on such a
+world measures how much of a forward model's distance to the world's own physics is each
+type's own draw, which no law of the catalog record can give.
+
 With ``model: rules`` the world uses rules of the old kind instead, with constants from
 its own ``rules`` section. A sweep sets them equal to the forward model's to measure
 what the geometry error costs.
@@ -213,29 +219,58 @@ def _rule_geometry(obj: ObjectType, rules: dict, mag: dict) -> TypeGeometry:
                         x_nose)
 
 
+# What each group of a type's draws holds (``held`` in the world's ``drawn`` section):
+DRAW_GROUPS = {
+    "tyre": "the main tyre's diameter and width off the tyre laws",
+    "moment": "the type's factors on its wheels' and its engines' moments",
+    "engines": "the engines' shift, lateral scale and height scale off the catalog",
+    "gear": "the load shares, tyre deflection, wheel and leg spacings, body gear "
+            "position, the nose tyre and wheel share, and the table's rounding",
+}
+
+
+class _Draws:
+    """A type's draws, each in a group of :data:`DRAW_GROUPS`: a draw of a ``held``
+    group returns its centre (the range's middle, the normal's mean), and every draw
+    still takes its number from ``rng``, so that the others are those of a world that
+    holds none."""
+
+    def __init__(self, rng: np.random.Generator, held: frozenset[str]) -> None:
+        self.rng, self.held = rng, held
+
+    def uniform(self, group: str, low: float, high: float) -> float:
+        value = self.rng.uniform(low, high)
+        return (low + high) / 2 if group in self.held else float(value)
+
+    def normal(self, group: str, sd: float = 1.0) -> float:
+        value = self.rng.normal(0.0, sd)
+        return 0.0 if group in self.held else float(value)
+
+
 def _drawn_geometry(obj: ObjectType, c: dict, mag: dict, law: TyreLaw,
                     rng: np.random.Generator) -> TypeGeometry:
     """Tyres from the gear load, spacings, heights and engines drawn about the record."""
     rec = obj.record
     rounding = c["table_rounding_ft"] * 0.3048
-    w = float(rec["main_gear_width_m"]) + rng.uniform(-rounding / 2, rounding / 2)
-    x_nose = float(rec["wheelbase_m"]) + rng.uniform(-rounding / 2, rounding / 2)
+    r = _Draws(rng, frozenset(c.get("held", ())))
+    w = float(rec["main_gear_width_m"]) + r.uniform("gear", -rounding / 2, rounding / 2)
+    x_nose = float(rec["wheelbase_m"]) + r.uniform("gear", -rounding / 2, rounding / 2)
     mass = float(rec["mtow_kg"])
     groups = parse_gear_config(rec["main_gear_config"])
-    main_share = rng.uniform(*c["main_gear_load_share"])
+    main_share = r.uniform("gear", *c["main_gear_load_share"])
     d, tw = law.size(main_share * mass / main_gear_wheels(rec["main_gear_config"]),
-                     rng.normal(), rng.normal())
-    deflection = rng.uniform(*c["deflection_of_section_height"])
+                     r.normal("tyre"), r.normal("tyre"))
+    deflection = r.uniform("gear", *c["deflection_of_section_height"])
     z = d / 2 - deflection * (d - law.rim_share * d) / 2
-    ds = rng.uniform(*c["dual_spacing_per_diameter"]) * d
-    axs = rng.uniform(*c["axle_spacing_per_diameter"]) * d
+    ds = r.uniform("gear", *c["dual_spacing_per_diameter"]) * d
+    axs = r.uniform("gear", *c["axle_spacing_per_diameter"]) * d
     wing = groups[0]
     bl = (wing.n_axles - 1) * axs + d
-    leg_pitch = bl + rng.uniform(*c["leg_gap_m"])
-    body_y = rng.uniform(*c["body_gear_lateral_per_gear_width"]) * w
-    body_aft = rng.uniform(*c["body_gear_aft_per_bogie_length"]) * bl
+    leg_pitch = bl + r.uniform("gear", *c["leg_gap_m"])
+    body_y = r.uniform("gear", *c["body_gear_lateral_per_gear_width"]) * w
+    body_aft = r.uniform("gear", *c["body_gear_aft_per_bogie_length"]) * bl
     wheels = _gear_wheels(groups, w, tw, ds, axs, bl, leg_pitch, body_y, body_aft, z)
-    type_factor = math.exp(rng.normal(0.0, c["type_moment_sd"]))
+    type_factor = math.exp(r.normal("moment", c["type_moment_sd"]))
     ref = mag["reference_tyre_diameter_m"]
     moment = [mag["wheel_moment_Am2"] * type_factor * (d / ref) ** 3] * len(wheels)
     if obj.kind == "vehicle":   # a steered front axle as wide as the rear track, braked
@@ -244,21 +279,22 @@ def _drawn_geometry(obj: ObjectType, c: dict, mag: dict, law: TyreLaw,
     else:
         twin = mass > CS23_COMMUTER_MAX_KG
         n_nose = 2 if twin else 1
-        nose_share = rng.uniform(*c["nose_load_share"])
-        dn, _ = law.size(nose_share * mass / n_nose, rng.normal(), 0.0)
+        nose_share = r.uniform("gear", *c["nose_load_share"])
+        dn, _ = law.size(nose_share * mass / n_nose, r.normal("gear"), 0.0)
         zn = dn / 2 - deflection * (dn - law.rim_share * dn) / 2
-        sn = rng.uniform(*c["dual_spacing_per_diameter"]) * dn
+        sn = r.uniform("gear", *c["dual_spacing_per_diameter"]) * dn
         front = [(x_nose, (j - (n_nose - 1) / 2) * sn, zn) for j in range(n_nose)]
         nose_moment = (mag["wheel_moment_Am2"] * type_factor * (dn / ref) ** 3
-                       * rng.uniform(*c["unbraked_wheel_share"]))
+                       * r.uniform("gear", *c["unbraked_wheel_share"]))
     engines = _catalog_engines(rec)
     nd = float(rec["nacelle_diameter_m"])
-    engines[:, 0] += rng.normal(0.0, c["engine_shift_sd_m"])
-    engines[:, 1] *= math.exp(rng.normal(0.0, c["engine_lateral_sd"]))
-    engines[:, 2] = np.maximum(engines[:, 2] * math.exp(rng.normal(0.0, c["engine_height_sd"])),
+    engines[:, 0] += r.normal("engines", c["engine_shift_sd_m"])
+    engines[:, 1] *= math.exp(r.normal("engines", c["engine_lateral_sd"]))
+    engines[:, 2] = np.maximum(engines[:, 2] * math.exp(r.normal("engines",
+                                                                 c["engine_height_sd"])),
                                nd / 2 + c["min_nacelle_clearance_m"])
     engine_moment = (mag["engine_moment_Am2_2m"] * (nd / 2) ** 3
-                     * math.exp(rng.normal(0.0, c["type_moment_sd"])))
+                     * math.exp(r.normal("moment", c["type_moment_sd"])))
     return TypeGeometry(np.array(wheels + front), np.array(moment + [nose_moment] * len(front)),
                         engines, np.full(len(engines), engine_moment), x_nose)
 

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from cavebank.errors import CatalogError
 from cavebank.scene.objects import CATALOG, load_objects
 from cavebank.world import geometry
 from cavebank.world.generation import dipoles, load_world, sensor_errors
@@ -153,3 +154,88 @@ def test_each_sensor_has_its_own_burial_depth(world):
 
 _OBJECTS = load_objects()
 _WORLD = load_world(CATALOG / "worlds" / "default.yaml")
+
+
+def _held(world, *groups):
+    drawn = {**world.geometry["drawn"], "held": groups}
+    return {**world.geometry, "drawn": drawn}
+
+
+def test_every_draw_held_gives_the_world_laws_by_hand(objects, world):
+    """The A320 with every group held: its tyres, heights, spacings, moments and engines
+    from the laws and the ranges' centres, computed here step by step."""
+    obj, c, mag = objects["A320"], world.geometry["drawn"], world.magnetics
+    g = geometry.type_geometry(obj, _held(world, *geometry.DRAW_GROUPS), mag, world.seed)
+    rec, mid = obj.record, (lambda r: (r[0] + r[1]) / 2)
+    law = geometry.fit_tyre_law(mid(c["main_gear_load_share"]))
+    mass = float(rec["mtow_kg"])
+    d, tw = law.size(mid(c["main_gear_load_share"]) * mass / 4)       # 2 x 2 main wheels
+    z = d / 2 - mid(c["deflection_of_section_height"]) * (d - law.rim_share * d) / 2
+    ds = mid(c["dual_spacing_per_diameter"]) * d
+    w = float(rec["main_gear_width_m"])
+    main = g.wheels[g.wheels[:, 0] < 1.0]
+    assert sorted(main[:, 1]) == pytest.approx(sorted(
+        [s * (w / 2 - tw / 2 - j * ds) for s in (1, -1) for j in (0, 1)]))
+    assert np.allclose(main[:, 2], z) and np.allclose(main[:, 0], 0.0)
+    ref = mag["reference_tyre_diameter_m"]
+    assert np.allclose(g.wheel_moment[:4], mag["wheel_moment_Am2"] * (d / ref) ** 3)
+    # twin nose wheels at the nose share's centre, spaced by the dual spacing's centre
+    dn, _ = law.size(mid(c["nose_load_share"]) * mass / 2)
+    nose = g.wheels[g.wheels[:, 0] > 1.0]
+    assert g.wheelbase_m == float(rec["wheelbase_m"]) and np.allclose(nose[:, 0], g.wheelbase_m)
+    sn = mid(c["dual_spacing_per_diameter"]) * dn
+    assert sorted(nose[:, 1]) == pytest.approx([-sn / 2, sn / 2])
+    assert np.allclose(nose[:, 2], dn / 2 - mid(c["deflection_of_section_height"])
+                       * (dn - law.rim_share * dn) / 2)
+    assert np.allclose(g.wheel_moment[4:], mag["wheel_moment_Am2"] * (dn / ref) ** 3
+                       * mid(c["unbraked_wheel_share"]))
+    nd = float(rec["nacelle_diameter_m"])
+    engines = np.array([[float(v) for v in rec[k].split(";")]
+                        for k in ("engine_x_m", "engine_y_m", "engine_z_m")]).T
+    engines[:, 2] = np.maximum(engines[:, 2], nd / 2 + c["min_nacelle_clearance_m"])
+    assert np.allclose(g.engines, engines)
+    assert np.allclose(g.engine_moment, mag["engine_moment_Am2_2m"] * (nd / 2) ** 3)
+
+
+@given(index=st.integers(0, 239), group=st.sampled_from(sorted(geometry.DRAW_GROUPS)))
+@settings(max_examples=30, deadline=None)
+def test_holding_a_group_leaves_every_other_draw_as_it_was(index, group):
+    objects, world = _OBJECTS, _WORLD
+    obj = objects[sorted(t for t, o in objects.items() if o.kind == "aircraft")[index]]
+    free = geometry.type_geometry(obj, world.geometry, world.magnetics, world.seed)
+    held = geometry.type_geometry(obj, _held(world, group), world.magnetics, world.seed)
+    same = {"wheels": np.allclose(free.wheels, held.wheels),
+            "engines": np.allclose(free.engines, held.engines),
+            # the type's moment factor is one number on all its wheels, one on its engines
+            "wheel factor": np.allclose(held.wheel_moment[0] / free.wheel_moment[0],
+                                        held.wheel_moment / free.wheel_moment),
+            "engine moment": np.allclose(free.engine_moment, held.engine_moment)}
+    keeps = {"tyre": {"engines", "engine moment"},        # the tyre moves wheels and moments
+             "moment": {"wheels", "engines", "wheel factor"},
+             "engines": {"wheels", "wheel factor", "engine moment"},
+             "gear": {"engine moment"}}[group]
+    assert all(same[k] for k in keeps), (obj.type, group, same)
+
+
+def test_a_world_that_holds_no_draw_keeps_its_fingerprint(world, tmp_path):
+    import yaml
+    laws = load_world(CATALOG / "worlds" / "default-laws.yaml")
+    assert laws.geometry["drawn"]["held"] == tuple(geometry.DRAW_GROUPS)
+    assert laws.fingerprint() != world.fingerprint()
+    # the default world's fingerprint is the one its archives were written with
+    # (docs/measurements.md): stating held: [] changes nothing
+    path = tmp_path / "none.yaml"
+    path.write_text(yaml.safe_dump({"base": str(CATALOG / "worlds" / "default.yaml"),
+                                    "geometry": {"drawn": {"held": []}}}))
+    assert load_world(path).fingerprint() == world.fingerprint()
+    assert world.fingerprint().startswith("cdba3ff9e0d2")
+
+
+def test_an_unknown_group_of_draws_is_refused_naming_the_key(tmp_path):
+    import yaml
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({"base": str(CATALOG / "worlds" / "default.yaml"),
+                                    "geometry": {"drawn": {"held": ["tyres"]}}}))
+    with pytest.raises(CatalogError) as err:
+        load_world(path)
+    assert "held" in str(err.value) and str(path) in str(err.value)
