@@ -478,6 +478,15 @@ class GeometryRules(Schema):
     wheel_height_m: Positive
 
 
+# The groups of a type's drawn geometry (cavebank.world.geometry) that a world may hold
+# at their centre: ``tyre``, the main tyre's diameter and width off the tyre laws;
+# ``moment``, the type's factors on its wheels' and its engines' moments; ``engines``,
+# the engines' shift, lateral scale and height scale off the catalog; ``gear``, the load
+# shares, tyre deflection, wheel and leg spacings, body gear position, the nose tyre and
+# wheel share, and the table's rounding.
+DrawGroup = Literal["tyre", "moment", "engines", "gear"]
+
+
 class GeometryDrawn(Schema):
     """``model: drawn``: each type's gear and engines drawn once per (seed, type) about
     its catalog record (:mod:`cavebank.world.geometry`)."""
@@ -497,9 +506,9 @@ class GeometryDrawn(Schema):
     engine_height_sd: NonNegative
     min_nacelle_clearance_m: NonNegative
     type_moment_sd: NonNegative
-    # groups of the per-type draws held at their centre (:data:`cavebank.world.geometry.
-    # DRAW_GROUPS`): the types then follow the world's laws in those respects
-    held: tuple[Literal["tyre", "moment", "engines", "gear"], ...] = ()
+    # groups of the per-type draws held at their centre (:data:`DrawGroup`): the types
+    # then follow the world's laws in those respects
+    held: tuple[DrawGroup, ...] = ()
 
 
 class Geometry(Schema):

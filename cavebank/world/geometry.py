@@ -63,12 +63,13 @@ import math
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 
 from cavebank.scene.acd import parse_gear_config
 from cavebank.scene.objects import ObjectType
-from cavebank.settings import CATALOG
+from cavebank.settings import CATALOG, DrawGroup
 
 TYRES = CATALOG / "world" / "tyres.csv"
 INCH = 0.0254  # metres per inch
@@ -219,14 +220,9 @@ def _rule_geometry(obj: ObjectType, rules: dict, mag: dict) -> TypeGeometry:
                         x_nose)
 
 
-# What each group of a type's draws holds (``held`` in the world's ``drawn`` section):
-DRAW_GROUPS = {
-    "tyre": "the main tyre's diameter and width off the tyre laws",
-    "moment": "the type's factors on its wheels' and its engines' moments",
-    "engines": "the engines' shift, lateral scale and height scale off the catalog",
-    "gear": "the load shares, tyre deflection, wheel and leg spacings, body gear "
-            "position, the nose tyre and wheel share, and the table's rounding",
-}
+#: the groups of a type's draws that a world may hold (``held``; what each holds:
+#: :data:`cavebank.settings.DrawGroup`)
+DRAW_GROUPS: tuple[str, ...] = get_args(DrawGroup)
 
 
 class _Draws:
@@ -252,7 +248,7 @@ def _drawn_geometry(obj: ObjectType, c: dict, mag: dict, law: TyreLaw,
     """Tyres from the gear load, spacings, heights and engines drawn about the record."""
     rec = obj.record
     rounding = c["table_rounding_ft"] * 0.3048
-    r = _Draws(rng, frozenset(c.get("held", ())))
+    r = _Draws(rng, frozenset(c["held"]))
     w = float(rec["main_gear_width_m"]) + r.uniform("gear", -rounding / 2, rounding / 2)
     x_nose = float(rec["wheelbase_m"]) + r.uniform("gear", -rounding / 2, rounding / 2)
     mass = float(rec["mtow_kg"])
