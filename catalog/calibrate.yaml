@@ -50,12 +50,25 @@ type_factors: one
 #   4,555 events), graded without thieves 52.0 / 78.3 / 84.3 % (40.6 / 79.9 / 83.5 %),
 #   graded with thieves 52.7 / 78.0 / 84.7 % (43.1 / 80.3 / 84.3 %: type +2.8 [+1.9,
 #   +3.8], cat17 -0.6 [-1.2, 0.0], ARC +1.1 [+0.6, +1.7] over the plain hits, by day).
+# - The engines' height and lateral offset (engine_height_log_step, engine_lateral_log_step,
+#   on the logarithms of factors on the catalog's placement): the placement rule's
+#   semi-span fractions differ by 10 % between the A320 and the B777 and its heights rest
+#   on one ground clearance (catalog/acd.yaml), so a type's engines may sit 10 % further
+#   in or out and 20 % higher or lower. With these four candidates more, on the training
+#   days the sample's held-out share is 52.8 % against 50.0 % (the same sample and laws),
+#   and on the validation days (as above) the fidelity is 54.7 / 78.3 / 84.7 % against
+#   52.7 / 78.0 / 84.7 % (type +2.0 [-1.1, +5.3] by day; per type 41.2 against 39.2 %).
+#   50 of 60 types keep a shape, 15 of them an engine height (10 jets lower), 3 a lateral
+#   factor. Their lower height is not a law: every jet without a shape of its own at
+#   e^-0.2 loses on validation (type -0.3, per type 37.5 against 41.2 %).
 type_geometry:
   method: ranking
   min_passes: 3
   rounds: 2
   log_step: 0.2
   engine_step_m: 1.0
+  engine_height_log_step: 0.2
+  engine_lateral_log_step: 0.1
   workers: 2
   ranking: {events: 400, seed: 3, min_events: 2, top: 3, objective: graded, thieves: 10,
             lines: [perpendicular], folds: 2}

@@ -361,13 +361,18 @@ class TypeGeometrySearch(Schema):
     ``log_step`` on the logarithms of the gear height and the tyre factor and
     ``engine_step_m`` (m) on the engines' shift, halved each round) or chosen by the
     ranking (``ranking``, :mod:`cavebank.calibrate.choice`: among the candidates one
-    first step from the rules, as ``ranking`` says), in ``workers`` processes."""
+    first step from the rules, as ``ranking`` says, and, where their steps are not 0,
+    the engines' height and lateral offset ``engine_height_log_step`` and
+    ``engine_lateral_log_step`` up and down on their logarithms), in ``workers``
+    processes."""
 
     method: Literal["rules", "passes", "ranking"]
     min_passes: Annotated[int, Field(ge=2)]
     rounds: Count
     log_step: Annotated[float, Field(gt=0, le=1)]
     engine_step_m: Positive
+    engine_height_log_step: Annotated[float, Field(ge=0, le=1)]
+    engine_lateral_log_step: Annotated[float, Field(ge=0, le=1)]
     workers: Count
     ranking: RankingShapes
 

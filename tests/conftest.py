@@ -148,7 +148,9 @@ def small_calibration(path: Path, **over) -> Path:
            "earth_field": {"inclination_deg": 66.0, "declination_deg": 0.0},
            "type_factors": "one",
            "type_geometry": {"method": "passes", "min_passes": 3, "rounds": 1,
-                             "log_step": 0.2, "engine_step_m": 1.0, "workers": 1,
+                             "log_step": 0.2, "engine_step_m": 1.0,
+                             "engine_height_log_step": 0.2, "engine_lateral_log_step": 0.1,
+                             "workers": 1,
                              "ranking": {"events": 40, "seed": 0, "min_events": 2, "top": 3,
                                          "objective": "graded", "thieves": 2,
                                          "lines": None, "folds": 2}}}

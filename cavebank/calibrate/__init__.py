@@ -13,4 +13,4 @@ test and a test of the files it opens check.
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the
 # output changes for the same input
-VERSION = 8
+VERSION = 9

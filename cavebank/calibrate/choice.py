@@ -19,12 +19,13 @@ the most frequent first, then the ``thieves``: the aircraft types most often amo
 events of their own and so would never be tried), each candidate (:func:`candidates`:
 the gear height and the tyre factor one ``log_step`` either way on a 3 x 3 grid without
 its centre, and the engines one ``engine_step_m`` fore or aft, the first steps of
-:mod:`.shape`'s search) replaces the type's distances, and the one that most raises the
-sample's score (:func:`points_of`: its hits, or its graded hits) is kept, provided the
-type's own events lose none (:func:`greedy_choice`). The sample's share is then
-in-sample, so the choice is also made without each of ``folds`` groups of days and
-scored on the group left out (:func:`cross_fitted`); the shapes are kept only where
-those held-out events gain.
+:mod:`.shape`'s search; then the engines' height and lateral offset one
+``engine_height_log_step`` and ``engine_lateral_log_step`` up and down) replaces the
+type's distances, and the one that most raises the sample's score (:func:`points_of`:
+its hits, or its graded hits) is kept, provided the type's own events lose none
+(:func:`greedy_choice`). The sample's share is then in-sample, so the choice is also
+made without each of ``folds`` groups of days and scored on the group left out
+(:func:`cross_fitted`); the shapes are kept only where those held-out events gain.
 
 A candidate's distances do not depend on the other types' shapes, so every one is
 simulated once, before the greedy pass, in ``workers`` processes, one event at a time
@@ -48,7 +49,7 @@ from tqdm import tqdm
 
 from cavebank import codes
 from cavebank.calibrate.passes import known_motion, training_ids
-from cavebank.calibrate.shape import section_of, shaped
+from cavebank.calibrate.shape import RULES, SHAPE_KEYS, Point, section_of, shaped
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import HypothesisSpace
 from cavebank.forward.simulate import Motion, SensorModel, simulate_deviation
@@ -60,20 +61,28 @@ from cavebank.scene.objects import ObjectType, load_objects
 from cavebank.settings import TypeGeometrySearch
 from cavebank.shares import per_class_share
 
-CHOICE_COLUMNS = ("type", "n_events", "gear_height_m", "tyre_factor", "engine_shift_m",
-                  "score_before", "score_after", "own_before", "own_after", "chosen")
+CHOICE_COLUMNS = ("type", "n_events", *SHAPE_KEYS, "score_before", "score_after",
+                  "own_before", "own_after", "chosen")
 OBJECTIVES = ("hits", "graded")
 SAMPLE_COLUMNS = ("event_id", "day", "type", "motion_source", "fold", "rank_rules",
                   "rank_chosen", "rank_held_out")
 
 
-def candidates(log_step: float, engine_step_m: float) -> list[tuple[float, float, float]]:
-    """The shapes tried for a type, as points (u, v, w) of :mod:`.shape`: ln gear-height
-    factor and ln tyre factor on a 3 x 3 grid of ``log_step`` without its centre (the
-    rules), then the engines shifted ``engine_step_m`` (m) aft and fore."""
-    grid = [(i * log_step, j * log_step, 0.0) for i in (-1, 0, 1) for j in (-1, 0, 1)
-            if (i, j) != (0, 0)]
-    return grid + [(0.0, 0.0, -engine_step_m), (0.0, 0.0, engine_step_m)]
+def candidates(log_step: float, engine_step_m: float, engine_height_log_step: float,
+               engine_lateral_log_step: float) -> list[Point]:
+    """The shapes tried for a type, as :data:`.shape.Point`: ln gear-height factor and ln
+    tyre factor on a 3 x 3 grid of ``log_step`` without its centre (the rules), the
+    engines shifted ``engine_step_m`` (m) aft and fore, then their ln height factor
+    ``engine_height_log_step`` down and up and their ln lateral factor
+    ``engine_lateral_log_step`` in and out (each pair left out where its step is 0)."""
+    grid = [(i * log_step, j * log_step, 0.0, 0.0, 0.0) for i in (-1, 0, 1)
+            for j in (-1, 0, 1) if (i, j) != (0, 0)]
+    grid += [(0.0, 0.0, k * engine_step_m, 0.0, 0.0) for k in (-1, 1)]
+    if engine_height_log_step > 0:
+        grid += [(0.0, 0.0, 0.0, k * engine_height_log_step, 0.0) for k in (-1, 1)]
+    if engine_lateral_log_step > 0:
+        grid += [(0.0, 0.0, 0.0, 0.0, k * engine_lateral_log_step) for k in (-1, 1)]
+    return grid
 
 
 def ranks(distances: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -352,7 +361,8 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
         objects, model = load_objects(geometry_yaml=path), sensor_model(space, path)
     types = list(space.types)
     truth = np.array([types.index(t) for t in sample.events["type"]])
-    points = candidates(search.log_step, search.engine_step_m)
+    points = candidates(search.log_step, search.engine_step_m, search.engine_height_log_step,
+                        search.engine_lateral_log_step)
     columns_scored = line_columns(layout, r.lines)
     base = _simulated(_Work(sample, [objects[t] for t in types], list(range(len(types))),
                             layout, model, columns_scored, space.seed),
@@ -391,7 +401,7 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
     count = np.bincount(truth, minlength=len(types))
     table = pd.DataFrame(
         [{"type": types[t.column], "n_events": int(count[t.column]),
-          **section_of(points[t.candidate] if t.candidate >= 0 else (0.0, 0.0, 0.0), h),
+          **section_of(points[t.candidate] if t.candidate >= 0 else RULES, h),
           "score_before": t.score_before, "score_after": t.score_after,
           "own_before": t.own_before, "own_after": t.own_after,
           "chosen": bool(t.candidate >= 0)} for t in trace.itertuples(index=False)],

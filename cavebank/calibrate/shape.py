@@ -6,14 +6,19 @@ gear height for all, a tyre width that grows with the gear width and sets the bo
 wheel spacings, the engines at the catalog's positions. Real types follow them only
 roughly: a wheel's axle sits at its tyre's loaded radius, tyre sizes are chosen for the
 load, nacelles hang where the wing's structure allows. The moment factors
-(:mod:`cavebank.calibrate.fit`) scale a type's field but cannot move its parts. So per
-type, with the laws held, three numbers of its shape
-(:data:`cavebank.scene.objects.TYPE_GEOMETRY_KEYS`) are searched on its passes:
+(:mod:`cavebank.calibrate.fit`) scale a type's field but cannot move its parts. A
+type's shape (:data:`cavebank.scene.objects.TYPE_GEOMETRY_KEYS`) is a point
+(u, v, w, a, b) (:data:`Point`):
 
 - ``gear_height_m``, its wheels' height (the laws' gear height times e^u),
 - ``tyre_factor`` e^v on the rule's tyre width (so on its bogies' width, wheel spacings
   and length; the bogie keeps its outer edge at the gear width),
-- ``engine_shift_m`` w, its engines moved forward (m).
+- ``engine_shift_m`` w, its engines moved forward (m),
+- ``engine_height_factor`` e^a and ``engine_lateral_factor`` e^b on its engines' height
+  and lateral offset.
+
+Here, with the laws held, the first three are searched on the type's passes (the
+ranking's candidates, :mod:`.choice`, also move the engines' height and lateral offset):
 
 Each candidate's cost is the robust cost of the fit's censored residuals (soft-L1 of
 scale :data:`cavebank.calibrate.fit.F_SCALE`) over every sensor of the pass's rows, with
@@ -59,10 +64,16 @@ from cavebank.scene.field import Layout
 from cavebank.scene.objects import ObjectType, build_parts
 from cavebank.settings import TypeGeometrySearch
 
-SHAPE_COLUMNS = ("type", "n_passes", "gear_height_m", "tyre_factor", "engine_shift_m",
-                 "cost_rules", "cost_best", "loo_gain", "accepted", "n_candidates")
+SHAPE_KEYS = ("gear_height_m", "tyre_factor", "engine_shift_m", "engine_height_factor",
+              "engine_lateral_factor")
+SHAPE_COLUMNS = ("type", "n_passes", *SHAPE_KEYS, "cost_rules", "cost_best", "loo_gain",
+                 "accepted", "n_candidates")
 # the search's reach: |u|, |v| <= 0.7 (a factor 2 either way), |w| <= 4 m
 LOG_LIMIT, SHIFT_LIMIT_M = 0.7, 4.0
+# a shape: ln gear-height factor, ln tyre factor, engine shift (m), ln engine height
+# factor, ln engine lateral factor; the rules are the origin
+Point = tuple[float, float, float, float, float]
+RULES: Point = (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -72,8 +83,7 @@ class TypeShapeFit:
     Attributes
     ----------
     type, n_passes
-    point : (u, v, w) the best candidate: ln gear-height factor, ln tyre factor, engine
-        shift (m)
+    point : the best candidate (:data:`Point`)
     cost_rules, cost_best : the passes' summed cost at the rules and at ``point``
     loo_gain : the leave-one-out cost at the rules less that at the others' choice
     accepted : whether the type keeps ``point`` (enough passes, ``loo_gain`` > 0)
@@ -82,7 +92,7 @@ class TypeShapeFit:
 
     type: str
     n_passes: int
-    point: tuple[float, float, float]
+    point: Point
     cost_rules: float
     cost_best: float
     loo_gain: float
@@ -101,12 +111,13 @@ def shaped(obj: ObjectType, geometry: dict, section: dict) -> ObjectType | None:
     return dataclasses.replace(obj, parts=parts)
 
 
-def section_of(point: tuple[float, float, float], gear_height_m: float) -> dict:
-    """The ``type_geometry`` entry of a point (u, v, w) of the search at the laws' gear
-    height (m)."""
-    u, v, w = point
+def section_of(point: Point, gear_height_m: float) -> dict:
+    """The ``type_geometry`` entry of a :data:`Point` at the laws' gear height (m)."""
+    u, v, w, a, b = point
     return {"gear_height_m": round(float(gear_height_m * np.exp(u)), 4),
-            "tyre_factor": round(float(np.exp(v)), 4), "engine_shift_m": round(float(w), 3)}
+            "tyre_factor": round(float(np.exp(v)), 4), "engine_shift_m": round(float(w), 3),
+            "engine_height_factor": round(float(np.exp(a)), 4),
+            "engine_lateral_factor": round(float(np.exp(b)), 4)}
 
 
 def pass_costs(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float) -> np.ndarray:
@@ -150,9 +161,9 @@ class _Problem:
 
 def _search(q: _Problem) -> TypeShapeFit:
     h = q.geometry["magnetics"]["gear_height_m"]
-    cache: dict[tuple[float, float, float], np.ndarray] = {}
+    cache: dict[Point, np.ndarray] = {}
 
-    def cost(point: tuple[float, float, float]) -> float:
+    def cost(point: Point) -> float:
         key = tuple(round(float(x), 6) for x in point)
         if key not in cache:
             obj = None
@@ -167,13 +178,14 @@ def _search(q: _Problem) -> TypeShapeFit:
                 cache[key] = pass_costs(q.theta, s, q.prior, q.scale_nT)
         return float(cache[key].sum())
 
-    rules = (0.0, 0.0, 0.0)
+    rules = RULES
     point, du, dw = rules, q.search.log_step, q.search.engine_step_m
     for _ in range(q.search.rounds):
-        grid = [(point[0] + i * du, point[1] + j * du, point[2])
+        grid = [(point[0] + i * du, point[1] + j * du, point[2], 0.0, 0.0)
                 for i in (-1, 0, 1) for j in (-1, 0, 1)]
         point = min(grid, key=cost)
-        point = min([(point[0], point[1], point[2] + k * dw) for k in (-1, 0, 1)], key=cost)
+        point = min([(point[0], point[1], point[2] + k * dw, 0.0, 0.0) for k in (-1, 0, 1)],
+                    key=cost)
         du, dw = du / 2, dw / 2
     keys = list(cache)
     costs = np.array([cache[k] for k in keys])
@@ -204,9 +216,9 @@ def fit_shapes(passes: list[Pass], selection: Selection, unit: dict[str, ObjectT
 
     Returns
     -------
-    DataFrame, one row per type with passes: ``type``, ``n_passes``, ``gear_height_m``,
-    ``tyre_factor``, ``engine_shift_m`` (the best candidate's), ``cost_rules``,
-    ``cost_best``, ``loo_gain``, ``accepted``, ``n_candidates``
+    DataFrame, one row per type with passes: ``type``, ``n_passes``, the
+    :data:`SHAPE_KEYS` of the best candidate, ``cost_rules``, ``cost_best``,
+    ``loo_gain``, ``accepted``, ``n_candidates``
     """
     a, deadband = model.reporting.nT_per_unit, model.reporting.deadband_nT
     by_type: dict[str, list[int]] = {}
@@ -236,7 +248,7 @@ def fit_shapes(passes: list[Pass], selection: Selection, unit: dict[str, ObjectT
     for t, idx in sorted(by_type.items()):
         f = fits.get(t)
         rows.append({"type": t, "n_passes": len(idx),
-                     **section_of(f.point if f else (0.0, 0.0, 0.0), h),
+                     **section_of(f.point if f else RULES, h),
                      "cost_rules": f.cost_rules if f else np.nan,
                      "cost_best": f.cost_best if f else np.nan,
                      "loo_gain": f.loo_gain if f else np.nan,
@@ -248,7 +260,4 @@ def fit_shapes(passes: list[Pass], selection: Selection, unit: dict[str, ObjectT
 def type_geometry(shapes: pd.DataFrame) -> dict:
     """The ``type_geometry`` section of the accepted shapes."""
     kept = shapes[shapes["accepted"]]
-    return {str(r.type): {"gear_height_m": float(r.gear_height_m),
-                          "tyre_factor": float(r.tyre_factor),
-                          "engine_shift_m": float(r.engine_shift_m)}
-            for r in kept.itertuples()}
+    return {str(r["type"]): {k: float(r[k]) for k in SHAPE_KEYS} for _, r in kept.iterrows()}

@@ -225,22 +225,24 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
                            per_axle * nose_wheel, path, record,
                            "wheelbase_m", wheel_grid(1, per_axle, ntw)))
     engine_factor = float(mag.get("type_engine_factor", {}).get(code, factor))
-    return (*parts, *_engine_parts(row, v, n_eng, mag, engine_factor, shape["engine_shift_m"],
-                                   path, record))
+    return (*parts, *_engine_parts(row, v, n_eng, mag, engine_factor, shape, path, record))
 
 
 # A type's own geometry where a calibration fitted one (the geometry's ``type_geometry``
 # section, by type; cavebank.calibrate.shape): its wheels' height above the ground (m; the
 # magnetics' gear_height_m where absent), a factor on the rule's tyre width (so on its
-# bogies' width, wheel spacings and length) and a fore-aft shift of its engines (m). Their
-# rules: the tyre rule as it is, the engines at the catalog's positions.
-TYPE_GEOMETRY_RULES = {"tyre_factor": 1.0, "engine_shift_m": 0.0}
+# bogies' width, wheel spacings and length), a fore-aft shift of its engines (m) and
+# factors on their height and their lateral offset from the centreline. Their rules: the
+# tyre rule as it is, the engines at the catalog's positions (catalog/acd.yaml's placement
+# rule, whose semi-span fractions differ by 10 % between the A320 and the B777).
+TYPE_GEOMETRY_RULES = {"tyre_factor": 1.0, "engine_shift_m": 0.0, "engine_height_factor": 1.0,
+                       "engine_lateral_factor": 1.0}
 TYPE_GEOMETRY_KEYS = ("gear_height_m", *TYPE_GEOMETRY_RULES)
 
 
 def check_type_geometry(section: dict, path: str) -> None:
     """Validate a geometry's ``type_geometry`` section: per type, a mapping of
-    :data:`TYPE_GEOMETRY_KEYS` to numbers, the height and tyre factor positive.
+    :data:`TYPE_GEOMETRY_KEYS` to numbers, the height and the factors positive.
 
     Raises
     ------
@@ -279,10 +281,18 @@ def wheel_moment(mtow_kg: float, n_main_wheels: int, magnetics: dict) -> float:
 
 
 def _engine_parts(row: dict, v: dict[str, float], n_eng: int, mag: dict, factor: float,
-                  shift_m: float, path: str, record: str) -> list[Part]:
-    """The nacelles of one record: at their catalog positions moved ``shift_m`` forward
-    (m, the type's fitted shift), with the moment of their engine class scaled by
-    (nacelle diameter / 2 m)^``engine_diameter_exponent`` and the type's factor."""
+                  shape: dict, path: str, record: str) -> list[Part]:
+    """The nacelles of one record: at their catalog positions moved ``engine_shift_m``
+    forward (m), with their height and lateral offset times ``engine_height_factor`` and
+    ``engine_lateral_factor`` (the type's ``shape``, :data:`TYPE_GEOMETRY_RULES`), and
+    the moment of their engine class scaled by (nacelle diameter / 2 m)^
+    ``engine_diameter_exponent`` and the type's factor.
+
+    Raises
+    ------
+    CatalogError
+        Where an engine lies below the ground, or its height factor puts its nacelle
+        (half its diameter below its centre) into the ground."""
     ex = _numbers(row, "engine_x_m", path, record, n_eng)
     ey = _numbers(row, "engine_y_m", path, record, n_eng)
     ez = _numbers(row, "engine_z_m", path, record, n_eng)
@@ -295,8 +305,14 @@ def _engine_parts(row: dict, v: dict[str, float], n_eng: int, mag: dict, factor:
     for i, (x, y, z) in enumerate(zip(ex, ey, ez, strict=True)):
         if z < 0:
             raise CatalogError(path, record, "engine_z_m", f"engine {i} below ground: {z} m")
-        parts.append(_part(f"engine_{i}", x + shift_m, y, v["nacelle_length_m"],
-                           v["nacelle_diameter_m"], z, engine_moment, path, record,
+        z_placed = z * shape["engine_height_factor"]
+        if shape["engine_height_factor"] != 1.0 and z_placed < v["nacelle_diameter_m"] / 2:
+            raise CatalogError(path, record, "engine_height_factor",
+                               f"engine {i}'s nacelle in the ground: centre {z_placed:.2f} m, "
+                               f"diameter {v['nacelle_diameter_m']} m")
+        parts.append(_part(f"engine_{i}", x + shape["engine_shift_m"],
+                           y * shape["engine_lateral_factor"], v["nacelle_length_m"],
+                           v["nacelle_diameter_m"], z_placed, engine_moment, path, record,
                            "nacelle_diameter_m"))
     return parts
 

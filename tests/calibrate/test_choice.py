@@ -26,7 +26,7 @@ from cavebank.calibrate.choice import (
     thieves,
     tried,
 )
-from cavebank.calibrate.shape import section_of, shaped
+from cavebank.calibrate.shape import RULES, section_of, shaped
 from cavebank.forward.bank import sensor_model
 from cavebank.forward.hypotheses import load_space
 from cavebank.forward.simulate import Motion, simulate_deviation
@@ -36,11 +36,18 @@ from cavebank.settings import RankingShapes, TypeGeometrySearch
 
 
 def test_the_candidates_are_one_first_step_from_the_rules():
-    points = candidates(0.2, 1.0)
-    assert len(points) == 10 and len(set(points)) == 10 and (0.0, 0.0, 0.0) not in points
-    assert {(u, v) for u, v, w in points if w == 0.0} == {
+    points = candidates(0.2, 1.0, 0.15, 0.1)
+    assert len(points) == 14 and len(set(points)) == 14 and RULES not in points
+    # each candidate moves one thing, or the gear height and tyre together
+    assert {(u, v) for u, v, w, a, b in points if (w, a, b) == (0.0, 0.0, 0.0)} == {
         (u, v) for u in (-0.2, 0.0, 0.2) for v in (-0.2, 0.0, 0.2)} - {(0.0, 0.0)}
-    assert [w for u, v, w in points if w != 0.0] == [-1.0, 1.0]
+    moved = [p for p in points if p[:2] == (0.0, 0.0)]
+    assert moved == [(0.0, 0.0, -1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0),
+                     (0.0, 0.0, 0.0, -0.15, 0.0), (0.0, 0.0, 0.0, 0.15, 0.0),
+                     (0.0, 0.0, 0.0, 0.0, -0.1), (0.0, 0.0, 0.0, 0.0, 0.1)]
+    # a step of 0 leaves its pair out: the candidates before the engines' height
+    assert candidates(0.2, 1.0, 0.0, 0.0) == points[:10]
+    assert candidates(0.2, 1.0, 0.0, 0.1) == points[:10] + points[12:]
 
 
 @settings(max_examples=60, deadline=None)
@@ -163,7 +170,8 @@ def test_the_held_out_ranks_use_the_choice_made_without_the_fold():
 
 def _search(workers: int) -> TypeGeometrySearch:
     return TypeGeometrySearch(method="ranking", min_passes=3, rounds=1, log_step=0.2,
-                              engine_step_m=1.0, workers=workers,
+                              engine_step_m=1.0, engine_height_log_step=0.0,
+                              engine_lateral_log_step=0.0, workers=workers,
                               ranking=RankingShapes(events=12, seed=0, min_events=2, top=1,
                                                     objective="hits", thieves=0, lines=None,
                                                     folds=2))
@@ -179,7 +187,7 @@ def known_shape(tmp_path_factory):
     only the A320 in its own shape comes nearer still."""
     geometry = yaml.safe_load((CATALOG / "geometry.yaml").read_text())
     h = geometry["magnetics"]["gear_height_m"]
-    section = section_of((-0.2, -0.2, 0.0), h)
+    section = section_of((-0.2, -0.2, 0.0, 0.0, 0.0), h)
     geometry["type_geometry"] = {"A20N": section}
     doc = yaml.safe_load((CATALOG / "spaces" / "demo.yaml").read_text())
     doc["objects"]["types"] = ["A320", "A20N", "A319", "A321", "B738", "CRJ9"]

@@ -129,6 +129,31 @@ def test_a_types_own_geometry_moves_its_parts(objects):
     assert [p.points for p in moved["B738"].parts] == [p.points for p in objects["B738"].parts]
 
 
+def test_a_types_engine_height_and_lateral_factors_scale_its_catalog_placement(objects):
+    """``engine_height_factor`` and ``engine_lateral_factor`` multiply each engine's
+    catalog height and lateral offset (the A320's under-wing pair, read from its record);
+    its length, width, moment and the wheels stay; a factor that sinks a nacelle into the
+    ground is refused, naming the key."""
+    rec = objects["A320"].record
+    ys = [float(y) for y in rec["engine_y_m"].split(";")]
+    zs = [float(z) for z in rec["engine_z_m"].split(";")]
+    moved = load_objects(type_geometry={"A320": {"engine_height_factor": 1.3,
+                                                 "engine_lateral_factor": 0.9}})
+    base, got = ({p.name: p for p in o.parts} for o in (objects["A320"], moved["A320"]))
+    for i, (y, z) in enumerate(zip(ys, zs, strict=True)):
+        b, g = base[f"engine_{i}"], got[f"engine_{i}"]
+        assert g.height_m == pytest.approx(1.3 * z)
+        assert g.polygon.centroid.y == pytest.approx(0.9 * y)
+        assert g.polygon.centroid.x == pytest.approx(b.polygon.centroid.x)
+        assert g.polygon.area == pytest.approx(b.polygon.area)
+        assert g.moment == pytest.approx(b.moment)
+    assert all(got[n].points == p.points for n, p in base.items() if not n.startswith("engine"))
+    # the nacelle's centre below half its diameter
+    low = 0.9 * float(rec["nacelle_diameter_m"]) / 2 / min(zs)
+    with pytest.raises(CatalogError, match="engine_height_factor.*in the ground"):
+        load_objects(type_geometry={"A320": {"engine_height_factor": low}})
+
+
 @pytest.mark.parametrize(("section", "record", "field", "reason"), [
     ({"A320": {"gear_height_m": -0.1}}, "type_geometry.A320", "gear_height_m", "positive"),
     ({"A320": {"tyre_factor": "big"}}, "type_geometry.A320", "tyre_factor", "not a number"),
