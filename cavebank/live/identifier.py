@@ -200,7 +200,8 @@ class LiveIdentifier:
             dist = np.concatenate(dist) if dist else np.zeros(0, np.int32)
             ranked.append(matching.ranked_record(
                 self.ranker, real, event_ids[i], day, str(hred_class[i]), hyps, dist,
-                {t: "" for t in TASKS}, self.settings.top_k))
+                {t: "" for t in TASKS}, self.settings.top_k,
+                matching.matchable(d.matrices[i], self.columns)))
             for k, v in event_class_distances(hyps, dist, self.codes, self.sizes).items():
                 dists[k].append(v)
         dists = {k: np.concatenate(v) if v else np.zeros((0, self.sizes[k]))

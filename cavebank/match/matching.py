@@ -67,12 +67,14 @@ RERANK_UNIT = 10**6   # a re-ranked distance in millionths (int32 like sdist's c
 RANKED_COLUMNS = {
     "event_id": "string", "day": "date", "scenario": "i..iv, the paper's four scenarios",
     "hred_class": "the class that restricted H_red ('' = every type)",
-    "n_hred": "size of H_red", "d_min": "sdist of H̃ (-1: H_red empty)",
+    "n_hred": "size of H_red",
+    "d_min": "sdist of H̃ (-1: H_red empty, or the event has no cell on the counted sensors)",
     "n_htilde": "size of H̃", "htilde": "list of bank indices of H̃",
     "top_hypotheses": "list of the top-k bank indices", "top_distances": "their sdist",
     "n_groups": "dissimilarity groups", "predicted_<task>": "type, cat17, arc (tie rule: "
     "cavebank.match.ranking)", "true_<task>": "from the movement log ('' unknown)",
-    "rank_<task>": "group rank of the true class (0 not in H_red, -1 truth unknown)",
+    "rank_<task>": "group rank of the true class (0 not in H_red or not matchable, -1 "
+    "truth unknown)",
 }
 
 
@@ -402,6 +404,14 @@ def counted(matrix: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
     return matrix if columns is None else matrix[:, columns]
 
 
+def matchable(matrix: np.ndarray, columns: np.ndarray | None) -> bool:
+    """Whether an event's B(E) has an activated cell on the sensors the distance counts.
+    One without is no nearer to one simulation than to another (the binary and signal
+    scores tie at no overlap; sdist orders the simulations by their own ones), so it is
+    ranked without groups (:meth:`cavebank.match.ranking.Ranker.rank`)."""
+    return bool(np.any(counted(np.asarray(matrix), columns)))
+
+
 def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
     """sdist of every event of ``batch`` against its H_red within bank block ``block``
     (re-ranked by the settings' second score, if any); writes the unit's scores file and
@@ -522,23 +532,27 @@ def rank_batch(plan: MatchPlan, batch: str) -> int:
     if missing:
         raise FileNotFoundError(f"batch {batch}: units not scored: {', '.join(missing)}")
     scores = grouped_scores(files, events["event_id"].to_numpy())
+    matrices = _batch_matrices(plan.events_url, plan.fingerprint, batch,
+                               tuple(sorted(set(events["day"]))))
     ranker = Ranker(plan.index.labels)
     top_k = plan.settings.top_k
     rows = []
     for (hyps, dist), row in zip(scores, events.itertuples(index=False), strict=True):
         rows.append(ranked_record(ranker, plan.real(row), row.event_id, row.day,
                                   row.hred_class, hyps, dist,
-                                  {t: getattr(row, f"true_{t}") for t in TASKS}, top_k))
+                                  {t: getattr(row, f"true_{t}") for t in TASKS}, top_k,
+                                  matchable(matrices[row.event_id], plan.columns)))
     _atomic_write_table(_ranked_path(plan.out, batch), pa.Table.from_pylist(rows, _SCHEMA))
     return len(rows)
 
 
 def ranked_record(ranker: Ranker, real: RealHypothesis, event_id: str, day: dt.date,
                   hred_class: str, hypotheses: np.ndarray, distances: np.ndarray,
-                  truth: dict[str, str], top_k: int) -> dict:
+                  truth: dict[str, str], top_k: int, matchable: bool = True) -> dict:
     """One event's row of the ranked file (:data:`RANKED_COLUMNS`) from its distances to
-    H_red (``truth``: its true class per task, '' unknown)."""
-    r = ranker.rank(hypotheses, distances, truth, top_k)
+    H_red (``truth``: its true class per task, '' unknown; ``matchable``: see
+    :func:`matchable`)."""
+    r = ranker.rank(hypotheses, distances, truth, top_k, matchable)
     return {
         "event_id": event_id, "day": day, "scenario": real.scenario,
         "hred_class": hred_class, "n_hred": r.n_hred, "d_min": r.d_min,

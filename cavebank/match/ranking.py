@@ -9,6 +9,12 @@
   a tie goes to the one with more in G_2, then G_3, and so on; a tie through every group
   to the smallest label (alphabetical), so the answer never depends on the order of
   computation.
+- An event that cannot be matched (no activated cell on the sensors the distance counts:
+  no hypothesis is nearer to it than any other, whatever the score) has no groups: no
+  H̃, no top-k, no predicted class, and every known true class at group rank 0. Its
+  distances would tie, or order the hypotheses by their own size alone, and its "group
+  rank 1" would hold most of H_red: counted as a hit, it would credit the matching with
+  an answer it never gave.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ class EventRanking:
     n_hred : int
         Size of H_red.
     d_min : int or float
-        sdist (or score) of H̃ (-1 when H_red is empty).
+        sdist (or score) of H̃ (-1 when H_red is empty or the event cannot be matched).
     htilde : int64 array
         Bank indices of H̃, sorted.
     top_hypotheses, top_distances : int64 arrays
@@ -38,7 +44,8 @@ class EventRanking:
     predicted : dict task -> str
         Empty string when H_red is empty.
     group_rank : dict task -> int
-        Group rank of the true class (0: not in H_red, -1: truth unknown).
+        Group rank of the true class (0: not in H_red, or the event cannot be matched;
+        -1: truth unknown).
     """
 
     n_hred: int
@@ -73,7 +80,7 @@ class Ranker:
             self.classes[task], self.codes[task] = classes, codes.astype(np.int32)
 
     def rank(self, hypotheses: np.ndarray, distances: np.ndarray, truth: dict[str, str],
-             top_k: int = 10) -> EventRanking:
+             top_k: int = 10, matchable: bool = True) -> EventRanking:
         """Rank H_red of one event.
 
         Parameters
@@ -82,13 +89,16 @@ class Ranker:
         distances : (n,) their sdist to the event (int), or another score (float)
         truth : task -> true class, empty string when unknown
         top_k : int
+        matchable : False for an event with no activated cell on the counted sensors
+            (:func:`cavebank.match.matching.matchable`): ranked without groups
         """
         hypotheses = np.asarray(hypotheses, dtype=np.int64)
         distances = np.asarray(distances)                # sdist's integers, or scores
         distances = distances.astype(np.int64 if np.issubdtype(distances.dtype, np.integer)
                                      or distances.size == 0 else np.float64)
-        if hypotheses.size == 0:
-            return EventRanking(0, -1, hypotheses, hypotheses, distances, 0,
+        if hypotheses.size == 0 or not matchable:
+            none = np.zeros(0, np.int64)
+            return EventRanking(int(hypotheses.size), -1, none, none, distances[:0], 0,
                                 dict.fromkeys(TASKS, ""),
                                 {t: (-1 if not truth.get(t) else 0) for t in TASKS})
         order = np.lexsort((hypotheses, distances))
@@ -144,7 +154,8 @@ def predict(codes: np.ndarray, starts: np.ndarray, n_classes: int) -> int:
 
 
 def rank_event(hypotheses: np.ndarray, distances: np.ndarray, labels: dict[str, np.ndarray],
-               truth: dict[str, str], top_k: int = 10) -> EventRanking:
+               truth: dict[str, str], top_k: int = 10, matchable: bool = True
+               ) -> EventRanking:
     """Rank H_red of one event (:meth:`Ranker.rank`, the labels coded for this call).
 
     Parameters
@@ -154,5 +165,6 @@ def rank_event(hypotheses: np.ndarray, distances: np.ndarray, labels: dict[str, 
     labels : task -> str array over the whole bank (type, cat17, arc)
     truth : task -> true class, empty string when unknown
     top_k : int
+    matchable : see :meth:`Ranker.rank`
     """
-    return Ranker(labels).rank(hypotheses, distances, truth, top_k)
+    return Ranker(labels).rank(hypotheses, distances, truth, top_k, matchable)

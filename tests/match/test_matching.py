@@ -100,6 +100,7 @@ def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path, l
     ds = bank.open_bank(bank_url)
     labels = {"type": coords["type"].to_numpy(), "arc": coords["arc"].to_numpy(),
               "cat17": coords["cat17"].astype(str).to_numpy()}
+    unmatchable = 0
     for row in events.itertuples(index=False):
         expected = by_pandas(coords, plan.real(row), tol)
         mine = scores[scores["event_id"] == row.event_id]
@@ -110,14 +111,23 @@ def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path, l
             assert mine["distance"].iloc[k] == sdist(on_lines(e),
                                                      on_lines(bank.activation(ds, h)))
         r = ranked[ranked["event_id"] == row.event_id].iloc[0]
+        seen = bool(on_lines(e).any())
+        unmatchable += not seen
         ref = rank_event(mine["hypothesis"].to_numpy(np.int64),
                          mine["distance"].to_numpy(np.int64), labels,
-                         {t: getattr(row, f"true_{t}") for t in TASKS}, s.top_k)
+                         {t: getattr(row, f"true_{t}") for t in TASKS}, s.top_k, seen)
         assert r["n_hred"] == len(expected) and r["d_min"] == ref.d_min
         assert list(r["htilde"]) == ref.htilde.tolist()
         assert [r[f"rank_{t}"] for t in TASKS] == [ref.group_rank[t] for t in TASKS]
-        if len(mine):
+        if len(mine) and seen:
             assert r["d_min"] == mine["distance"].min()
+        if not seen:     # nothing on the counted lines: no groups, no answer, ranks 0
+            assert r["n_groups"] == 0 and not len(r["top_hypotheses"]) and r["d_min"] == -1
+            assert all(r[f"predicted_{t}"] == "" for t in TASKS)
+            assert all(r[f"rank_{t}"] == (0 if getattr(row, f"true_{t}") else -1)
+                       for t in TASKS)
+    # every event has a cell somewhere; on the perpendicular line alone some have none
+    assert (unmatchable > 0) == (lines is not None), unmatchable
 
 
 @pytest.mark.parametrize("score", ["signal", "tanimoto"])
