@@ -71,7 +71,7 @@ bench: $(STAMP)
 	    --bank data/demo/bank.zarr
 
 ## bench-live: the live path's latency at 10x real time over the busiest 4 hours of a day,
-## and a whole day as fast as it can be written, with the default bank (107,360
+## and a whole day as fast as it can be written, with the coarse space's bank (107,360
 ## hypotheses); the pipeline of catalog/pipelines/live.yaml first (about 10 minutes)
 bench-live: $(STAMP)
 	test -f data/live/models/combination/matches.json || $(BIN)/cavebank pipeline run \

@@ -3,6 +3,7 @@ and one ``base:`` inheritance, against hand-written files."""
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -190,16 +191,21 @@ def test_folder_stores_take_paths_and_file_urls_only():
         local_folder("s3://b/m", "results store")
 
 
-def test_the_fine_space_halves_the_default_speed_and_offset_steps():
-    """``catalog/spaces/fine.yaml`` inherits the default space and only halves its speed
-    and offset steps: 244 types x 2 directions x 21 speeds x 5 angles x 8 offsets."""
+def test_the_coarse_space_doubles_the_default_speed_and_offset_steps():
+    """``catalog/spaces/coarse.yaml`` inherits the default space and only doubles its
+    speed and offset steps: the default is 244 types x 2 directions x 21 speeds x
+    5 angles x 8 offsets, the coarse one 11 speeds (a subset of the default's) and
+    4 offsets."""
     from cavebank.forward.hypotheses import load_space
     from cavebank.scene.objects import load_objects
 
     objects = load_objects()
     default = load_space(CATALOG / "spaces" / "default.yaml", objects)
-    fine = load_space(CATALOG / "spaces" / "fine.yaml", objects)
-    assert fine.size == 244 * 2 * 21 * 5 * 8 == 409_920
-    assert default.size == 244 * 2 * 11 * 5 * 4
-    assert (fine.types, fine.angles, fine.layout, fine.reporting) == (
+    coarse = load_space(CATALOG / "spaces" / "coarse.yaml", objects)
+    assert default.size == 244 * 2 * 21 * 5 * 8 == 409_920
+    assert coarse.size == 244 * 2 * 11 * 5 * 4 == 107_360
+    assert set(coarse.speeds) <= set(default.speeds)
+    assert np.allclose(np.diff(default.speeds), 0.5) and np.allclose(np.diff(coarse.speeds), 1)
+    assert np.allclose(np.diff(default.offsets), 0.5) and np.allclose(np.diff(coarse.offsets), 1)
+    assert (coarse.types, coarse.angles, coarse.layout, coarse.reporting) == (
         default.types, default.angles, default.layout, default.reporting)

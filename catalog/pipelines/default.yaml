@@ -1,4 +1,4 @@
-# The full run: the default bank (107,360 hypotheses) and the two-year default world.
+# The full run: the default bank (409,920 hypotheses) and the two-year default world.
 name: default
 space: catalog/spaces/default.yaml
 world: catalog/worlds/default.yaml

@@ -1,10 +1,11 @@
 # A pipeline the live path runs on (cavebank live, make serve CONFIG=this file, and
 # benchmarks/bench_live.py): the demo world's four days of the default world's traffic,
-# trained and combined as `make run` does, but matched against the default bank of
-# 107,360 hypotheses that `make two-year` uses, so the live path holds a full-size bank in
-# memory.
+# trained and combined as `make run` does, but matched against a full-size bank held in
+# memory: the coarse space's 107,360 hypotheses (catalog/spaces/coarse.yaml; 1.4 GB
+# loaded), on which the live path's latency was measured. The default space's bank is four
+# times the size.
 name: live
-space: catalog/spaces/default.yaml
+space: catalog/spaces/coarse.yaml
 world: catalog/worlds/demo.yaml
 data: data/live
 match: catalog/match.yaml

@@ -1,6 +1,10 @@
 # H0 of the default bank: every catalog type (240 aircraft, 4 ground vehicles) on a
-# grid of apron taxi motions. 244 types x 2 directions x 11 speeds x 5 angles x
-# 4 offsets = 107,360 hypotheses.
+# grid of apron taxi motions. 244 types x 2 directions x 21 speeds x 5 angles x
+# 8 offsets = 409,920 hypotheses. The speed and offset steps are half those of
+# catalog/spaces/coarse.yaml: at the true motion, the coarse grid's nearest point costs
+# 12.3 points of type in group ranks 1-3 on the two-year default world's validation days
+# (cavebank fidelity --on-grid), this grid 3.0; issue 25 sets the limit at 5. Angles
+# made twice as fine gave nothing (docs/measurements.md, "Fidelity at the true motion").
 name: default
 layout: paper
 objects:
@@ -8,9 +12,9 @@ objects:
 directions: [1, -1]
 # Apron and taxilane speeds: 2 to 12 m/s (about 4 to 23 kt; FAA AC 150/5300-13B
 # designs taxilanes for 15 kt, and taxiing rarely exceeds 20-25 kt on straight taxiways).
-speeds_mps: {start: 2, stop: 12, step: 1}
+speeds_mps: {start: 2, stop: 12, step: 0.5}
 angles_deg: [-4, -2, 0, 2, 4]
-offsets_m: [-1.5, -0.5, 0.5, 1.5]
+offsets_m: [-1.75, -1.25, -0.75, -0.25, 0.25, 0.75, 1.25, 1.75]
 start_position_m: 120
 # The forward model's sensor (cavebank.reporting): the simulated field, in nT, through
 # the sensors' deadband reporting and the smoothed z-score of catalog/inverse.yaml, as
