@@ -357,17 +357,16 @@ def ranks_of(distances: Distances, radii: pd.DataFrame | None = None) -> pd.Data
         for k in range(len(ev)):
             true_type = ev["type"][k]
             truth = {task: labels[task][types == true_type][0] for task in TASKS}
-            r = rank_event(np.arange(types.size), d[k], labels, truth, top_k=1)
             # every type at one distance (no counted cell on either side): no answer
-            informative = bool(np.ptp(d[k]) > 0)
+            r = rank_event(np.arange(types.size), d[k], labels, truth, top_k=1,
+                           matchable=bool(np.ptp(d[k]) > 0))
             out.append({"event_id": ev["event_id"][k], "day": ev["day"][k],
                         "type": true_type, "n_ones": int(ev["n_ones"][k]), "score": name,
                         "hubness": hub, "d_true": float(d[k][types == true_type][0]),
                         "d_min": float(d[k].min()),
                         "n_top3": int((d[k] <= np.unique(d[k])[:3].max()).sum()),
-                        "nearest": str(types[r.top_hypotheses[0]]) if informative else "",
-                        **{f"rank_{t}": r.group_rank[t] if informative else 0
-                           for t in TASKS}})
+                        "nearest": str(types[r.top_hypotheses[0]]) if r.n_groups else "",
+                        **{f"rank_{t}": r.group_rank[t] for t in TASKS}})
     return pd.DataFrame(out)
 
 

@@ -35,7 +35,6 @@ def test_unknown_truth_and_empty_hred():
     assert e.n_hred == 0 and e.d_min == -1 and e.group_rank == {"type": 0, "cat17": -1, "arc": 0}
 
 
-
 def test_an_event_that_cannot_be_matched_has_no_groups_and_no_answer():
     """Every hypothesis at one distance (an event with no cell on the counted sensors,
     where each score says "no overlap"): ranked, every true class would sit in group 1;
@@ -49,6 +48,7 @@ def test_an_event_that_cannot_be_matched_has_no_groups_and_no_answer():
     assert r.htilde.size == r.top_hypotheses.size == r.top_distances.size == 0
     assert r.predicted == {"type": "", "cat17": "", "arc": ""}
     assert r.group_rank == {"type": 0, "cat17": -1, "arc": 0}
+
 
 def test_a_tie_through_every_group_goes_to_the_smallest_label():
     labels = np.array(["B", "A", "B", "A"])
