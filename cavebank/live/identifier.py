@@ -185,11 +185,8 @@ class LiveIdentifier:
             real = RealHypothesis.from_estimates(classes, int(direction[i]), float(speed[i]),
                                                  float(angle[i]))
             h = self.index.select(real, self.tolerances)
-            seen = matching.matchable(d.matrices[i], self.columns)
             hyps, dist = [], []
-            # an event that cannot be matched is not scored (as the batch matching)
-            blocks = zip(self.blocks, self.sims, strict=True) if seen else ()
-            for (lo, hi), sims in blocks:
+            for (lo, hi), sims in zip(self.blocks, self.sims, strict=True):
                 mine = h[(h >= lo) & (h < hi)]
                 if not mine.size:
                     continue
@@ -202,9 +199,9 @@ class LiveIdentifier:
             hyps = np.concatenate(hyps) if hyps else np.zeros(0, np.int64)
             dist = np.concatenate(dist) if dist else np.zeros(0, np.int32)
             ranked.append(matching.ranked_record(
-                self.ranker, real, event_ids[i], day, str(hred_class[i]),
-                hyps if seen else h, dist, {t: "" for t in TASKS}, self.settings.top_k,
-                seen))
+                self.ranker, real, event_ids[i], day, str(hred_class[i]), hyps, dist,
+                {t: "" for t in TASKS}, self.settings.top_k,
+                matching.matchable(d.matrices[i], self.columns)))
             for k, v in event_class_distances(hyps, dist, self.codes, self.sizes).items():
                 dists[k].append(v)
         dists = {k: np.concatenate(v) if v else np.zeros((0, self.sizes[k]))

@@ -8,4 +8,4 @@ readings, inverse, classify) and the shared modules.
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the
 # output changes for the same input, and record the new golden digest
-VERSION = 3
+VERSION = 2

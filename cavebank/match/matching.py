@@ -4,10 +4,8 @@ The work is cut into units (event batch, bank block): an event batch is the even
 fixed window of ``days_per_batch`` calendar days (windows counted from 1970-01-01, so an
 appended day reopens only the last window), a bank block ``bank_block_chunks``
 consecutive chunks of the bank. A unit scores every event of its batch against the part
-of the event's H_red that lies in its block; only units with such pairs exist. An event
-with no activated cell on the counted sensors is not scored (:func:`matchable`): it is no
-nearer to one simulation than to another, so its H_red enters no unit and the ranking
-gives it no groups. When all units of a batch are written, the batch is ranked.
+of the event's H_red that lies in its block; only units with such pairs exist. When all
+units of a batch are written, the batch is ranked.
 
 The results store (a folder; Parquet, one writer per file, each written to a temporary
 name and renamed, so a killed task leaves nothing half-written)::
@@ -110,8 +108,7 @@ class MatchPlan:
     n_sensors: int
     columns: np.ndarray | None      # sensors the distance counts (settings' lines)
     index: BankIndex
-    events: pd.DataFrame            # event_id, day, batch, hred_class, motion, truth,
-                                    # matchable
+    events: pd.DataFrame            # event_id, day, batch, hred_class, motion, truth
     batches: list[str]
     blocks: list[tuple[int, int]]
     units: list[tuple[str, int]]
@@ -143,13 +140,6 @@ class MatchPlan:
                 cache[key] = self.index.select(real, self.tolerances)
             out.append(cache[key])
         return out
-
-    def scored(self, events: pd.DataFrame) -> list[np.ndarray]:
-        """The hypotheses each event is scored against: its H_red (:meth:`hred`), none for
-        an event that cannot be matched."""
-        none = np.zeros(0, np.int64)
-        return [h if ok else none
-                for h, ok in zip(self.hred(events), events["matchable"], strict=True)]
 
 
 def _digest(parts: list[str]) -> str:
@@ -231,17 +221,6 @@ def reduction_classes(answer: np.ndarray, names: list[str], proba: np.ndarray,
     return out
 
 
-def matchable_events(events_url: str, events: pd.DataFrame, columns: np.ndarray | None
-                     ) -> np.ndarray:
-    """:func:`matchable` of every event of ``events`` (rows of the store's
-    :func:`~cavebank.inverse.eventstore.read_events`), read one day at a time."""
-    seen: dict[str, bool] = {}
-    for day in sorted(set(events["day"])):
-        ids, mats = eventstore.read_day_activations(events_url, day)
-        seen.update((e, matchable(m, columns)) for e, m in zip(ids, mats, strict=True))
-    return np.array([seen[e] for e in events["event_id"]], dtype=bool)
-
-
 def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | None = None,
                   settings: MatchSettings | None = None, overwrite: bool = False) -> MatchPlan:
     """Check or create the results store, find H_red of every event and list the work.
@@ -298,14 +277,13 @@ def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | N
     block = chunk * settings.bank_block_chunks
     blocks = [(lo, min(lo + block, len(coords))) for lo in range(0, len(coords), block)]
     columns = line_columns(header.layout, settings.lines)
-    events["matchable"] = matchable_events(events_url, events, columns)
     plan = MatchPlan(events_url, bank_url, out, settings, fp, header.n_sensors,
                      columns, BankIndex(coords), events,
                      sorted(set(events["batch"])), blocks, [])
     pairs: dict[tuple[str, int], int] = {}
     for b in plan.batches:
         count = np.zeros(len(blocks), np.int64)
-        for h in plan.scored(events[events["batch"] == b]):
+        for h in plan.hred(events[events["batch"] == b]):
             count += np.bincount(h // block, minlength=len(blocks))
         pairs.update({(b, int(k)): int(count[k]) for k in np.flatnonzero(count)})
     units = list(pairs)
@@ -441,7 +419,7 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
     path = _unit_path(plan.out, batch, block)
     events = plan.events[plan.events["batch"] == batch]
     lo, hi = plan.blocks[block]
-    hred = [h[(h >= lo) & (h < hi)] for h in plan.scored(events)]
+    hred = [h[(h >= lo) & (h < hi)] for h in plan.hred(events)]
     need = np.unique(np.concatenate(hred)) if hred else np.zeros(0, np.int64)
     names = events["event_id"].to_numpy().astype(str)
     ids, hyps, dists = [], [], []
@@ -554,17 +532,16 @@ def rank_batch(plan: MatchPlan, batch: str) -> int:
     if missing:
         raise FileNotFoundError(f"batch {batch}: units not scored: {', '.join(missing)}")
     scores = grouped_scores(files, events["event_id"].to_numpy())
+    matrices = _batch_matrices(plan.events_url, plan.fingerprint, batch,
+                               tuple(sorted(set(events["day"]))))
     ranker = Ranker(plan.index.labels)
     top_k = plan.settings.top_k
     rows = []
-    for (hyps, dist), hred, row in zip(scores, plan.hred(events),
-                                       events.itertuples(index=False), strict=True):
-        if not row.matchable:          # not scored: its H_red's size, no distances
-            hyps, dist = hred, dist[:0]
+    for (hyps, dist), row in zip(scores, events.itertuples(index=False), strict=True):
         rows.append(ranked_record(ranker, plan.real(row), row.event_id, row.day,
                                   row.hred_class, hyps, dist,
                                   {t: getattr(row, f"true_{t}") for t in TASKS}, top_k,
-                                  bool(row.matchable)))
+                                  matchable(matrices[row.event_id], plan.columns)))
     _atomic_write_table(_ranked_path(plan.out, batch), pa.Table.from_pylist(rows, _SCHEMA))
     return len(rows)
 

@@ -104,7 +104,7 @@ def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path, l
     for row in events.itertuples(index=False):
         expected = by_pandas(coords, plan.real(row), tol)
         mine = scores[scores["event_id"] == row.event_id]
-        assert mine["hypothesis"].tolist() in (expected.tolist(), []), row.event_id
+        assert mine["hypothesis"].tolist() == expected.tolist(), row.event_id
         e = eventstore.read_activation(events_url, row.event_id)
         for k in rng.choice(len(mine), min(6, len(mine)), replace=False) if len(mine) else []:
             h = int(mine["hypothesis"].iloc[k])
@@ -113,9 +113,6 @@ def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path, l
         r = ranked[ranked["event_id"] == row.event_id].iloc[0]
         seen = bool(on_lines(e).any())
         unmatchable += not seen
-        assert row.matchable == seen
-        # an event that cannot be matched is not scored
-        assert len(mine) == (len(expected) if seen else 0), row.event_id
         ref = rank_event(mine["hypothesis"].to_numpy(np.int64),
                          mine["distance"].to_numpy(np.int64), labels,
                          {t: getattr(row, f"true_{t}") for t in TASKS}, s.top_k, seen)
@@ -209,9 +206,6 @@ def test_a_batch_is_read_once_and_the_bank_opened_once(matched_inputs, tmp_path,
                         lambda url, day: read.append(day) or real_read(url, day))
     plan = matching.plan_matching(events_url, bank_url, str(tmp_path / "m"), archive_url, s)
     assert [u for u in opened if u == bank_url] == [bank_url]
-    # the plan reads every day once, to find the events that cannot be matched
-    assert sorted(read) == sorted(set(plan.events["day"]))
-    read.clear()
     blocks_per_batch = pd.Series([b for b, _ in plan.units]).value_counts()
     assert blocks_per_batch.max() > 1          # several units of one batch share its reads
     matching._batch_matrices.cache_clear()
