@@ -17,6 +17,16 @@ training and test, and from the earlier half on which the classifiers chose thei
 temperatures and mixture), never on the test. An event with an empty H_red keeps the classifier's
 answer (the matching alone then has none: :func:`matching_alone`).
 
+An event with no activated cell on the counted sensors (a silent event,
+:func:`cavebank.match.matching.matchable`) has no signal score: its distances are sdist's
+alone, the simulations' own ones on those sensors, so the classes nearest it are those
+whose simulations leave the line as quiet. That says something of the class (a weak
+field, a small aircraft: on check-seed's test days CavePerception names the ARC of such
+events for 58.5 % with that evidence, phi(E) for 46.9 %), but not what the distance of an
+event with cells says: one evidence model for both gave the silent events' near-flat
+distances the weights of the others. So every task has two evidence models, fit on the
+training split's silent events and on the others; mu is one.
+
 The coarser tasks (cat17, ARC) also hear the type task: the combined type answer as a
 distribution q(type) (:func:`type_posterior`), summed over the types of each coarse class
 with the shares of the training split (:func:`class_map`), gives P_t(c), and
@@ -263,11 +273,14 @@ class TaskCombination:
     Attributes
     ----------
     classes : the classifier's classes (the columns of every array)
-    evidence : the matching evidence, fit on the training split
+    evidence : the matching evidence, fit on the training split's events with cells on
+        the counted sensors
     mu, lam : the weights, chosen on the validation split (lam 0 for the type task)
     shares : (n_type_classes, n_classes) :func:`class_map` of the training split (None
         for the type task)
     validation : the weights tried and their validation F1
+    silent : the evidence of a silent event (see the module), fit on the training
+        split's silent events (None: every event is taken as one with cells)
     """
 
     classes: list[str]
@@ -276,21 +289,34 @@ class TaskCombination:
     lam: float = 0.0
     shares: np.ndarray | None = None
     validation: dict = field(default_factory=dict)
+    silent: evidence.MatchingEvidence | None = None
+
+    def log_evidence(self, distances: np.ndarray, silent: np.ndarray | None = None
+                     ) -> np.ndarray:
+        """log P_m(c | event), (n_events, n_classes): the silent events' (``silent``, bool
+        per event; None: none) from :attr:`silent`, the others' from :attr:`evidence`."""
+        out = self.evidence.log_proba(distances)
+        if silent is not None and self.silent is not None and np.any(silent):
+            out[silent] = self.silent.log_proba(distances[silent])
+        return out
 
     def to_dict(self) -> dict:
-        e = self.evidence
+        def model(e: evidence.MatchingEvidence | None) -> dict | None:
+            return None if e is None else {"bias": e.bias.tolist(),
+                                           "weights": e.weights.tolist(), "n_fit": e.n_fit}
         return {"classes": self.classes, "mu": self.mu, "lambda": self.lam,
-                "evidence": {"bias": e.bias.tolist(), "weights": e.weights.tolist(),
-                             "n_fit": e.n_fit},
+                "evidence": model(self.evidence), "silent_evidence": model(self.silent),
                 "shares": None if self.shares is None else self.shares.tolist(),
                 "validation": self.validation}
 
     @classmethod
     def from_dict(cls, d: dict) -> TaskCombination:
-        e = d["evidence"]
-        return cls(d["classes"], evidence.MatchingEvidence(
-            np.array(e["bias"]), np.array(e["weights"]), e["n_fit"]), d["mu"], d["lambda"],
-            None if d["shares"] is None else np.array(d["shares"]), d["validation"])
+        def model(e: dict | None) -> evidence.MatchingEvidence | None:
+            return None if e is None else evidence.MatchingEvidence(
+                np.array(e["bias"]), np.array(e["weights"]), e["n_fit"])
+        return cls(d["classes"], model(d["evidence"]), d["mu"], d["lambda"],
+                   None if d["shares"] is None else np.array(d["shares"]), d["validation"],
+                   model(d["silent_evidence"]))
 
 
 @dataclass
@@ -308,26 +334,29 @@ class Combination:
     fingerprints: dict[str, str]
     open: vocabulary.OpenVocabulary
 
-    def posteriors(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
-                   ) -> dict[str, np.ndarray]:
+    def posteriors(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
+                   silent: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The combined distribution of every task (type first: the others hear it).
 
         Parameters
         ----------
         proba : task -> (n_events, n_classes) phi(E)'s probabilities
         distances : task -> (n_events, n_classes) best sdist per class (inf: not in H_red)
+        silent : bool (n_events,), the events with no cell on the counted sensors (None:
+            none)
         """
         out: dict[str, np.ndarray] = {}
         for t in ("type", *(t for t in TASKS if t != "type")):
             f = self.tasks[t]
-            log_ev = f.evidence.log_proba(distances[t])
+            log_ev = f.log_evidence(distances[t], silent)
             log_types = None if f.shares is None else log_from_types(out["type"], f.shares)
             out[t] = posterior(proba[t], log_ev, f.mu, log_types, f.lam)
         return out
 
-    def matching_alone(self, distances: dict[str, np.ndarray]) -> dict[str, pd.Series]:
+    def matching_alone(self, distances: dict[str, np.ndarray],
+                       silent: np.ndarray | None = None) -> dict[str, pd.Series]:
         """The calibrated matching's best class of every task ('' where H_red is empty)."""
-        return {t: matching_alone(f.evidence.log_proba(distances[t]), f.classes)
+        return {t: matching_alone(f.log_evidence(distances[t], silent), f.classes)
                 for t, f in self.tasks.items()}
 
     def open_answer(self, q_type: np.ndarray, type_distances: np.ndarray, k: int = 3
@@ -341,12 +370,12 @@ class Combination:
         """
         return self.open.answer(q_type, self.tasks["type"].classes, type_distances, k)
 
-    def restricted(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray]
-                   ) -> dict[str, pd.Series]:
+    def restricted(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
+                   silent: np.ndarray | None = None) -> dict[str, pd.Series]:
         """phi(E) restricted to H_red (mu = lambda = 0) for every task: the classifier's
         best class among those H_red holds (its own where H_red is empty, as the
         combination). What CavePerception gains above it is the bank's."""
-        return {t: predictions(proba[t], f.evidence.log_proba(distances[t]), f.classes, 0.0)
+        return {t: predictions(proba[t], f.log_evidence(distances[t], silent), f.classes, 0.0)
                 for t, f in self.tasks.items()}
 
     def save(self, path: str | Path) -> Path:
@@ -368,6 +397,9 @@ class Combination:
         if "open" not in d:
             raise ValueError(f"{path}: fitted before the open vocabulary (identify version "
                              f"3); run cavebank combination fit again")
+        if any("silent_evidence" not in f for f in d["tasks"].values()):
+            raise ValueError(f"{path}: fitted before the silent events' evidence (identify "
+                             f"version 7); run cavebank combination fit again")
         return cls({t: TaskCombination.from_dict(f) for t, f in d["tasks"].items()},
                    d["fingerprints"], vocabulary.from_dict(d["open"]))
 
@@ -375,7 +407,7 @@ class Combination:
 def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
                     classes: dict[str, list[str]], labels: pd.DataFrame,
                     fingerprints: dict[str, str], type_distances: np.ndarray,
-                    types: list[str]) -> Combination:
+                    types: list[str], silent: np.ndarray | None = None) -> Combination:
     """Fit the combination on labelled events: the evidence of each task on the training
     split, mu and then lambda on the later half of the validation days (the half the
     classifiers' own choices did not read, :func:`validation_halves`; never the test
@@ -389,27 +421,34 @@ def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarra
     labels : ``split``, ``true_type`` and one column per task
         (:func:`cavebank.classify.dataset.read_labels`)
     type_distances : (n, n_types) best sdist per bank type ``types``
+    silent : bool (n,), the events with no cell on the counted sensors, which get an
+        evidence model of their own (None: one model for every event)
     """
     tr = (labels["split"] == "train").to_numpy()
+    quiet = np.zeros(len(labels), bool) if silent is None else np.asarray(silent, bool)
     _, va = validation_halves(labels)       # the days the classifiers' choices left alone
     train, val = labels[tr], labels[va]
     tasks: dict[str, TaskCombination] = {}
     q = None
     for t in ("type", *(t for t in TASKS if t != "type")):
         c, p, d = classes[t], proba[t], distances[t]
-        model = evidence.fit(d[tr], truth_index(train[t].to_numpy(), c), len(c))
-        log_ev = model.log_proba(d)
+        y = truth_index(labels[t].to_numpy(), c)
+        model = evidence.fit(d[tr & ~quiet], y[tr & ~quiet], len(c))
+        quiet_model = None if silent is None else evidence.fit(d[tr & quiet], y[tr & quiet],
+                                                               len(c))
+        log_ev = TaskCombination(c, model, 0.0, silent=quiet_model).log_evidence(d, silent)
         truth = val[t].to_numpy()
         mu, trials = choose_weight(p[va], log_ev[va], truth, c)
         if t == "type":
-            tasks[t] = TaskCombination(c, model, mu, validation={"mu": trials})
+            tasks[t] = TaskCombination(c, model, mu, validation={"mu": trials},
+                                       silent=quiet_model)
             q = type_posterior(p, log_ev, mu)
             continue
         shares = class_map(train["type"].to_numpy(), train[t].to_numpy(), classes["type"], c)
         log_types = log_from_types(q, shares)
         lam, lam_trials = choose_type_weight(p[va], log_ev[va], mu, log_types[va], truth, c)
         tasks[t] = TaskCombination(c, model, mu, lam, shares,
-                                   {"mu": trials, "lambda": lam_trials})
+                                   {"mu": trials, "lambda": lam_trials}, quiet_model)
     open_vocabulary = vocabulary.fit_open(q, classes["type"], type_distances, types,
                                           labels["true_type"].to_numpy(), tr, va)
     return Combination(tasks, fingerprints, open_vocabulary)

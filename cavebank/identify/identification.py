@@ -158,6 +158,13 @@ def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.
     return classes, proba, dists
 
 
+def silent_events(ranked: pd.DataFrame) -> np.ndarray:
+    """Which ranked events (:data:`cavebank.match.matching.RANKED_COLUMNS`) are silent: a
+    non-empty H_red ranked without groups, the ranking's mark of an event with no cell on
+    the counted sensors (:func:`cavebank.match.matching.matchable`)."""
+    return ((ranked["n_hred"] > 0) & (ranked["n_groups"] == 0)).to_numpy()
+
+
 def fit(events_url: str, models_dir: str | Path, matches_dir: str,
         bank_url: str | None = None) -> Path:
     """Fit the combination of one results store on the saved split (training and validation
@@ -173,9 +180,16 @@ def fit(events_url: str, models_dir: str | Path, matches_dir: str,
     classes, proba, dists = _inputs(events_url, eventstore.read_events(events_url),
                                     matches_dir, coords, list(labels["event_id"]))
     type_d = dists.pop(BANK_TYPES)
+    ranked = matching.read_matches(matches_dir).set_index("event_id")
+    missing = labels.loc[~labels["event_id"].isin(ranked.index), "event_id"]
+    if len(missing):
+        raise KeyError(f"{matches_dir}: {len(missing)} labelled events not ranked, e.g. "
+                       f"{missing.iloc[0]}")
+    silent = silent_events(ranked.loc[labels["event_id"]])
     combination = fit_combination(proba, dists, classes, labels, {
         "models": read_phi(models_dir)["fingerprint"],
-        "matches": matching.read_meta(matches_dir)["fingerprint"]}, type_d, bank_types(coords))
+        "matches": matching.read_meta(matches_dir)["fingerprint"]}, type_d, bank_types(coords),
+        silent)
     return combination.save(combination_path(models_dir, matches_dir))
 
 
@@ -261,10 +275,11 @@ def identification_table(ranked: pd.DataFrame, events: pd.DataFrame,
     types : every bank hypothesis' type
     """
     classes = {t: combination.tasks[t].classes for t in TASKS}
-    q = combination.posteriors(proba, dists)
+    silent = silent_events(ranked)
+    q = combination.posteriors(proba, dists, silent)
     opened = combination.open_answer(q["type"], type_d, RANKS)
-    alone = combination.matching_alone(dists)
-    restricted = combination.restricted(proba, dists)
+    alone = combination.matching_alone(dists, silent)
+    restricted = combination.restricted(proba, dists, silent)
     cols = {
         "event_id": ranked["event_id"].to_numpy(), "day": ranked["day"].to_numpy(),
         "t_start": pd.to_datetime(events["t_start"].to_numpy(), utc=True),

@@ -37,7 +37,12 @@ from cavebank.classify.training import predict
 from cavebank.forward import bank
 from cavebank.identify import evidence
 from cavebank.identify.combination import fit_combination, from_types, matching_alone
-from cavebank.identify.identification import bank_types, hypothesis_labels, type_distances
+from cavebank.identify.identification import (
+    bank_types,
+    hypothesis_labels,
+    silent_events,
+    type_distances,
+)
 from cavebank.match import matching
 from cavebank.report.bootstrap import day_bootstrap, interval
 from cavebank.settings import TASKS
@@ -56,12 +61,15 @@ class BankAnswers:
     types : every bank type (the columns of ``distances``)
     distances : (n, n_types) best sdist per bank type (inf: not in H_red)
     type_labels : task -> (n_types,) each bank type's class of that task
+    silent : bool (n,), the events with no cell on the counted sensors
+        (:func:`cavebank.identify.identification.silent_events`)
     """
 
     event_ids: np.ndarray
     types: list[str]
     distances: np.ndarray
     type_labels: dict[str, np.ndarray]
+    silent: np.ndarray
 
     def of_classes(self, task: str, classes: list[str]) -> np.ndarray:
         """(n, n_classes) best sdist per class of a classifier's ``classes``."""
@@ -88,8 +96,10 @@ def bank_answers(matches_dir: str, event_ids: list[str]) -> BankAnswers:
         .set_index("type").loc[types]
     labels = {t: (np.array(types, dtype=object) if t == "type"
                   else per_type[t].to_numpy().astype(object)) for t in TASKS}
+    ranked = matching.read_matches(matches_dir).set_index("event_id")
     return BankAnswers(np.asarray(event_ids, dtype=object), types,
-                       type_distances(matches_dir, coords, list(event_ids)), labels)
+                       type_distances(matches_dir, coords, list(event_ids)), labels,
+                       silent_events(ranked.loc[list(event_ids)]))
 
 
 def caveats(matches_dir: str) -> list[str]:
@@ -135,9 +145,9 @@ def point_answers(bank_: BankAnswers, test: np.ndarray, inputs: EventInputs | No
     combination = fit_combination(
         {t: p[fit_part] for t, p in proba.items()}, {t: d[fit_part] for t, d in dists.items()},
         classes, labels.iloc[fit_rows].reset_index(drop=True), {},
-        bank_.distances[fit_rows], bank_.types)
+        bank_.distances[fit_rows], bank_.types, bank_.silent[fit_rows])
     q = combination.posteriors({t: p[test_part] for t, p in proba.items()},
-                               {t: d[test_part] for t, d in dists.items()})
+                               {t: d[test_part] for t, d in dists.items()}, bank_.silent[test])
     opened = combination.open_answer(q["type"], bank_.distances[test], 1)
     phi = np.array(classes["type"], dtype=object)[np.argmax(proba["type"][test_part], axis=1)]
     return {"phi(E)": phi, "CavePerception": opened.names[:, 0],

@@ -2,6 +2,7 @@
 store on any fsspec URL, the vocabulary and split rules of the labels."""
 
 import datetime as dt
+import json
 
 import numpy as np
 import pandas as pd
@@ -76,6 +77,48 @@ def test_the_fusion_is_fitted_on_train_and_validation_and_applied_unchanged(tmp_
     np.testing.assert_array_equal(np.argmax(q["type"], 1), want)
     right = np.array(classes["type"])[np.argmax(q["type"][test], 1)] == labels["type"][test]
     assert right.mean() > 0.9
+
+
+def test_silent_events_get_an_evidence_model_of_their_own(tmp_path):
+    """Events with no cell on the counted sensors, whose distances follow another rule
+    (here the true type is the farthest), are told apart by their own evidence model; one
+    model for every event learns neither rule as well."""
+    labels, proba, dists, classes = _labelled(900, seed=3)
+    rng = np.random.default_rng(4)
+    silent = rng.random(len(labels)) < 0.3
+    t = np.array([classes["type"].index(x) for x in labels["type"]])
+    dists["type"][silent, t[silent]] += 30.0               # the true type the farthest
+    types = classes["type"]
+    both = combination.fit_combination(proba, dists, classes, labels, {}, dists["type"],
+                                       types, silent)
+    one = combination.fit_combination(proba, dists, classes, labels, {}, dists["type"],
+                                      types)
+    f = both.tasks["type"]
+    train = (labels["split"] == "train").to_numpy()
+    assert f.silent.n_fit == (train & silent).sum() and f.evidence.n_fit == (train & ~silent).sum()
+    assert one.tasks["type"].evidence.n_fit == train.sum()
+    # the silent rows are the silent model's, literally
+    log_ev = f.log_evidence(dists["type"], silent)
+    np.testing.assert_array_equal(log_ev[silent], f.silent.log_proba(dists["type"][silent]))
+    np.testing.assert_array_equal(log_ev[~silent], f.evidence.log_proba(dists["type"][~silent]))
+    test, truth = (labels["split"] == "test").to_numpy(), labels["type"].to_numpy()
+
+    def right(c, mask):           # the calibrated matching alone's share right, test days
+        alone = c.matching_alone(dists, silent if c is both else None)["type"].to_numpy()
+        return (alone[test & mask] == truth[test & mask]).mean()
+    assert right(both, silent) > 0.9 and right(both, ~silent) > 0.9
+    assert right(one, silent) < 0.5
+    back = combination.Combination.load(both.save(tmp_path / "c.json"))
+    assert back.tasks["type"].to_dict() == f.to_dict()
+    for task, q in both.posteriors(proba, dists, silent).items():
+        np.testing.assert_allclose(q, back.posteriors(proba, dists, silent)[task])
+    # a combination saved before the silent events' evidence is refused, with the remedy
+    doc = json.loads((tmp_path / "c.json").read_text())
+    for task in doc["tasks"].values():
+        del task["silent_evidence"]
+    (tmp_path / "old.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="combination fit"):
+        combination.Combination.load(tmp_path / "old.json")
 
 
 def test_top_classes_and_group_ranks_by_hand():

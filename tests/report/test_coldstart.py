@@ -13,7 +13,8 @@ from cavebank.report import coldstart
 def _bank(distances: list[list[float]], types=("X", "Y", "Z")) -> coldstart.BankAnswers:
     d = np.array(distances, dtype=float)
     return coldstart.BankAnswers(np.array([f"e{i}" for i in range(len(d))], dtype=object),
-                                 list(types), d, {"type": np.array(types, dtype=object)})
+                                 list(types), d, {"type": np.array(types, dtype=object)},
+                                 np.zeros(len(d), bool))
 
 
 def test_with_no_history_the_bank_alone_answers_its_nearest_type():
