@@ -14,6 +14,7 @@ import yaml
 
 from cavebank import stores
 from cavebank.forward import bank
+from cavebank.identify.identification import silent_events
 from cavebank.inverse import eventstore
 from cavebank.match import matching
 from cavebank.match.ranking import rank_event
@@ -128,6 +129,11 @@ def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path, l
                        for t in TASKS)
     # every event has a cell somewhere; on the perpendicular line alone some have none
     assert (unmatchable > 0) == (lines is not None), unmatchable
+    # the identification reads them from the ranked rows (their own evidence model)
+    silent = set(ranked.loc[silent_events(ranked), "event_id"])
+    assert silent == {row.event_id for row in events.itertuples(index=False)
+                      if not on_lines(eventstore.read_activation(events_url, row.event_id)).any()
+                      and len(by_pandas(coords, plan.real(row), tol))}
 
 
 @pytest.mark.parametrize("score", ["signal", "tanimoto"])
