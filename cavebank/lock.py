@@ -46,6 +46,20 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _holder(path: Path) -> dict:
+    """The run a lock file names ({} when it is gone or unreadable)."""
+    try:
+        return json.loads(path.read_text() or "{}")
+    except (OSError, ValueError):
+        return {}
+
+
+def _killed(held: dict) -> bool:
+    """Whether a lock's holder was a process of this host that is gone (a killed run)."""
+    return bool(held) and held.get("host") == socket.gethostname() \
+        and not _alive(int(held.get("pid", -1)))
+
+
 @contextlib.contextmanager
 def data_lock(folder: str | Path, flow: str) -> Iterator[Path]:
     """Hold ``folder``'s lock while the block runs.
@@ -64,11 +78,8 @@ def data_lock(folder: str | Path, flow: str) -> Iterator[Path]:
         try:
             fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
-            try:
-                held = json.loads(path.read_text() or "{}")
-            except (OSError, ValueError):
-                held = {}
-            if held.get("host") == me["host"] and not _alive(int(held.get("pid", -1))):
+            held = _holder(path)
+            if _killed(held):
                 path.unlink(missing_ok=True)            # its run was killed: take over
                 continue
             raise FolderBusy(
@@ -105,14 +116,22 @@ def data_slot(folder: str | Path, flow: str) -> Iterator[Path]:
 
     The limit (one slot, :func:`slot_name`) is created on the run's Prefect API when
     missing. Its lease is renewed while the block runs, and a crashed run's slot is freed
-    when the lease ends.
+    when the lease ends. The lease lives in the memory of the API that granted it: a
+    temporary API (a CLI run's) dies with the run, and its database keeps the slot taken
+    with no lease to end it. So where the folder's lock names a killed run of this host,
+    the slot it held is freed first (else the rerun that resumes it would wait forever).
     """
     from prefect.client.orchestration import get_client
+    from prefect.client.schemas.actions import GlobalConcurrencyLimitUpdate
     from prefect.concurrency.sync import concurrency
     from prefect.exceptions import ObjectAlreadyExists
 
     name = slot_name(folder)
-    with get_client(sync_client=True) as client, contextlib.suppress(ObjectAlreadyExists):
-        client.upsert_global_concurrency_limit_by_name(name, 1)   # two runs may race here
+    with get_client(sync_client=True) as client:
+        with contextlib.suppress(ObjectAlreadyExists):
+            client.upsert_global_concurrency_limit_by_name(name, 1)  # two runs may race here
+        if _killed(_holder(Path(folder) / LOCK)):
+            client.update_global_concurrency_limit(
+                name, GlobalConcurrencyLimitUpdate(active_slots=0))
     with concurrency(name, occupy=1, strict=True), data_lock(folder, flow) as path:
         yield path

@@ -80,3 +80,36 @@ def test_two_runs_of_one_folder_take_its_prefect_slot_in_turn(prefect_api, tmp_p
     # another folder has a slot of its own
     assert slot_name(tmp_path) != slot_name(tmp_path / "other")
     assert slot_name(tmp_path) == slot_name(tmp_path / "x" / "..")
+
+
+def test_a_killed_runs_slot_is_freed_for_the_rerun(prefect_api, tmp_path):
+    """The slot of a run killed under a temporary API stays taken in the database with no
+    lease to end it (the API that held the lease died with the run); the lock file names
+    the killed run, so the rerun frees the slot instead of waiting forever."""
+    import threading
+
+    from prefect.client.orchestration import get_client
+    from prefect.client.schemas.actions import GlobalConcurrencyLimitUpdate
+
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    (tmp_path / LOCK).write_text(json.dumps({"pid": gone.pid, "host": os.uname().nodename,
+                                             "flow": "pipeline",
+                                             "since": "2026-01-01T00:00:00+00:00"}))
+    name = slot_name(tmp_path)
+    with get_client(sync_client=True) as client:
+        client.upsert_global_concurrency_limit_by_name(name, 1)
+        client.update_global_concurrency_limit(name, GlobalConcurrencyLimitUpdate(
+            active_slots=1))                        # taken, and no lease anywhere
+    done = threading.Event()
+
+    def rerun():
+        with data_slot(tmp_path, "pipeline") as path:
+            assert json.loads(path.read_text())["pid"] == os.getpid()
+        done.set()
+    t = threading.Thread(target=rerun, daemon=True)
+    t.start()
+    t.join(timeout=120)
+    assert done.is_set()
+    with get_client(sync_client=True) as client:
+        assert client.read_global_concurrency_limit_by_name(name).active_slots == 0
