@@ -13,6 +13,12 @@ from cavebank import __version__
 from cavebank.errors import RefusedInput
 from cavebank.scene.objects import CATALOG
 
+# A command without PREFECT_API_URL starts Prefect's temporary API and waits 20 s for it by
+# default: on 2 busy cores that is missed (`combination fit` and `identify` failed so three
+# times in a row beside a two-year pipeline and a test run), so wait 2 minutes unless set.
+# Set before any module imports Prefect, which reads its settings then.
+os.environ.setdefault("PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS", "120")
+
 
 class CommandError(RefusedInput, RuntimeError):
     """A command that cannot run as asked (a missing input, a bad combination of

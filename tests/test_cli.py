@@ -216,3 +216,18 @@ def test_a_catalog_space_is_found_from_any_directory(tmp_path, monkeypatch):
 
     monkeypatch.chdir(tmp_path)
     assert _validate_space("catalog/spaces/demo.yaml") == str(CATALOG / "spaces" / "demo.yaml")
+
+
+@pytest.mark.parametrize("given, waited", [(None, 120), ("45", 45)])
+def test_the_temporary_prefect_api_gets_two_minutes_to_start(given, waited):
+    """A command's temporary Prefect API may start slowly on busy cores: the CLI gives it
+    120 s instead of Prefect's 20, unless the user set the limit."""
+    env = {k: v for k, v in os.environ.items()
+           if k != "PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS"}
+    if given is not None:
+        env["PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS"] = given
+    out = subprocess.run([sys.executable, "-c", (
+        "import cavebank.cli\nfrom prefect.settings import get_current_settings\n"
+        "print(get_current_settings().server.ephemeral.startup_timeout_seconds)")],
+        env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split()[-1] == str(waited)
