@@ -612,6 +612,8 @@ class PipelineSettings(Schema):
     motion_match : matching settings of H_red from the motion only (a CavePerception row
         of its own and the report's second view of the group ranks); None: not run
     inverse : inverse settings file (default ``catalog/inverse.yaml``)
+    train : training settings file of phi(E) (default ``catalog/train.yaml``): the split
+        and the searches' budget, for the pipeline's first training and the weekly one
     shared_bank : YAML key ``bank``: a bank store of another pipeline of the same space to
         use instead of ``DATA/bank.zarr`` (several worlds, one bank)
     calibrate : calibration settings (``catalog/calibrate.yaml``): fit the forward model
@@ -630,10 +632,11 @@ class PipelineSettings(Schema):
     shared_bank: str | None = Field(None, alias="bank")
     calibrate: str | None = None
     inverse: str = Field("catalog/inverse.yaml", validate_default=True)
+    train: str = Field("catalog/train.yaml", validate_default=True)
 
     _paths = field_validator("space", "world", "data", "match", "probabilistic_match",
                              "inbox", "motion_match", "shared_bank", "calibrate",
-                             "inverse")(_absolute)
+                             "inverse", "train")(_absolute)
 
     @model_validator(mode="after")
     def _own_bank_when_calibrated(self) -> PipelineSettings:
@@ -845,7 +848,7 @@ class SweepSettings(Schema):
         ``seed`` and the sections its knob values name
     grid : ``one-at-a-time`` (the base, then each other value of one knob) or ``full``
         (every combination: a cluster's grid)
-    space, bank, match, motion_match : as in a pipeline file; ``bank`` is shared
+    space, bank, match, motion_match, train : as in a pipeline file; ``bank`` is shared
     data : the sweep's folder: one folder per point, ``sweep.csv`` and the PNG curves
     """
 
@@ -859,10 +862,11 @@ class SweepSettings(Schema):
     bank: str
     match: str
     motion_match: str | None = None
+    train: str = Field("catalog/train.yaml", validate_default=True)
     data: str
     knobs: Annotated[dict[str, Knob], Field(min_length=1)]
 
-    _paths = field_validator("world", "space", "bank", "match", "motion_match",
+    _paths = field_validator("world", "space", "bank", "match", "motion_match", "train",
                              "data")(_absolute)
 
 
@@ -928,7 +932,7 @@ def pipeline_files(path: str | Path) -> PipelineSettings:
         if m is not None:
             match_settings(m)
     inverse_settings(c.inverse)
-    train_settings()
+    train_settings(c.train)
     if c.calibrate is not None:
         calibration_settings(c.calibrate)
     return c

@@ -23,14 +23,15 @@ from cavebank.classify.models import read_phi
 from cavebank.identify import VERSION as IDENTIFY_VERSION
 from cavebank.match import matching
 from cavebank.report import coldstart
-from cavebank.settings import coldstart_settings, pipeline_settings
+from cavebank.settings import coldstart_settings, pipeline_settings, train_settings
 
 ROW_FILE = "row.json"
 
 
 @task(cache_policy=NO_CACHE)
-def train_point(events: str, archive: str, out: str, days: int) -> str:
-    training.train_all(events, archive, out, history_days=days, into_events=False)
+def train_point(events: str, archive: str, out: str, days: int, settings: str) -> str:
+    training.train_all(events, archive, out, history_days=days, into_events=False,
+                       cfg=train_settings(settings))
     return read_phi(out)["fingerprint"]
 
 
@@ -65,7 +66,8 @@ def cold_start(config: str = "catalog/coldstart.yaml") -> dict:
         folder = Path(s.data) / f"{days}d"
         folder.mkdir(parents=True, exist_ok=True)
         models = None if days == 0 else str(folder / "models")
-        phi_fp = None if models is None else train_point(p.events, p.archive, models, days)
+        phi_fp = None if models is None else train_point(p.events, p.archive, models, days,
+                                                            p.train)
         # a row is redone when its models, its matches or the combination's code change
         key = {"days": days, "models": phi_fp, "matches": matches_fp,
                "identify": IDENTIFY_VERSION}

@@ -99,7 +99,7 @@ def pipeline(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None 
                          overwrite=overwrite)
         run_inverse(archive=c.archive, events=c.events, scheduler=scheduler,
                     overwrite=overwrite, settings=c.inverse)
-        train_models(events=c.events, archive=c.archive, out=c.models)
+        train_models(events=c.events, archive=c.archive, out=c.models, settings=c.train)
         calibrated_bank(c, scheduler)
         figures = match_identify_report(c, scheduler, overwrite, refit=True)
     figures["wall_s"] = round(time.perf_counter() - t0, 1)

@@ -77,7 +77,7 @@ def weekly(config: str = "catalog/pipelines/demo.yaml", scheduler: str | None = 
     update the reports."""
     c = pipeline_files(config)
     with data_slot(c.data, "weekly"), flow_cluster(scheduler) as scheduler:
-        train_models(events=c.events, archive=c.archive, out=c.models)
+        train_models(events=c.events, archive=c.archive, out=c.models, settings=c.train)
         calibrated_bank(c, scheduler)
         return match_identify_report(c, scheduler, overwrite=False, refit=True)
 

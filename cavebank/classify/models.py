@@ -32,7 +32,7 @@ from cavebank.classify.estimators import (
     TransformerClassifier,
 )
 from cavebank.errors import RefusedInput
-from cavebank.settings import TASKS
+from cavebank.settings import TASKS, train_settings
 
 #: Table 1's row of each model folder name
 ROW_NAMES = {"random": "Random", "rf": "RF", "xgboost": "XGBoost", "transformer": "Transformer",
@@ -159,12 +159,25 @@ def write_table(table: pd.DataFrame, out: Path) -> tuple[Path, Path]:
     return csv, md
 
 
-def write_phi(models_dir: str | Path, fingerprint: str, tasks: dict[str, dict]) -> Path:
-    """Write :data:`PHI_FILE`: the training events' ``fingerprint`` and, per task, phi(E)'s
-    ``weights``, ``name`` and ``validation_f1``."""
+def write_phi(models_dir: str | Path, fingerprint: str, tasks: dict[str, dict],
+              confidence_threshold: float) -> Path:
+    """Write :data:`PHI_FILE`: the training events' ``fingerprint``, the
+    ``confidence_threshold`` the models were trained with (their answers below it are
+    ``unclassified``, on every later day too) and, per task, phi(E)'s ``weights``,
+    ``name`` and ``validation_f1``."""
     path = Path(models_dir) / PHI_FILE
-    path.write_text(json.dumps({"fingerprint": fingerprint, "tasks": tasks}, indent=1))
+    path.write_text(json.dumps({"fingerprint": fingerprint,
+                                "confidence_threshold": confidence_threshold,
+                                "tasks": tasks}, indent=1))
     return path
+
+
+def confidence_threshold(models_dir: str | Path) -> float:
+    """The confidence threshold the saved models were trained with. A folder written before
+    it was saved (no ``confidence_threshold`` in :data:`PHI_FILE`) was trained with
+    ``catalog/train.yaml``'s, the only one training read then."""
+    saved = read_phi(models_dir).get("confidence_threshold")
+    return train_settings().confidence_threshold if saved is None else float(saved)
 
 
 def read_phi(models_dir: str | Path) -> dict:

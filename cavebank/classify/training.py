@@ -170,14 +170,16 @@ def classify(events_url: str, models_dir: str | Path, name: str = models.PHI,
              threshold: float | None = None, fingerprint: str | None = None,
              read: tuple[pd.DataFrame, EventInputs] | None = None) -> int:
     """Predictions of the saved ``name`` models for every event of a store, written into
-    it: class (``unclassified`` below ``threshold``), confidence and the calibrated
-    probabilities of every class (see :func:`cavebank.inverse.eventstore.write_classification`).
+    it: class (``unclassified`` below ``threshold``, by default the one the models were
+    trained with: :func:`cavebank.classify.models.confidence_threshold`), confidence and
+    the calibrated probabilities of every class (see
+    :func:`cavebank.inverse.eventstore.write_classification`).
 
     ``fingerprint`` (the training events') is checked when given; None classifies any
     events (new days). ``read`` is what :func:`read_inputs` returned, when at hand.
     Returns the number of events.
     """
-    threshold = train_settings().confidence_threshold if threshold is None else threshold
+    threshold = models.confidence_threshold(models_dir) if threshold is None else threshold
     events, inputs = read or read_inputs(events_url)
     results = {task: answers(classes, proba, threshold) for task, (classes, proba)
                in predict(models_dir, inputs, name, fingerprint).items()}
@@ -230,7 +232,7 @@ def train_all(events_url: str, archive_url: str, out: str | Path, names=tuple(MO
                      "validation_f1": row["params"]["validation_f1"]}
     models.write_table(models.table1(rows), out)
     (out / "rows.json").write_text(pd.DataFrame(rows).to_json(orient="records", indent=2))
-    models.write_phi(out, data.fingerprint, phi)
+    models.write_phi(out, data.fingerprint, phi, cfg.confidence_threshold)
     if into_events:
         classify(events_url, out, models.PHI, cfg.confidence_threshold, data.fingerprint,
                  (events, inputs))

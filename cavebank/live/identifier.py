@@ -88,7 +88,7 @@ class LiveIdentifier:
         fingerprint name the matching)
     bank_url : the bank the results store was matched against
     settings : the results store's matching settings
-    threshold : phi(E)'s confidence threshold (``catalog/train.yaml``)
+    threshold : phi(E)'s confidence threshold (the one its models were trained with)
     """
 
     def __init__(self, models_dir: str | Path, matches_dir: str, bank_url: str,

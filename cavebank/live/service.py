@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from cavebank.classify.models import confidence_threshold
 from cavebank.identify.identification import (
     append_live,
     live_event_ids,
@@ -62,7 +63,6 @@ from cavebank.settings import (
     inverse_settings,
     match_settings,
     pipeline_files,
-    train_settings,
 )
 
 log = logging.getLogger(__name__)
@@ -117,7 +117,7 @@ class Live:
         self.folder.mkdir(parents=True, exist_ok=True)
         self.out = c.identification
         self.identifier = LiveIdentifier(c.models, c.matches, c.bank, match_settings(c.match),
-                                         train_settings().confidence_threshold)
+                                         confidence_threshold(c.models))
         # the field the bank was simulated on; the archive, where there is one, must be it
         self.layout = self.identifier.layout
         ids = [str(x) for x in self.layout.sensor_id]

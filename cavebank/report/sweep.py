@@ -94,7 +94,7 @@ def write_point(s: SweepSettings, point: Point, sweep_path: str) -> Path:
              "start_date": s.start_date.isoformat(), "days": s.days, "seed": s.seed, **over}
     pipe = {"name": f"{s.name}-{point.folder}", "space": s.space, "world": str(
         folder / "world.yaml"), "data": str(folder), "match": s.match, "bank": s.bank,
-            "motion_match": s.motion_match}
+            "motion_match": s.motion_match, "train": s.train}
     head = f"# point {point.name} of the sweep {sweep_path} (written by cavebank sweep)\n"
     for name, doc in (("world.yaml", world), ("pipeline.yaml", pipe)):
         text = head + yaml.safe_dump(doc, sort_keys=False)

@@ -134,3 +134,33 @@ def test_interrupted_training_resumes_without_refitting(small_events, tmp_path, 
     fitted.clear()
     training.train_all(events, arch, tmp_path / "resumed", tasks=("arc",), cfg=other)
     assert fitted.count("rf") == 3
+
+
+def test_later_days_are_classified_with_the_threshold_the_models_were_trained_with(
+        small_events, tmp_path):
+    """A pipeline's own training settings reach its nightly classification: the threshold
+    is saved with the models. Below it an answer is ``unclassified``; a folder saved
+    before the threshold was kept takes catalog/train.yaml's."""
+    import shutil
+
+    from cavebank.settings import train_settings
+
+    arch, events = small_events
+    strict = CFG.model_copy(update={"confidence_threshold": 0.9})
+    training.train_all(events, arch, tmp_path / "m", cfg=strict, into_events=False)
+    assert models.confidence_threshold(tmp_path / "m") == 0.9
+    later = str(tmp_path / "later.zarr")
+    shutil.copytree(events, later)
+    training.classify(later, tmp_path / "m")
+    day = eventstore.days(later)[0].isoformat()
+    g = zarr.open_group(later, mode="r")[f"days/{day}"]
+    for task in ("arc", "cat17", "type"):
+        cls = np.array(g[f"class_{task}"][:].tolist())
+        conf = g[f"confidence_{task}"][:]
+        assert np.array_equal(cls == "unclassified", conf < 0.9), task
+    assert (np.array(g["class_cat17"][:].tolist()) == "unclassified").any()
+    phi = models.read_phi(tmp_path / "m")
+    del phi["confidence_threshold"]
+    (tmp_path / "m" / models.PHI_FILE).write_text(json.dumps(phi))
+    assert models.confidence_threshold(tmp_path / "m") == \
+        train_settings().confidence_threshold

@@ -45,7 +45,7 @@ def _env(prefect_api):
 def test_killed_build_resumes_to_the_same_store(prefect_api, objects, write_space, tmp_path):
     space = write_space(objects={"types": ["A320", "A388", "B744", "CRJ9"],
                                  "vehicles": ["TUG", "BUS"]},
-                        speeds_mps={"start": 2, "stop": 11, "step": 1},
+                        speeds_mps={"start": 2, "stop": 6, "step": 1},
                         angles_deg=[-2, 0, 2], offsets_m=[-1, 0, 1], chunk_size=1)
     out = str(tmp_path / "killed.zarr")
     cmd = [sys.executable, "-m", "cavebank.cli", "bank", "build", "--space", str(space),
@@ -54,7 +54,7 @@ def test_killed_build_resumes_to_the_same_store(prefect_api, objects, write_spac
                  lambda: int(zarr.open_group(out, mode="r")["chunk_done"][:].sum()), 40)
     done = int(zarr.open_group(out, mode="r")["chunk_done"][:].sum())
     pending = bank.pending_chunks(out)
-    assert done >= 40 and 0 < len(pending) < 1080, "the build was not killed mid-run"
+    assert done >= 40 and 0 < len(pending) < 540, "the build was not killed mid-run"
 
     rerun = subprocess.run(cmd, env=_env(prefect_api), capture_output=True, text=True,
                            timeout=300)

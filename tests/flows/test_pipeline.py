@@ -1,10 +1,13 @@
-"""The whole pipeline on a tiny world through Prefect (the scheduled deployments on a real
-``prefect server``: tests/flows/test_schedules.py)."""
+"""The whole pipeline on a tiny world through Prefect, on a real ``prefect server`` on
+127.0.0.1 serving the scheduled deployments (flows.schedules): registered, run by
+deployment, and a nightly and a weekly triggered together run one after the other in the
+data folder's concurrency slot. One run of the pipeline serves every check."""
 
 import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -17,10 +20,14 @@ from cavebank.forward import bank
 from cavebank.identify import identification as identify
 from cavebank.identify import vocabulary
 from cavebank.match import matching
-from cavebank.settings import pipeline_settings
-from tests.conftest import ROOT
+from cavebank.prefect_server import prefect_server
+from cavebank.readings import archive
+from cavebank.settings import pipeline_settings, train_settings
+from tests.conftest import ROOT, _free_port
 
 pytestmark = pytest.mark.slow
+
+TINY_TRAINING = Path(__file__).with_name("train-tiny.yaml")
 
 
 def tiny_pipeline(tmp_path, write_space, days=4):
@@ -36,15 +43,91 @@ def tiny_pipeline(tmp_path, write_space, days=4):
         "name": "tiny", "space": str(space), "world": str(world), "data": str(tmp_path / "d"),
         "match": str(ROOT / "catalog" / "match-arc.yaml"),
         "probabilistic_match": str(ROOT / "catalog" / "match-probabilistic.yaml"),
-        "motion_match": str(ROOT / "catalog" / "match-motion.yaml")}))
+        "motion_match": str(ROOT / "catalog" / "match-motion.yaml"),
+        "train": str(TINY_TRAINING)}))
     return str(cfg)
 
 
-def test_pipeline_end_to_end(prefect_api, tmp_path, write_space, monkeypatch):
+def test_pipeline_end_to_end_beside_its_deployments(tmp_path, write_space, monkeypatch):
+    from prefect.deployments import run_deployment
+    from prefect.settings import PREFECT_API_URL, temporary_settings
+
+    cfg = tiny_pipeline(tmp_path, write_space)
+    home = tmp_path / "prefect-home"
+    home.mkdir()
+    with prefect_server(_free_port(), home=str(home)) as url:
+        env = {**os.environ, "PREFECT_API_URL": url, "PREFECT_HOME": str(home),
+               "DO_NOT_TRACK": "1"}
+        served = subprocess.Popen([sys.executable, "-m", "flows.schedules", "--config", cfg],
+                                  env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            with temporary_settings({PREFECT_API_URL: url}):
+                names = wait_for_deployments(url, 3, served)
+                assert names == {"nightly/nightly", "weekly/weekly",
+                                 "bank-refresh/bank-refresh"}
+                # the bank by deployment (nothing to match yet), then found up to date
+                run = run_deployment("bank-refresh/bank-refresh", timeout=300)
+                assert run.state.is_completed(), run.state
+                c = pipeline_settings(cfg)
+                assert not bank.pending_chunks(c.bank)
+                assert progress_artifacts(str(run.id)).get("simulating") == 100.0
+                built = Path(c.bank, "zarr.json").stat().st_mtime
+                again = run_deployment("bank-refresh/bank-refresh", timeout=300)
+                assert again.state.is_completed()
+                assert Path(c.bank, "zarr.json").stat().st_mtime == built   # up to date
+                end_to_end(cfg, c, tmp_path, write_space, monkeypatch, url)
+                # the nightly by deployment adds a day: identified with the saved
+                # combination, shown apart from Table 1, which stays on the models' own
+                # test split
+                table = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
+                combination = (Path(c.models) / "combination" / "matches.json").read_bytes()
+                n_identified = len(identify.read_identification(c.identification))
+                run = run_deployment("nightly/nightly", timeout=900)
+                assert run.state.is_completed(), run.state
+                pd.testing.assert_frame_equal(
+                    pd.read_csv(Path(c.report) / "table1.csv", index_col=0), table)
+                assert (Path(c.models) / "combination" / "matches.json").read_bytes() == \
+                    combination
+                figures = json.loads((Path(c.report) / "figures.json").read_text())
+                new = figures["stores"]["CavePerception"]["since_training"]
+                assert new["events"] > 0 and new["days"] == 1
+                assert len(identify.read_identification(c.identification)) == \
+                    n_identified + new["events"]
+                assert "## Days since training" in (Path(c.report) / "report.md").read_text()
+                # a weekly and a bank refresh triggered together: the data folder's
+                # concurrency slot runs them one after the other (and any scheduled run
+                # that falls in the test)
+                triggered = pd.Timestamp.now(tz="UTC")
+                runs = [run_deployment(d, timeout=0) for d in ("weekly/weekly",
+                                                               "bank-refresh/bank-refresh")]
+                states = wait_for_runs([r.id for r in runs], timeout_s=900)
+                assert all(st.is_completed() for st in states), states
+                journal = pd.DataFrame([json.loads(line) for line in Path(
+                    c.data, ".cavebank-runs.jsonl").read_text().splitlines()])
+                for col in ("since", "until"):
+                    journal[col] = pd.to_datetime(journal[col])
+                held = journal[journal["since"] >= triggered].sort_values("since")
+                assert {"weekly", "bank-refresh"} <= set(held["flow"])
+                assert (held["until"].to_numpy()[:-1] <= held["since"].to_numpy()[1:]).all()
+                # the weekly retrained phi(E) on every labelled day, the nightly's too
+                labels = read_labels(c.models)
+                assert len(set(labels["day"])) == len(archive.days(c.archive)) == 5
+                # and the stores are whole: one identification per matched event
+                m = matching.read_matches(c.matches)
+                ident = identify.read_identification(c.identification)
+                assert list(ident["event_id"]) == list(m["event_id"]) and len(m) > 0
+        finally:
+            os.killpg(served.pid, 15)
+            served.wait(timeout=60)
+
+
+def end_to_end(cfg, c, tmp_path, write_space, monkeypatch, api):
+    """The pipeline's first run in this process, its figures and stores, a rerun, and
+    what a user does next with the stores."""
     import cavebank.compute
     from flows.pipeline import pipeline
 
-    cfg = tiny_pipeline(tmp_path, write_space)
     clusters = []
     local_cluster = cavebank.compute.LocalCluster
     monkeypatch.setattr(cavebank.compute, "LocalCluster",
@@ -53,10 +136,12 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space, monkeypatch):
     # one Dask cluster for the whole run: every stage on it, on 127.0.0.1
     assert len(clusters) == 1 and clusters[0]["host"] == "127.0.0.1"
     # the long stages reported their progress to Prefect, each to its end
-    assert {"simulating", "world days", "inverse days", "matching"} <= set(
-        progress_artifacts(figures["flow_run_id"]))
-    assert all(v == 100.0 for v in progress_artifacts(figures["flow_run_id"]).values())
-    c = pipeline_settings(cfg)
+    progress = progress_artifacts(figures["flow_run_id"])
+    assert {"world days", "inverse days", "matching"} <= set(progress)
+    assert all(v == 100.0 for v in progress.values())
+    # phi(E) was trained with the pipeline's own training settings
+    rf = json.loads((Path(c.models) / "type" / "rf" / "model.json").read_text())
+    assert [rf["params"]] == train_settings(TINY_TRAINING).search["rf"]
     page = Path(figures["report"])
     assert page.exists() and "CavePerception (probabilistic H_red)" in page.read_text()
     table = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
@@ -110,22 +195,8 @@ def test_pipeline_end_to_end(prefect_api, tmp_path, write_space, monkeypatch):
     pipeline(config=cfg)
     pd.testing.assert_frame_equal(matching.read_matches(c.matches), before)
     pd.testing.assert_frame_equal(identify.read_identification(c.identification), ident)
-    # the nightly adds a day: identified with the saved combination, shown apart from Table 1,
-    # which stays on the models' own test split
-    from flows.schedules import nightly
-
-    combination_file = Path(c.models) / "combination" / "matches.json"
-    fitted = combination_file.read_bytes()
-    night = nightly(config=cfg)
-    after = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
-    pd.testing.assert_frame_equal(after, table)
-    assert combination_file.read_bytes() == fitted
-    new = night["stores"]["CavePerception"]["since_training"]
-    assert new["events"] > 0 and new["days"] == 1
-    assert len(identify.read_identification(c.identification)) == len(ident) + new["events"]
-    assert "## Days since training" in Path(night["report"]).read_text()
     plain_xarray_opens_the_stores(c)
-    killed_identification_resumes(c, tmp_path, prefect_api)
+    killed_identification_resumes(c, tmp_path, api)
     stores_at_file_urls(c, tmp_path)
     real_readings_end_to_end(c, tmp_path)
     moved_bank(c, tmp_path, write_space)
@@ -250,7 +321,7 @@ def stores_at_file_urls(c, tmp_path):
     pd.testing.assert_series_equal(got.loc["CavePerception"], want.loc["CavePerception"])
 
 
-def killed_identification_resumes(c, tmp_path, prefect_api):
+def killed_identification_resumes(c, tmp_path, api):
     """SIGKILL of `cavebank identify` once it writes, then a rerun: the store of the
     uninterrupted run (the nightly's, from the same events, models and results)."""
     from tests.conftest import run_and_kill
@@ -258,12 +329,47 @@ def killed_identification_resumes(c, tmp_path, prefect_api):
     out = tmp_path / "identification-killed"
     cmd = [sys.executable, "-m", "cavebank.cli", "identify", "--events", c.events,
            "--models", c.models, "--matches", c.matches, "--out", str(out)]
-    env = {**os.environ, "PREFECT_API_URL": prefect_api, "DO_NOT_TRACK": "1"}
+    env = {**os.environ, "PREFECT_API_URL": api, "DO_NOT_TRACK": "1"}
     run_and_kill(cmd, env, lambda: int((out / "months").exists()), 1)
     rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr[-2000:]
     pd.testing.assert_frame_equal(identify.read_identification(str(out)),
                                   identify.read_identification(c.identification))
+
+
+def wait_for_runs(ids, timeout_s):
+    """The final states of flow runs, waiting for them."""
+    from prefect.client.orchestration import get_client
+
+    deadline = time.monotonic() + timeout_s
+    with get_client(sync_client=True) as client:
+        while time.monotonic() < deadline:
+            states = [client.read_flow_run(i).state for i in ids]
+            if all(st.is_final() for st in states):
+                return states
+            time.sleep(2)
+    raise AssertionError(f"flow runs {ids} not finished in {timeout_s} s")
+
+
+def wait_for_deployments(url, n, served, timeout_s=180):
+    import asyncio
+
+    from prefect.client.orchestration import get_client
+
+    async def names():
+        async with get_client() as client:
+            ds = await client.read_deployments()
+            flows = {f.id: f.name for f in await client.read_flows()}
+            return {f"{flows[d.flow_id]}/{d.name}" for d in ds}
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert served.poll() is None, "the serve process stopped"
+        got = asyncio.run(names())
+        if len(got) >= n:
+            return got
+        time.sleep(1)
+    raise AssertionError(f"deployments not registered on {url}")
 
 
 def progress_artifacts(flow_run_id: str) -> dict[str, float]:
@@ -318,7 +424,6 @@ def real_readings_end_to_end(c, tmp_path):
     """Readings of a file, no movement log: import, inverse (evaluation skipped), classify
     with the saved models, match, identify with the saved combination, report."""
     from cavebank.inverse import eventstore
-    from cavebank.readings import archive
     from cavebank.readings.ingest import import_readings
     from flows.identify import identify_events
     from flows.inverse import run_inverse

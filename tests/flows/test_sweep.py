@@ -10,6 +10,7 @@ import yaml
 from cavebank.settings import pipeline_settings
 from cavebank.world.generation import load_world
 from tests.conftest import ROOT
+from tests.flows.test_pipeline import TINY_TRAINING
 
 pytestmark = pytest.mark.slow
 
@@ -29,7 +30,7 @@ def test_a_sweep_runs_every_point_and_resumes(prefect_api, tmp_path, write_space
         "grid": "one-at-a-time", "space": str(space), "bank": str(tmp_path / "bank.zarr"),
         "match": str(ROOT / "catalog" / "match-arc.yaml"),
         "motion_match": str(ROOT / "catalog" / "match-motion.yaml"),
-        "data": str(tmp_path / "sweep"),
+        "train": str(TINY_TRAINING), "data": str(tmp_path / "sweep"),
         "knobs": {"sensor_noise": {"default": "x1", "values": {
             "x1": {}, "x2": {"sensors": {"noise_nT": 6.0}}}}}}))
     out = sweep(config=str(cfg))
@@ -40,6 +41,7 @@ def test_a_sweep_runs_every_point_and_resumes(prefect_api, tmp_path, write_space
         folder = tmp_path / "sweep" / point
         c = pipeline_settings(folder / "pipeline.yaml")
         assert c.bank == str(tmp_path / "bank.zarr")          # one bank for every point
+        assert c.train == str(TINY_TRAINING)                  # the sweep's training
         noise = load_world(c.world).sensors["noise_nT"]
         assert noise == (6.0 if point != "base" else 3.0)
         t1 = pd.read_csv(folder / "report" / "table1.csv", index_col=0)
