@@ -87,26 +87,38 @@ def assert_same_store(a: str, b: str) -> None:
 def run_and_kill(cmd: list[str], env: dict, progress, at_least: int,
                  timeout_s: float = 240.0) -> None:
     """Start ``cmd`` in its own process group and SIGKILL the whole group as soon as
-    ``progress()`` (a count read from the store it writes) reaches ``at_least``."""
+    ``progress()`` (a count read from the store it writes) reaches ``at_least``. A command
+    that ends before that fails the test with its exit status and the end of its stderr."""
     import os
     import signal
     import subprocess
+    import tempfile
     import time
 
-    proc = subprocess.Popen(cmd, env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + timeout_s
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                if progress() >= at_least:
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen(cmd, env=env, start_new_session=True,
+                                stdout=subprocess.DEVNULL, stderr=err)
+        deadline = time.monotonic() + timeout_s
+        reached = False
+        try:
+            while time.monotonic() < deadline and proc.poll() is None:
+                try:
+                    reached = progress() >= at_least
+                except Exception:  # noqa: BLE001 - the store may not exist yet
+                    pass
+                if reached:
                     break
-            except Exception:  # noqa: BLE001 - the store may not exist yet
-                pass
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+                time.sleep(0.05)
+        finally:
+            ended = proc.poll()
+            if ended is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        if ended is not None and not reached:
+            err.seek(0)
+            tail = err.read().decode(errors="replace")[-3000:]
+            raise AssertionError(f"{' '.join(cmd[:4])} ended (status {ended}) before it "
+                                 f"was killed:\n{tail}")
 
 
 def demo_world_archive(tmp: Path, name: str, days: int, movements: tuple[int, int],
