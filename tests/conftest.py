@@ -25,6 +25,24 @@ from cavebank.scene.objects import load_objects  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 
 
+#: the files that take longest (docs/measurements.md, "Set-up"), to start first: under
+#: ``--dist loadfile`` each file goes whole to one worker, and the longest started last
+#: kept the other worker idle for its last 12 min (longest processing time first)
+LONGEST_FIRST = ("tests/flows/test_pipeline.py", "tests/flows/test_sweep.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longest files first, then the other end-to-end (``slow``) ones, then the rest,
+    each in its collection order."""
+    def rank(item) -> int:
+        path = Path(str(item.fspath)).resolve().relative_to(ROOT).as_posix()
+        if path in LONGEST_FIRST:
+            return LONGEST_FIRST.index(path)
+        return len(LONGEST_FIRST) + (0 if item.get_closest_marker("slow") else 1)
+
+    items.sort(key=rank)
+
+
 @pytest.fixture(scope="session")
 def objects():
     return load_objects()
