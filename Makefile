@@ -49,7 +49,7 @@ serve: $(STAMP)
 
 ## test: the whole test suite
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist loadfile
+	$(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
 
 ## bank: build the default hypothesis bank (>= 100,000 hypotheses)
 bank: $(STAMP)

@@ -27,7 +27,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: the files that take longest (docs/measurements.md, "Set-up"), to start first: under
 #: ``--dist loadfile`` each file goes whole to one worker, and the longest started last
-#: kept the other worker idle for its last 12 min (longest processing time first)
+#: kept the other worker idle for its last 12 min (longest processing time first).
+#: ``make test`` passes ``--no-loadscope-reorder``: xdist would otherwise hand the files
+#: out by their number of tests, the one-test end-to-end file last.
 LONGEST_FIRST = ("tests/flows/test_pipeline.py", "tests/flows/test_sweep.py")
 
 
