@@ -293,9 +293,12 @@ class TaskCombination:
 
     def log_evidence(self, distances: np.ndarray, silent: np.ndarray | None = None
                      ) -> np.ndarray:
-        """log P_m(c | event), (n_events, n_classes), the silent events' from
-        :attr:`silent` (:func:`cavebank.identify.evidence.log_proba_apart`)."""
-        return evidence.log_proba_apart(self.evidence, self.silent, distances, silent)
+        """log P_m(c | event), (n_events, n_classes): the silent events' (``silent``, bool
+        per event; None: none) from :attr:`silent`, the others' from :attr:`evidence`."""
+        out = self.evidence.log_proba(distances)
+        if silent is not None and self.silent is not None and np.any(silent):
+            out[silent] = self.silent.log_proba(distances[silent])
+        return out
 
     def to_dict(self) -> dict:
         def model(e: evidence.MatchingEvidence | None) -> dict | None:
@@ -356,18 +359,16 @@ class Combination:
         return {t: matching_alone(f.log_evidence(distances[t], silent), f.classes)
                 for t, f in self.tasks.items()}
 
-    def open_answer(self, q_type: np.ndarray, type_distances: np.ndarray, k: int = 3,
-                    silent: np.ndarray | None = None) -> vocabulary.OpenAnswer:
+    def open_answer(self, q_type: np.ndarray, type_distances: np.ndarray, k: int = 3
+                    ) -> vocabulary.OpenAnswer:
         """The type's open-vocabulary answer (:mod:`cavebank.identify.vocabulary`).
 
         Parameters
         ----------
         q_type : (n, n_classes) the combined type answer (:meth:`posteriors`)
         type_distances : (n, n_types) best sdist per bank type (inf: not in H_red)
-        silent : (n,) bool, the silent events (None: none)
         """
-        return self.open.answer(q_type, self.tasks["type"].classes, type_distances, k,
-                                silent)
+        return self.open.answer(q_type, self.tasks["type"].classes, type_distances, k)
 
     def restricted(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
                    silent: np.ndarray | None = None) -> dict[str, pd.Series]:
@@ -399,9 +400,6 @@ class Combination:
         if any("silent_evidence" not in f for f in d["tasks"].values()):
             raise ValueError(f"{path}: fitted before the silent events' evidence (identify "
                              f"version 7); run cavebank combination fit again")
-        if "silent_evidence" not in d["open"]:
-            raise ValueError(f"{path}: fitted before the open vocabulary's silent evidence "
-                             f"(identify version 8); run cavebank combination fit again")
         return cls({t: TaskCombination.from_dict(f) for t, f in d["tasks"].items()},
                    d["fingerprints"], vocabulary.from_dict(d["open"]))
 
@@ -414,7 +412,7 @@ def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarra
     split, mu and then lambda on the later half of the validation days (the half the
     classifiers' own choices did not read, :func:`validation_halves`; never the test
     split), and the type's open vocabulary (its evidence on the training split's true
-    types, the silent events' apart, its threshold on the same later half).
+    types, its threshold on the same later half).
 
     Parameters
     ----------
@@ -452,6 +450,5 @@ def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarra
         tasks[t] = TaskCombination(c, model, mu, lam, shares,
                                    {"mu": trials, "lambda": lam_trials}, quiet_model)
     open_vocabulary = vocabulary.fit_open(q, classes["type"], type_distances, types,
-                                          labels["true_type"].to_numpy(), tr, va,
-                                          silent=silent)
+                                          labels["true_type"].to_numpy(), tr, va)
     return Combination(tasks, fingerprints, open_vocabulary)

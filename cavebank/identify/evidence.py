@@ -134,14 +134,3 @@ def fit(distances: np.ndarray, truth: np.ndarray, n_classes: int, l2: float = 1e
     bounds = [(None, None) if s else (0.0, 0.0) for s in seen] + [(None, None)] * 3
     res = minimize(nll, theta0, jac=True, method="L-BFGS-B", bounds=bounds)
     return MatchingEvidence(res.x[:n_classes], res.x[n_classes:], int(idx.size))
-
-
-def log_proba_apart(model: MatchingEvidence, silent_model: MatchingEvidence | None,
-                    distances: np.ndarray, silent: np.ndarray | None) -> np.ndarray:
-    """log P_m(c | event), (n_events, n_classes), of events of two kinds: the silent ones
-    (``silent``, bool per event; None: none), which have no activated cell on the counted
-    sensors, from ``silent_model`` (None: from ``model`` too), the others from ``model``."""
-    out = model.log_proba(distances)
-    if silent is not None and silent_model is not None and np.any(silent):
-        out[silent] = silent_model.log_proba(distances[silent])
-    return out

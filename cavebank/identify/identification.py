@@ -277,7 +277,7 @@ def identification_table(ranked: pd.DataFrame, events: pd.DataFrame,
     classes = {t: combination.tasks[t].classes for t in TASKS}
     silent = silent_events(ranked)
     q = combination.posteriors(proba, dists, silent)
-    opened = combination.open_answer(q["type"], type_d, RANKS, silent)
+    opened = combination.open_answer(q["type"], type_d, RANKS)
     alone = combination.matching_alone(dists, silent)
     restricted = combination.restricted(proba, dists, silent)
     cols = {

@@ -10,8 +10,6 @@ For an event, let q(c) be the combined type answer over the classifier's classes
 P_b(t | event) the calibrated matching's evidence over every bank type t (the conditional
 logit of :mod:`cavebank.identify.evidence`, fit on the training split against the log's
 true types; a type without training events has the bias 0, the shared weights alone).
-As in the combination, a silent event (no activated cell on the counted sensors) has an
-evidence model of its own, fit on the training split's silent events.
 The open distribution is
 
     q_open(c) = q(c)                                   for a class the classifier names,
@@ -87,8 +85,6 @@ class OpenVocabulary:
     types : every bank type (the columns of the evidence)
     named : the classifier's type classes other than ``Unknown``
     evidence : P_b over ``types``, fit on the training split's true types
-    silent : P_b of a silent event, fit on the training split's silent events (None:
-        every event is taken as one with cells)
     tau : the confidence among the rare types above which the bank answers
     beta : how far the bank's share of ``Unknown`` must outweigh a named answer to replace
         it (None: never)
@@ -101,20 +97,13 @@ class OpenVocabulary:
     tau: float
     beta: float | None = None
     validation: list[dict] = field(default_factory=list)
-    silent: evidence.MatchingEvidence | None = None
 
     def _rare(self) -> np.ndarray:
         named = set(self.named)
         return np.array([t not in named for t in self.types], dtype=bool)
 
-    def log_evidence(self, distances: np.ndarray, silent: np.ndarray | None = None
-                     ) -> np.ndarray:
-        """log P_b(t | event), (n_events, n_types), the silent events' from
-        :attr:`silent` (:func:`cavebank.identify.evidence.log_proba_apart`)."""
-        return evidence.log_proba_apart(self.evidence, self.silent, distances, silent)
-
     def answer(self, q_type: np.ndarray, classes: list[str], distances: np.ndarray,
-               k: int = 3, silent: np.ndarray | None = None) -> OpenAnswer:
+               k: int = 3) -> OpenAnswer:
         """The open answer of every event.
 
         Parameters
@@ -122,11 +111,10 @@ class OpenVocabulary:
         q_type : (n, n_classes) the combined type answer over the classifier's ``classes``
         distances : (n, n_types) best sdist per bank type (inf: not in H_red)
         k : the answer and k - 1 next classes
-        silent : (n,) bool, the silent events (None: none)
         """
         tau, beta = self.tau, self.beta
         n = len(q_type)
-        log_ev = self.log_evidence(distances, silent)
+        log_ev = self.evidence.log_proba(distances)
         held = np.isfinite(log_ev)
         any_held = held.any(axis=1)
         best = np.array(self.types, dtype=object)[np.argmax(np.where(held, log_ev, -np.inf),
@@ -174,8 +162,7 @@ class OpenVocabulary:
 def fit_open(q_type: np.ndarray, classes: list[str], distances: np.ndarray,
              types: list[str], true_type: np.ndarray, train: np.ndarray,
              validation: np.ndarray, thresholds: tuple[float, ...] = THRESHOLDS,
-             overrides: tuple[float | None, ...] = OVERRIDES,
-             silent: np.ndarray | None = None) -> OpenVocabulary:
+             overrides: tuple[float | None, ...] = OVERRIDES) -> OpenVocabulary:
     """Fit the evidence over every bank type on the training split's true types, then tau
     and beta on ``validation`` (bool masks over the rows).
 
@@ -184,25 +171,18 @@ def fit_open(q_type: np.ndarray, classes: list[str], distances: np.ndarray,
     q_type : (n, n_classes) the combined type answer of the labelled events
     distances : (n, n_types) best sdist per bank type
     true_type : (n,) the log's type of each event (``true_type`` of the saved split)
-    silent : (n,) bool, the silent events, which get an evidence model of their own (None:
-        one model for every event)
     """
     truth = np.array([{t: i for i, t in enumerate(types)}.get(str(x), -1) for x in true_type],
                      dtype=np.int64)
-    quiet = np.zeros(len(truth), bool) if silent is None else np.asarray(silent, bool)
-    model = evidence.fit(distances[train & ~quiet], truth[train & ~quiet], len(types))
-    quiet_model = None if silent is None else evidence.fit(
-        distances[train & quiet], truth[train & quiet], len(types))
+    model = evidence.fit(distances[train], truth[train], len(types))
     named = [c for c in classes if c != UNKNOWN_CLASS]
-    vocab = OpenVocabulary(list(types), named, model, tau=thresholds[-1], silent=quiet_model)
+    vocab = OpenVocabulary(list(types), named, model, tau=thresholds[-1])
     y = np.asarray(true_type, dtype=str)[validation]
-    quiet_val = None if silent is None else quiet[validation]
     trials = []
     for rank, beta in enumerate(overrides):
         for tau in thresholds:
             a = replace(vocab, tau=tau, beta=beta).answer(q_type[validation], classes,
-                                                          distances[validation], k=1,
-                                                          silent=quiet_val)
+                                                          distances[validation], k=1)
             f1 = weighted_prf(y, a.names[:, 0].astype(str))[2] if y.size else 0.0
             trials.append({"tau": tau, "beta": beta, "f1": f1, "rank": rank})
     best = max(trials, key=lambda t: (t["f1"], -t["rank"], -t["tau"]))
@@ -211,27 +191,21 @@ def fit_open(q_type: np.ndarray, classes: list[str], distances: np.ndarray,
     return vocab
 
 
-def _evidence_dict(e: evidence.MatchingEvidence | None) -> dict | None:
-    return None if e is None else {"bias": e.bias.tolist(), "weights": e.weights.tolist(),
-                                   "n_fit": e.n_fit}
-
-
-def _evidence(d: dict | None) -> evidence.MatchingEvidence | None:
-    return None if d is None else evidence.MatchingEvidence(
-        np.array(d["bias"]), np.array(d["weights"]), d["n_fit"])
-
-
 def to_dict(v: OpenVocabulary) -> dict:
     """A saved open vocabulary (JSON-ready)."""
+    e = v.evidence
     return {"types": v.types, "named": v.named, "tau": v.tau, "beta": v.beta,
-            "validation": v.validation, "evidence": _evidence_dict(v.evidence),
-            "silent_evidence": _evidence_dict(v.silent)}
+            "validation": v.validation,
+            "evidence": {"bias": e.bias.tolist(), "weights": e.weights.tolist(),
+                         "n_fit": e.n_fit}}
 
 
 def from_dict(d: dict) -> OpenVocabulary:
     """:func:`to_dict` read back."""
-    return OpenVocabulary(d["types"], d["named"], _evidence(d["evidence"]), d["tau"],
-                          d.get("beta"), d["validation"], _evidence(d["silent_evidence"]))
+    e = d["evidence"]
+    return OpenVocabulary(d["types"], d["named"], evidence.MatchingEvidence(
+        np.array(e["bias"]), np.array(e["weights"]), e["n_fit"]), d["tau"], d.get("beta"),
+        d["validation"])
 
 
 def training_counts(labels: pd.DataFrame) -> pd.Series:

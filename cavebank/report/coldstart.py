@@ -148,8 +148,7 @@ def point_answers(bank_: BankAnswers, test: np.ndarray, inputs: EventInputs | No
         bank_.distances[fit_rows], bank_.types, bank_.silent[fit_rows])
     q = combination.posteriors({t: p[test_part] for t, p in proba.items()},
                                {t: d[test_part] for t, d in dists.items()}, bank_.silent[test])
-    opened = combination.open_answer(q["type"], bank_.distances[test], 1,
-                                     bank_.silent[test])
+    opened = combination.open_answer(q["type"], bank_.distances[test], 1)
     phi = np.array(classes["type"], dtype=object)[np.argmax(proba["type"][test_part], axis=1)]
     return {"phi(E)": phi, "CavePerception": opened.names[:, 0],
             "matching alone": opened.bank_type}

@@ -119,12 +119,6 @@ def test_silent_events_get_an_evidence_model_of_their_own(tmp_path):
     (tmp_path / "old.json").write_text(json.dumps(doc))
     with pytest.raises(ValueError, match="combination fit"):
         combination.Combination.load(tmp_path / "old.json")
-    # and one whose open vocabulary has no silent evidence (identify version 7)
-    doc = json.loads((tmp_path / "c.json").read_text())
-    del doc["open"]["silent_evidence"]
-    (tmp_path / "old.json").write_text(json.dumps(doc))
-    with pytest.raises(ValueError, match="version 8.*combination fit"):
-        combination.Combination.load(tmp_path / "old.json")
 
 
 def test_top_classes_and_group_ranks_by_hand():

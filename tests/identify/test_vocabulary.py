@@ -140,43 +140,6 @@ def test_fit_reads_the_training_and_later_validation_true_types_only():
     assert np.array_equal(back.evidence.bias, v.evidence.bias)
 
 
-def test_silent_events_get_an_open_evidence_of_their_own():
-    """Silent events (no cell on the counted sensors) whose distances follow another rule,
-    here the true type the farthest: with their own evidence model the rare types are
-    named on both kinds of event; one model for every event misses the silent ones. The
-    silent rows are literally the silent model's, and the model is saved with the rest."""
-    rng = np.random.default_rng(3)
-    n = 1500
-    true = rng.choice(TYPES, n, p=[0.4, 0.4, 0.1, 0.1])
-    t = np.array([TYPES.index(x) for x in true])
-    silent = rng.random(n) < 0.3
-    d = 20 + rng.random((n, 4)) * 5
-    d[np.arange(n), t] += np.where(silent, 10.0, -10.0)
-    q = np.where(np.isin(true, ["A320", "B738"])[:, None],
-                 np.eye(3)[[CLASSES.index(x) if x in CLASSES else 2 for x in true]] * 0.8 + 0.066,
-                 np.array([0.1, 0.1, 0.8]))
-    split = np.array(["train", "validation", "test"])[np.minimum(np.arange(n) * 3 // n, 2)]
-    tr, va, test = split == "train", split == "validation", split == "test"
-    two = vocabulary.fit_open(q, CLASSES, d, TYPES, true, tr, va, silent=silent)
-    one = vocabulary.fit_open(q, CLASSES, d, TYPES, true, tr, va)
-    assert two.silent.n_fit == (tr & silent).sum() and two.evidence.n_fit == (tr & ~silent).sum()
-    assert one.silent is None and one.evidence.n_fit == tr.sum()
-    log_ev = two.log_evidence(d, silent)
-    np.testing.assert_array_equal(log_ev[silent], two.silent.log_proba(d[silent]))
-    np.testing.assert_array_equal(log_ev[~silent], two.evidence.log_proba(d[~silent]))
-    rare = np.isin(true, ["P180", "SF50"])
-
-    def named(v, mask, quiet):
-        a = v.answer(q[test], CLASSES, d[test], silent=quiet)
-        m = (rare & mask)[test]
-        return (a.names[m, 0] == true[test][m]).mean()
-    assert named(two, silent, silent[test]) > 0.9 and named(two, ~silent, silent[test]) > 0.9
-    assert named(one, silent, None) < 0.5
-    back = vocabulary.from_dict(vocabulary.to_dict(two))
-    np.testing.assert_array_equal(back.silent.bias, two.silent.bias)
-    np.testing.assert_array_equal(back.log_evidence(d, silent), log_ev)
-
-
 def test_fit_chooses_beta_where_the_classifier_hides_rare_types_in_a_named_class():
     """A classifier that puts every P180 in A320 with its Unknown mass as the trace (0.55
     A320, 0.45 Unknown), the bank that finds P180: a beta must let the bank answer; where
