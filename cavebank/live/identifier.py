@@ -88,13 +88,13 @@ class LiveIdentifier:
         fingerprint name the matching)
     bank_url : the bank the results store was matched against
     settings : the results store's matching settings
-    threshold : phi(E)'s confidence threshold (the one its models were trained with)
     """
 
     def __init__(self, models_dir: str | Path, matches_dir: str, bank_url: str,
-                 settings: MatchSettings, threshold: float) -> None:
+                 settings: MatchSettings) -> None:
         self.settings = settings
-        self.threshold = threshold
+        # phi(E)'s confidence threshold: the one its models were trained with
+        self.threshold = models.confidence_threshold(models_dir)
         self.bank_url = bank_url
         self.combination = Combination.load(combination_path(models_dir, matches_dir))
         phi = read_phi(models_dir)

@@ -40,7 +40,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cavebank.classify.models import confidence_threshold
 from cavebank.identify.identification import (
     append_live,
     live_event_ids,
@@ -116,8 +115,7 @@ class Live:
         self.folder = Path(c.data) / "live"
         self.folder.mkdir(parents=True, exist_ok=True)
         self.out = c.identification
-        self.identifier = LiveIdentifier(c.models, c.matches, c.bank, match_settings(c.match),
-                                         confidence_threshold(c.models))
+        self.identifier = LiveIdentifier(c.models, c.matches, c.bank, match_settings(c.match))
         # the field the bank was simulated on; the archive, where there is one, must be it
         self.layout = self.identifier.layout
         ids = [str(x) for x in self.layout.sensor_id]
