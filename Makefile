@@ -65,6 +65,8 @@ bench: $(STAMP)
 	    --events data/demo/events.zarr
 	$(BIN)/python benchmarks/bench_overlap.py
 	test -f data/demo/matches/matches.json || $(MAKE) run
+	$(BIN)/python benchmarks/bench_units.py --events data/demo/events.zarr \
+	    --bank data/demo/bank.zarr --days-per-batch 1
 	$(BIN)/python benchmarks/bench_identify.py --matches data/demo/matches \
 	    --bank data/demo/bank.zarr
 	$(BIN)/python benchmarks/bench_rank.py --matches data/demo/matches \

@@ -156,21 +156,88 @@ class CellSet:
 
     @classmethod
     def from_padded(cls, padded: np.ndarray, n_rows: np.ndarray,
-                    decode: Callable[[np.ndarray], np.ndarray] | None = None) -> CellSet:
+                    decode: Callable[[np.ndarray], np.ndarray] | None = None,
+                    which: np.ndarray | None = None, columns: np.ndarray | None = None
+                    ) -> CellSet:
         """The cells of padded matrices (n, max_rows, n_sensors), rows past each
-        ``n_rows`` zero: :meth:`from_matrices` of each cut to its rows, in one pass.
-        ``decode`` turns the nonzero entries (codes, any dtype) into the cells' values
-        (float64); without it the values are the entries themselves."""
+        ``n_rows`` zero: :meth:`from_matrices` of each cut to its rows, in one compiled
+        pass that reads only each matrix's own rows. ``decode`` turns the nonzero entries
+        (codes, any dtype) into the cells' values (float64); without it the values are the
+        entries themselves.
+
+        Parameters
+        ----------
+        which : positions of the matrices to take, in the set's order (default all)
+        columns : sensor indices to keep, in order (default all): the set's sensors
+        """
         n, _, n_sensors = padded.shape
-        k, j, r = np.nonzero(padded.transpose(0, 2, 1))     # by matrix, sensor, row
-        raw = padded[k, r, j]
+        which = np.arange(n) if which is None else np.asarray(which, dtype=np.int64)
+        columns = np.arange(n_sensors) if columns is None else np.asarray(columns, np.int64)
+        mine = np.minimum(np.asarray(n_rows, dtype=np.int64)[which], padded.shape[1])
+        flat, row, raw = _cells_of_padded(np.ascontiguousarray(padded), which, mine, columns)
         value = np.asarray(decode(raw) if decode is not None else raw, dtype=np.float64)
-        bounds = np.searchsorted(k * n_sensors + j, np.arange(n * n_sensors + 1))
-        start = bounds[np.arange(n)[:, None] * n_sensors + np.arange(n_sensors + 1)[None, :]]
-        return cls(r.astype(np.int32), value, start.astype(np.int64),
-                   np.asarray(n_rows, dtype=np.int64),
-                   np.bincount(k, weights=value * value, minlength=n),
-                   np.bincount(k, weights=value, minlength=n))
+        m = columns.size
+        start = flat[np.arange(which.size)[:, None] * m + np.arange(m + 1)[None, :]]
+        k = np.repeat(np.arange(which.size), np.diff(flat[::m]) if m else 0)
+        return cls(row, value, start, np.asarray(n_rows, dtype=np.int64)[which],
+                   np.bincount(k, weights=value * value, minlength=which.size),
+                   np.bincount(k, weights=value, minlength=which.size))
+
+    def take(self, which: np.ndarray) -> CellSet:
+        """The set of the matrices at positions ``which``, in that order."""
+        which = np.asarray(which, dtype=np.int64)
+        first, last = self.start[which, 0], self.start[which, -1]
+        size = last - first
+        ends = np.cumsum(size)
+        cell = np.arange(ends[-1] if size.size else 0) - np.repeat(ends - size - first, size)
+        return CellSet(self.row[cell], self.value[cell],
+                       self.start[which] - first[:, None] + (ends - size)[:, None],
+                       self.n_rows[which], self.square[which], self.total[which])
+
+    @classmethod
+    def concat(cls, parts: Sequence[CellSet]) -> CellSet:
+        """One set of the matrices of ``parts`` in their order (all over the same
+        sensors)."""
+        offsets = np.cumsum([0] + [p.row.size for p in parts])
+        return cls(np.concatenate([p.row for p in parts]),
+                   np.concatenate([p.value for p in parts]),
+                   np.concatenate([p.start + o for p, o in zip(parts, offsets, strict=False)]),
+                   np.concatenate([p.n_rows for p in parts]),
+                   np.concatenate([p.square for p in parts]),
+                   np.concatenate([p.total for p in parts]))
+
+
+def _cells_of_padded(padded, which, n_rows, columns):
+    """The nonzero entries of matrices ``which`` of ``padded`` (rows below their
+    ``n_rows``, sensors ``columns``) by matrix, sensor, row: (flat offsets of each
+    (matrix, sensor) into the cells, n * len(columns) + 1), the cells' rows and entries.
+    Two passes: one counts, the other fills."""
+    flat = _scan_cells(padded, which, n_rows, columns, np.zeros(0, np.int32),
+                       np.zeros(0, padded.dtype), False)
+    row, raw = np.empty(flat[-1], np.int32), np.empty(flat[-1], padded.dtype)
+    _scan_cells(padded, which, n_rows, columns, row, raw, True)
+    return flat, row, raw
+
+
+@numba.njit(cache=True, nogil=True)
+def _scan_cells(padded, which, n_rows, columns, row, raw, fill):
+    """The flat offsets of :func:`_cells_of_padded`; with ``fill`` the cells too."""
+    n, m = which.size, columns.size
+    flat = np.zeros(n * m + 1, np.int64)
+    p = 0
+    for a in range(n):
+        k = which[a]
+        for b in range(m):
+            j = columns[b]
+            for r in range(n_rows[a]):
+                v = padded[k, r, j]
+                if v != 0:
+                    if fill:
+                        row[p] = r
+                        raw[p] = v
+                    p += 1
+            flat[a * m + b + 1] = p
+    return flat
 
 
 @numba.njit(cache=True, nogil=True)

@@ -167,5 +167,23 @@ def test_cells_of_padded_matrices_equal_those_of_each(n, max_rows, n_sensors, se
 
     got = CellSet.from_padded(codes, n_rows, decode)
     want = CellSet.from_matrices([decode(codes[k, :n_rows[k]]) for k in range(n)], n_sensors)
+    assert_same_cells(got, want)
+    # some matrices, in any order, on some sensors: those matrices cut to those sensors
+    which = rng.permutation(n)[:rng.integers(0, n + 1)]
+    columns = np.flatnonzero(rng.random(n_sensors) < 0.6)
+    got = CellSet.from_padded(codes, n_rows, decode, which=which, columns=columns)
+    want = CellSet.from_matrices([decode(codes[k, :n_rows[k]][:, columns]) for k in which],
+                                 columns.size)
+    assert_same_cells(got, want)
+    # taken back out of a set, and sets joined: the same cells
+    all_cells = CellSet.from_padded(codes, n_rows, decode, columns=columns)
+    assert_same_cells(all_cells.take(which), want)
+    half = which.size // 2
+    assert_same_cells(CellSet.concat([all_cells.take(which[:half]),
+                                      all_cells.take(which[half:])]), want)
+
+
+def assert_same_cells(got: CellSet, want: CellSet) -> None:
     for name in ("row", "value", "start", "n_rows", "square", "total"):
         np.testing.assert_allclose(getattr(got, name), getattr(want, name), err_msg=name)
+        assert getattr(got, name).shape == getattr(want, name).shape, name

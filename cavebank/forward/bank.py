@@ -30,6 +30,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -47,6 +48,7 @@ from cavebank.forward import VERSION
 from cavebank.forward.emulation import ReportingModel
 from cavebank.forward.hypotheses import HypothesisSpace
 from cavebank.forward.simulate import Motion, SensorModel, _pairs, simulate, simulate_with_deviation
+from cavebank.overlap import CellSet
 from cavebank.scene.field import Layout, load_layout
 from cavebank.scene.objects import CATALOG, ObjectType
 from cavebank.settings import inverse_settings
@@ -484,6 +486,18 @@ def read_rows(url: str, hypotheses: np.ndarray, storage_options: dict | None = N
     return out, rows
 
 
+def _deviations(url: str, sensors: np.ndarray | None, storage_options: dict | None):
+    """A bank's root group, its deviation array and the sensor indices of ``sensors`` (a
+    bool mask or indices; None: all); :class:`BankMismatch` without deviations."""
+    root = stores.open_group(url, "r", storage_options)
+    if "deviation" not in root:
+        raise BankMismatch(f"{url}: the bank holds no deviations (a sensor model without "
+                           "a reporting section); the signal score needs one in nT")
+    dev = root["deviation"]
+    cols = np.arange(dev.shape[2]) if sensors is None else np.asarray(sensors)
+    return root, dev, np.flatnonzero(cols) if cols.dtype == bool else cols
+
+
 def read_deviation_rows(url: str, hypotheses: np.ndarray, sensors: np.ndarray | None = None,
                         storage_options: dict | None = None) -> np.ndarray:
     """The coded held deviations (hypothesis, max_rows, sensor) uint8 of some hypotheses
@@ -495,16 +509,9 @@ def read_deviation_rows(url: str, hypotheses: np.ndarray, sensors: np.ndarray | 
     BankMismatch
         If the bank holds no deviations (its sensor model has no reporting model).
     """
-    root = stores.open_group(url, "r", storage_options)
-    if "deviation" not in root:
-        raise BankMismatch(f"{url}: the bank holds no deviations (a sensor model without "
-                           "a reporting section); the signal score needs one in nT")
-    dev = root["deviation"]
+    root, dev, cols = _deviations(url, sensors, storage_options)
     cs = dev.chunks[0]
     hypotheses = np.asarray(hypotheses, dtype=np.int64)
-    cols = np.arange(dev.shape[2]) if sensors is None else np.asarray(sensors)
-    if cols.dtype == bool:
-        cols = np.flatnonzero(cols)
     out = np.zeros((hypotheses.size, dev.shape[1], cols.size), np.uint8)
     chunk_of = hypotheses // cs
     for c in np.unique(chunk_of):
@@ -513,6 +520,37 @@ def read_deviation_rows(url: str, hypotheses: np.ndarray, sensors: np.ndarray | 
         block = integrity.read(dev, slice(lo, min(lo + cs, dev.shape[0])), url)
         out[mine] = block[hypotheses[mine] - lo][:, :, cols]
     return out
+
+
+def read_deviation_cells(url: str, hypotheses: np.ndarray, sensors: np.ndarray | None = None,
+                         decode: Callable[[np.ndarray], np.ndarray] | None = None,
+                         storage_options: dict | None = None) -> CellSet:
+    """The activated cells of some hypotheses (sorted indices) on some sensors (a bool mask
+    or indices; None: all) with their coded held deviations, or ``decode`` of them: the
+    :class:`cavebank.overlap.CellSet` of :func:`read_deviation_rows`' matrices cut to
+    their rows, made chunk by chunk without the padded copy (a bank chunk holds every
+    hypothesis at the bank's longest rows, most of them zero).
+
+    Raises
+    ------
+    BankMismatch
+        If the bank holds no deviations (its sensor model has no reporting model).
+    """
+    root, dev, cols = _deviations(url, sensors, storage_options)
+    n_rows = root["n_rows"]
+    cs = dev.chunks[0]
+    hypotheses = np.asarray(hypotheses, dtype=np.int64)
+    chunk_of = hypotheses // cs
+    parts = []
+    for c in np.unique(chunk_of):
+        lo = int(c) * cs
+        hi = min(lo + cs, dev.shape[0])
+        parts.append(CellSet.from_padded(integrity.read(dev, slice(lo, hi), url),
+                                         integrity.read(n_rows, slice(lo, hi), url), decode,
+                                         which=hypotheses[chunk_of == c] - lo, columns=cols))
+    if not parts:
+        return CellSet.from_matrices([], cols.size)
+    return CellSet.concat(parts)
 
 
 def read_fingerprint(url: str, storage_options: dict | None = None) -> str:

@@ -111,6 +111,7 @@ class MatchPlan:
     events: pd.DataFrame            # event_id, day, batch, hred_class, motion, truth
     batches: list[str]
     blocks: list[tuple[int, int]]
+    chunk_size: int                 # hypotheses per bank chunk
     units: list[tuple[str, int]]
     unit_pairs: dict[tuple[str, int], int] = field(default_factory=dict)
     pending_units: list[tuple[str, int]] = field(default_factory=list)
@@ -279,14 +280,16 @@ def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | N
     columns = line_columns(header.layout, settings.lines)
     plan = MatchPlan(events_url, bank_url, out, settings, fp, header.n_sensors,
                      columns, BankIndex(coords), events,
-                     sorted(set(events["batch"])), blocks, [])
+                     sorted(set(events["batch"])), blocks, chunk, [])
     pairs: dict[tuple[str, int], int] = {}
     for b in plan.batches:
         count = np.zeros(len(blocks), np.int64)
         for h in plan.hred(events[events["batch"] == b]):
             count += np.bincount(h // block, minlength=len(blocks))
         pairs.update({(b, int(k)): int(count[k]) for k in np.flatnonzero(count)})
-    units = list(pairs)
+    # block by block, so that a process scores a block's units one after another and
+    # reads the block's chunks once (_chunk_simulations, _chunk_cells)
+    units = sorted(pairs, key=lambda u: (u[1], u[0]))
     _remove_stale(root, set(plan.batches))
     pending_units = [u for u in units if not _unit_path(out, *u).exists()]
     pending_batches = [b for b in plan.batches if not _ranked_path(out, b).exists()]
@@ -353,6 +356,63 @@ def _batch_deviations(events_url: str, fingerprint: str, batch: str,
     return out
 
 
+@dataclass(frozen=True)
+class ChunkSpan:
+    """The bank chunks that hold some hypotheses, in order: their hypothesis ranges and the
+    position of each one's first hypothesis in a set made of them one after another."""
+
+    ranges: list[tuple[int, int]]
+    first: np.ndarray
+
+    @classmethod
+    def of(cls, hypotheses: np.ndarray, chunk_size: int, n_hypotheses: int) -> ChunkSpan:
+        """The chunks (``chunk_size`` hypotheses each, of a bank of ``n_hypotheses``)
+        holding ``hypotheses``."""
+        ranges = [(int(c) * chunk_size, min((int(c) + 1) * chunk_size, n_hypotheses))
+                  for c in np.unique(np.asarray(hypotheses) // chunk_size)]
+        return cls(ranges, np.cumsum([0] + [hi - lo for lo, hi in ranges])[:-1])
+
+    def positions(self, hypotheses: np.ndarray) -> np.ndarray:
+        """Positions of some hypotheses (all inside the span) in the span's set."""
+        lows = np.array([lo for lo, _ in self.ranges], dtype=np.int64)
+        k = np.searchsorted(lows, hypotheses, side="right") - 1
+        return self.first[k] + np.asarray(hypotheses, dtype=np.int64) - lows[k]
+
+    def take(self, positions: np.ndarray, cells: Callable[[int, int], CellSet]) -> CellSet:
+        """The cells of the span's set at ``positions`` (sorted), from ``cells`` of each
+        chunk's range."""
+        return CellSet.concat([
+            cells(lo, hi).take(positions[(positions >= f) & (positions < f + hi - lo)] - f)
+            for (lo, hi), f in zip(self.ranges, self.first, strict=True)])
+
+
+# A bank chunk is read once per process and kept while the run's units of its block follow
+# one another (plan_matching orders them block by block): the run then decompresses each
+# chunk once instead of once per event batch. 64 chunks (4 blocks of the default 16) hold
+# about 100-600 MB of simulations and cells. The run's fingerprint (which holds the bank's)
+# makes the key, so another bank at the same URL is never served.
+@lru_cache(maxsize=64)
+def _chunk_simulations(bank_url: str, fingerprint: str, n_sensors: int,
+                       columns: tuple[int, ...] | None, lo: int, hi: int) -> SimulationSet:
+    """The simulations of the bank's hypotheses lo..hi-1 on the counted sensors."""
+    bits, n_rows = bank.read_rows(bank_url, np.arange(lo, hi))
+    mask = None if columns is None else np.isin(np.arange(n_sensors), columns)
+    return SimulationSet.from_padded(bits, n_rows, n_sensors, mask)
+
+
+@lru_cache(maxsize=64)
+def _chunk_cells(bank_url: str, fingerprint: str, n_sensors: int,
+                 columns: tuple[int, ...] | None, lo: int, hi: int, kind: str) -> CellSet:
+    """The cells of the hypotheses lo..hi-1 on the counted sensors for the second score
+    ``kind``: their log-deviations (``signal``), else their B(D_S)."""
+    cols = None if columns is None else np.array(columns)
+    if kind == "signal":
+        return bank.read_deviation_cells(bank_url, np.arange(lo, hi), cols,
+                                         codes.log_deviation)
+    bits, n_rows = bank.read_rows(bank_url, np.arange(lo, hi))
+    return CellSet.from_padded(unpack(bits, n_sensors), n_rows, columns=cols)
+
+
 def nearest(sdist: np.ndarray, candidates: int) -> np.ndarray:
     """Positions of the ``candidates`` smallest sdist (ties broken by position)."""
     return np.argsort(np.asarray(sdist), kind="stable")[:candidates]
@@ -389,13 +449,9 @@ def candidate_cells(bank_url: str, kind: str, hypotheses: np.ndarray, bits: np.n
     from the bank), else their B(D_S); only the sensors of the settings' lines
     (:func:`counted`)."""
     if kind == "signal":
-        padded = bank.read_deviation_rows(bank_url, hypotheses, columns)
-        decode = codes.log_deviation
-    else:
-        padded, decode = unpack(bits, n_sensors), None
-        if columns is not None:
-            padded = padded[:, :, columns]
-    return CellSet.from_padded(padded, n_rows, decode)
+        return bank.read_deviation_cells(bank_url, hypotheses, columns, codes.log_deviation)
+    return CellSet.from_padded(unpack(bits, n_sensors), n_rows,
+                               columns=None if columns is None else np.flatnonzero(columns))
 
 
 def counted(matrix: np.ndarray, columns: np.ndarray | None) -> np.ndarray:
@@ -424,8 +480,10 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
     names = events["event_id"].to_numpy().astype(str)
     ids, hyps, dists = [], [], []
     if need.size:
-        bits, n_rows = bank.read_rows(plan.bank_url, need)
-        sims = SimulationSet.from_padded(bits, n_rows, plan.n_sensors, plan.columns)
+        span = ChunkSpan.of(need, plan.chunk_size, plan.blocks[-1][1])
+        cols = None if plan.columns is None else tuple(int(j) for j in np.flatnonzero(plan.columns))
+        chunk = (plan.bank_url, plan.fingerprint, plan.n_sensors, cols)
+        sims = SimulationSet.concat([_chunk_simulations(*chunk, lo, hi) for lo, hi in span.ranges])
         days = tuple(sorted(set(events["day"])))
         matrices = _batch_matrices(plan.events_url, plan.fingerprint, batch, days)
         second = plan.settings.rerank
@@ -433,9 +491,9 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
             if second is not None and second.score == "signal" else None
         found = block_distances(
             [matrices[e] for e in names], None if coded is None else [coded[e] for e in names],
-            [np.searchsorted(need, h) for h in hred], sims, plan.settings, plan.columns,
-            lambda union: candidate_cells(plan.bank_url, second.score, need[union], bits[union],
-                                          n_rows[union], plan.n_sensors, plan.columns))
+            [span.positions(h) for h in hred], sims, plan.settings, plan.columns,
+            lambda union: span.take(union, lambda lo, hi: _chunk_cells(*chunk, lo, hi,
+                                                                       second.score)))
         for i, (h, d) in enumerate(zip(hred, found, strict=True)):
             if h.size:
                 ids.append(np.full(h.size, i, dtype=np.int32))

@@ -431,6 +431,27 @@ class SimulationSet:
                               n_rows, n_sensors)
 
     @classmethod
+    def concat(cls, parts: Sequence[SimulationSet]) -> SimulationSet:
+        """One set of the simulations of ``parts`` in their order (at least one part, all
+        over the same sensors)."""
+        def shifted(name: str, size: np.ndarray) -> np.ndarray:
+            """Per-simulation offsets (n + 1 each) shifted by the parts before."""
+            base = np.cumsum([0] + [int(x) for x in size])
+            return np.concatenate([getattr(p, name)[:-1] + b
+                                   for p, b in zip(parts, base, strict=False)]
+                                  + [np.array([base[-1]], np.int64)])
+
+        rows = np.cumsum([0] + [p.words.shape[0] for p in parts])
+        return cls(parts[0].n_sensors, np.concatenate([p.words for p in parts]),
+                   np.concatenate([p.offsets + r for p, r in zip(parts, rows, strict=False)]),
+                   np.concatenate([p.lengths for p in parts]),
+                   *(np.concatenate([getattr(p, a) for p in parts])
+                     for a in ("run_sensor", "run_start", "run_stop")),
+                   shifted("run_offset", [p.run_sensor.size for p in parts]),
+                   np.concatenate([p.prefix for p in parts]),
+                   shifted("prefix_offset", [p.prefix.size for p in parts]))
+
+    @classmethod
     def from_matrices(cls, sims: Sequence[np.ndarray], n_sensors: int) -> SimulationSet:
         """From bool (n_rows, n_sensors) matrices."""
         words = max(1, -(-n_sensors // 64))

@@ -256,6 +256,27 @@ def test_the_bank_holds_each_cells_coded_deviation(reporting_bank):
         assert not got[i, n:].any()
 
 
+def test_the_cells_of_the_deviations_are_those_of_the_padded_rows(reporting_bank):
+    """read_deviation_cells, chunk by chunk, equals the cells of read_deviation_rows'
+    padded matrices, for some hypotheses across chunks and some sensors."""
+    from cavebank import codes
+    from cavebank.overlap import CellSet
+
+    url, plan = reporting_bank
+    n = len(plan.hypotheses)
+    want = np.sort(np.random.default_rng(3).choice(n, size=max(2, n // 3), replace=False))
+    sensors = np.arange(bank.read_n_sensors(url)) % 3 == 0
+    padded = bank.read_deviation_rows(url, want, sensors)
+    ref = CellSet.from_padded(padded, bank.open_bank(url).n_rows.values[want],
+                              codes.log_deviation)
+    got = bank.read_deviation_cells(url, want, sensors, codes.log_deviation)
+    for name in ("row", "value", "start", "n_rows", "square", "total"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), name)
+    assert bank.read_chunk_size(url) < n         # the hypotheses span several chunks
+
+
 def test_a_bank_without_nT_holds_no_deviations(small_bank):
     with pytest.raises(bank.BankMismatch, match="no deviations"):
         bank.read_deviation_rows(small_bank, np.array([0]))
+    with pytest.raises(bank.BankMismatch, match="no deviations"):
+        bank.read_deviation_cells(small_bank, np.array([0]))

@@ -200,26 +200,40 @@ def test_other_settings_are_refused_then_replaced(matched_inputs, tmp_path):
     assert len(plan.pending_units) == len(plan.units)
 
 
-def test_a_batch_is_read_once_and_the_bank_opened_once(matched_inputs, tmp_path,
-                                                       monkeypatch):
+def test_a_bank_chunk_is_read_once_and_the_bank_opened_once(matched_inputs, tmp_path,
+                                                            monkeypatch):
+    """The units run block by block, so that a process reads each bank chunk once however
+    many event batches it scores against it, and each unit reads its batch's days."""
     archive_url, events_url, bank_url = matched_inputs
     s, _ = small_settings(tmp_path, bank_block_chunks=1)
-    opened, read = [], []
+    opened, days_read, chunks_read = [], [], []
     real_open, real_read = stores.open_group, eventstore.read_day_activations
+    real_rows = bank.read_rows
     monkeypatch.setattr(stores, "open_group",
                         lambda *a, **k: opened.append(a[0]) or real_open(*a, **k))
     monkeypatch.setattr(eventstore, "read_day_activations",
-                        lambda url, day: read.append(day) or real_read(url, day))
+                        lambda url, day: days_read.append(day) or real_read(url, day))
+    monkeypatch.setattr(bank, "read_rows",
+                        lambda url, h, *a: chunks_read.append(int(h[0])) or real_rows(url, h, *a))
     plan = matching.plan_matching(events_url, bank_url, str(tmp_path / "m"), archive_url, s)
     assert [u for u in opened if u == bank_url] == [bank_url]
-    blocks_per_batch = pd.Series([b for b, _ in plan.units]).value_counts()
-    assert blocks_per_batch.max() > 1          # several units of one batch share its reads
+    assert plan.units == sorted(plan.units, key=lambda u: (u[1], u[0]))
+    batches_per_block = pd.Series([k for _, k in plan.units]).value_counts()
+    assert batches_per_block.max() > 1          # several batches share a block's chunks
     matching._batch_matrices.cache_clear()
+    matching._chunk_simulations.cache_clear()
     for b, k in plan.units:
         matching.score_unit(plan, b, k)
-    days = {b: sorted(set(plan.events.loc[plan.events["batch"] == b, "day"]))
-            for b in blocks_per_batch.index}
-    assert sorted(read) == sorted(d for b in days for d in days[b])
+    touched = sorted({int(h) // plan.chunk_size * plan.chunk_size
+                      for b, k in plan.units
+                      for h in np.concatenate(plan.hred(plan.events[plan.events["batch"] == b]))
+                      if plan.blocks[k][0] <= h < plan.blocks[k][1]})
+    assert sorted(chunks_read) == touched
+    # a batch's days are read again by its next unit unless another batch came between
+    want = [d for (b, _), prev in zip(plan.units, [None] + plan.units[:-1], strict=True)
+            if prev is None or prev[0] != b
+            for d in sorted(set(plan.events.loc[plan.events["batch"] == b, "day"]))]
+    assert len(days_read) <= len(want) and set(days_read) == set(want)
 
 
 def reference(matched_inputs, tmp_path, settings):

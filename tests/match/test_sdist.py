@@ -106,6 +106,26 @@ def test_a_bank_block_prepares_like_its_matrices(lengths, seed, n):
             [sdist(event, mats[k]) for k in which]
 
 
+@settings(max_examples=50, deadline=None)
+@given(lengths=st.lists(st.integers(0, 20), min_size=2, max_size=9), cut=st.integers(1, 8),
+       seed=st.integers(0, 99))
+def test_sets_of_consecutive_parts_concatenate_to_the_set_of_all(lengths, cut, seed):
+    """A bank block's set made of its chunks' sets, one after another, is the set of the
+    whole block: every array equal, and so every sdist."""
+    rng = np.random.default_rng(seed)
+    n = 70
+    mats = [rng.random((k, n)) < 0.2 for k in lengths]
+    cut = min(cut, len(mats) - 1)
+    whole = SimulationSet.from_matrices(mats, n)
+    joined = SimulationSet.concat([SimulationSet.from_matrices(mats[:cut], n),
+                                   SimulationSet.from_matrices(mats[cut:], n)])
+    for name in ("words", "offsets", "lengths", "run_sensor", "run_start", "run_stop",
+                 "run_offset", "prefix", "prefix_offset"):
+        np.testing.assert_array_equal(getattr(joined, name), getattr(whole, name), name)
+    event = rng.random((6, n)) < 0.2
+    assert sdist_many(event, joined).tolist() == [sdist(event, m) for m in mats]
+
+
 def test_real_crossings_have_few_runs(demo_bank):
     """The structure the runs kernel relies on: a simulated crossing's sensors are
     active in one or a few runs of rows."""
