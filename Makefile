@@ -97,7 +97,8 @@ two-year: $(STAMP)
 
 ## two-year-calibrated: the same world with the forward model fitted on its own archive
 ## (cavebank calibrate after training, its bank, both matchings re-ranked by the signal
-## score), into data/default-calibrated; wall time and peak memory in
+## score), into data/default-calibrated (about 1 h 40 min alone on 2 cores, 12 GB of disk:
+## the archive 4.8 GB, the two results stores 4.5 GB); wall time and peak memory in
 ## data/default-calibrated.time
 two-year-calibrated: $(STAMP)
 	mkdir -p data
