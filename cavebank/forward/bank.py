@@ -341,9 +341,13 @@ def write_chunk(url: str, plan: BankPlan, c: int, bits: np.ndarray, n_rows: np.n
     of chunk c)."""
     root = stores.open_group(url, "r+", storage_options)
     sl = plan.chunk_slice(c)
-    root["bits"][sl] = bits
+    # A chunk is written whole and is never all fill value, so zarr's test of it (to
+    # skip writing an empty chunk) only costs: 0.10-0.20 s a deviation chunk of 512
+    # hypotheses x 708 rows x 121 sensors, against 0.02 s for the whole write without it.
+    whole = {"write_empty_chunks": True}
+    root["bits"].with_config(whole)[sl] = bits
     if deviation is not None:
-        root["deviation"][sl] = deviation
+        root["deviation"].with_config(whole)[sl] = deviation
     root["n_rows"][sl] = n_rows
     root["chunk_done"][c] = 1
 
