@@ -379,11 +379,14 @@ class ChunkSpan:
         return self.first[k] + np.asarray(hypotheses, dtype=np.int64) - lows[k]
 
     def take(self, positions: np.ndarray, cells: Callable[[int, int], CellSet]) -> CellSet:
-        """The cells of the span's set at ``positions`` (sorted), from ``cells`` of each
-        chunk's range."""
-        return CellSet.concat([
-            cells(lo, hi).take(positions[(positions >= f) & (positions < f + hi - lo)] - f)
-            for (lo, hi), f in zip(self.ranges, self.first, strict=True)])
+        """The cells of the span's set at ``positions`` (sorted), from ``cells`` of the
+        ranges of the chunks that hold them (the first chunk's, empty, if none does)."""
+        parts = []
+        for (lo, hi), f in zip(self.ranges, self.first, strict=True):
+            mine = positions[(positions >= f) & (positions < f + hi - lo)] - f
+            if mine.size:
+                parts.append(cells(lo, hi).take(mine))
+        return CellSet.concat(parts or [cells(*self.ranges[0]).take(positions[:0])])
 
 
 # A bank chunk is read once per process and kept while the run's units of its block follow
@@ -405,12 +408,10 @@ def _chunk_cells(bank_url: str, fingerprint: str, n_sensors: int,
                  columns: tuple[int, ...] | None, lo: int, hi: int, kind: str) -> CellSet:
     """The cells of the hypotheses lo..hi-1 on the counted sensors for the second score
     ``kind``: their log-deviations (``signal``), else their B(D_S)."""
-    cols = None if columns is None else np.array(columns)
-    if kind == "signal":
-        return bank.read_deviation_cells(bank_url, np.arange(lo, hi), cols,
-                                         codes.log_deviation)
-    bits, n_rows = bank.read_rows(bank_url, np.arange(lo, hi))
-    return CellSet.from_padded(unpack(bits, n_sensors), n_rows, columns=cols)
+    hypotheses = np.arange(lo, hi)
+    bits, n_rows = (None, None) if kind == "signal" else bank.read_rows(bank_url, hypotheses)
+    mask = None if columns is None else np.isin(np.arange(n_sensors), columns)
+    return candidate_cells(bank_url, kind, hypotheses, bits, n_rows, n_sensors, mask)
 
 
 def nearest(sdist: np.ndarray, candidates: int) -> np.ndarray:
@@ -442,12 +443,13 @@ def rerank(kind: str, event: np.ndarray, cells: CellSet, index: np.ndarray,
     return out
 
 
-def candidate_cells(bank_url: str, kind: str, hypotheses: np.ndarray, bits: np.ndarray,
-                    n_rows: np.ndarray, n_sensors: int, columns: np.ndarray | None) -> CellSet:
+def candidate_cells(bank_url: str, kind: str, hypotheses: np.ndarray,
+                    bits: np.ndarray | None, n_rows: np.ndarray | None, n_sensors: int,
+                    columns: np.ndarray | None) -> CellSet:
     """The cells of some bank hypotheses (sorted indices; ``bits``, ``n_rows``: their padded
-    rows) for the score ``kind``: their coded deviations as log-deviations (``signal``, read
-    from the bank), else their B(D_S); only the sensors of the settings' lines
-    (:func:`counted`)."""
+    rows, read by the binary scores only) for the score ``kind``: their coded deviations as
+    log-deviations (``signal``, read from the bank), else their B(D_S); only the sensors of
+    the settings' lines (:func:`counted`)."""
     if kind == "signal":
         return bank.read_deviation_cells(bank_url, hypotheses, columns, codes.log_deviation)
     return CellSet.from_padded(unpack(bits, n_sensors), n_rows,
