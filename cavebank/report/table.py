@@ -191,11 +191,14 @@ def _group_ranks(test: pd.DataFrame, ranked: pd.DataFrame, name: str, out: Path,
     return f
 
 
-def hub(nearest: np.ndarray, truth: np.ndarray, floor: float = 0.01) -> dict:
+def hub(nearest: np.ndarray, truth: np.ndarray, floor: float = 0.01, limit: float = 3.0
+        ) -> dict:
     """The hub among a store's test events: the type nearest for most of them, the share
     it is nearest for (the hub rate) and its share of their true types; and, among the
     types nearest for at least ``floor`` of the events, the largest ratio of that share to
-    the type's true share (inf for a type never true).
+    the type's true share (inf for a type never true), how many are nearest more than
+    ``limit`` times as often as they are true (issue 25's bound) and the share of the
+    events those are nearest for.
 
     Parameters
     ----------
@@ -207,14 +210,16 @@ def hub(nearest: np.ndarray, truth: np.ndarray, floor: float = 0.01) -> dict:
     true = pd.Series(np.asarray(truth).astype(str)).value_counts(normalize=True)
     if near.empty:
         return {"type": "", "rate": math.nan, "true_share": math.nan, "worst": "",
-                "worst_ratio": math.nan}
+                "worst_ratio": math.nan, "n_over": 0, "over_share": math.nan}
     share = near.value_counts(normalize=True)
     top = str(share.index[0])
     frequent = share[share >= floor]
     ratio = frequent / true.reindex(frequent.index).fillna(0.0)
     worst = str(ratio.sort_values(ascending=False, kind="stable").index[0])
+    over = ratio[ratio > limit]
     return {"type": top, "rate": float(share.iloc[0]), "true_share": float(true.get(top, 0.0)),
-            "worst": worst, "worst_ratio": float(ratio[worst])}
+            "worst": worst, "worst_ratio": float(ratio[worst]), "n_over": int(over.size),
+            "over_share": float(frequent[over.index].sum())}
 
 
 def _answer(column: pd.Series, task: str, classes: dict[str, list[str]]) -> np.ndarray:
@@ -379,6 +384,9 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
               f"the {f['hub']['worst']}, "
               + ("never a true type" if math.isinf(f["hub"]["worst_ratio"]) else
                  f"nearest {f['hub']['worst_ratio']:.1f} times as often as it is true")
+              + f"; {f['hub']['n_over']} types nearest for at least 1% of the events are "
+                f"nearest more than 3 times as often as they are true, for "
+                f"{f['hub']['over_share']:.1%} of the events together"
               for name, f in figures["stores"].items() if f["hub"]["type"]]
     lines += ["", "## What the bank adds", "",
               "CavePerception's weighted-F1 gain on the test split over phi(E) restricted to "

@@ -143,8 +143,14 @@ def test_the_hub_is_the_most_often_nearest_type_by_hand():
     assert h["type"] == "P180" and h["rate"] == pytest.approx(5 / 9)
     assert h["true_share"] == pytest.approx(0.1)
     assert h["worst"] == "P180" and h["worst_ratio"] == pytest.approx((5 / 9) / 0.1)
+    # over 3 times its share: P180 alone (5.6); A320 0.56, B738 0.37
+    assert h["n_over"] == 1 and h["over_share"] == pytest.approx(5 / 9)
     never = report.hub(np.array(["SF50", "A320"]), np.array(["A320", "A320"]))
     assert never["worst"] == "SF50" and never["worst_ratio"] == np.inf
+    assert never["n_over"] == 1 and never["over_share"] == pytest.approx(0.5)
+    # a type nearest for less than the floor is not counted, however rare it is as truth
+    rare = report.hub(np.array(["A320"] * 199 + ["LNP4"]), np.array(["A320"] * 200))
+    assert rare["n_over"] == 0 and rare["over_share"] == 0.0
 
 
 def test_a_bank_fitted_on_another_archive_is_said_so(tmp_path, monkeypatch):
