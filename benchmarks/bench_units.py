@@ -53,7 +53,9 @@ def baseline_unit(plan: matching.MatchPlan, batch: str, block: int) -> np.ndarra
         [np.searchsorted(need, h) for h in hred], sims, plan.settings, plan.columns,
         lambda union: CellSet.from_padded(
             bank.read_deviation_rows(plan.bank_url, need[union], plan.columns),
-            n_rows[union], codes.log_deviation))
+            n_rows[union], codes.log_deviation),
+        matching.speed_priors(plan.settings, events["speed"].to_numpy(), hred,
+                              plan.index.coords["speed"].to_numpy()))
     return np.concatenate([d for h, d in zip(hred, found, strict=True) if h.size])
 
 

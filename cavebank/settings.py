@@ -144,10 +144,13 @@ class Reduction(Schema):
 
 class Rerank(Schema):
     """A second score (:mod:`cavebank.overlap`) over the ``candidates`` hypotheses of
-    each bank block that sdist puts nearest an event."""
+    each bank block that sdist puts nearest an event, and the speed prior added to it:
+    ``speed_weight`` (score units per (m/s)^2) times the square of the hypothesis's speed
+    less the event's estimated one (0: none; :func:`cavebank.match.matching.speed_prior`)."""
 
     score: Literal["tanimoto", "dice", "signal"]
     candidates: Count
+    speed_weight: NonNegative = 0.0
 
 
 class MatchSettings(Schema):

@@ -193,7 +193,9 @@ class LiveIdentifier:
                 second = self.settings.rerank
                 found = matching.block_distances(
                     [d.matrices[i]], [coded[i]], [mine - lo], sims, self.settings,
-                    self.columns, self._candidate_cells(lo, second.score if second else ""))
+                    self.columns, self._candidate_cells(lo, second.score if second else ""),
+                    matching.speed_priors(self.settings, speed[i:i + 1], [mine],
+                                          self.index.coords["speed"].to_numpy()))
                 hyps.append(mine)
                 dist.append(found[0].astype(np.int32))
             hyps = np.concatenate(hyps) if hyps else np.zeros(0, np.int64)

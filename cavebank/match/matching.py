@@ -151,7 +151,12 @@ def fingerprint(settings: MatchSettings, bank_fingerprint: str, events_fingerpri
                 ) -> str:
     """The matching stage's version, its settings and the bank's and the events store's
     fingerprints (the classes of the events enter each batch's name)."""
-    return _fingerprint(settings.model_dump(mode="json"), bank_fingerprint, events_fingerprint)
+    dumped = settings.model_dump(mode="json")
+    if dumped["rerank"] is not None and not dumped["rerank"]["speed_weight"]:
+        # no speed prior: the settings as they were before it, whose stores keep their
+        # fingerprint
+        del dumped["rerank"]["speed_weight"]
+    return _fingerprint(dumped, bank_fingerprint, events_fingerprint)
 
 
 def _fingerprint(settings: dict, bank_fingerprint: str, events_fingerprint: str) -> str:
@@ -419,13 +424,32 @@ def nearest(sdist: np.ndarray, candidates: int) -> np.ndarray:
     return np.argsort(np.asarray(sdist), kind="stable")[:candidates]
 
 
+def speed_prior(weight: float, speed: float, speeds: np.ndarray) -> np.ndarray:
+    """The speed prior's term of each hypothesis's re-ranked distance: ``weight`` (score
+    units per (m/s)^2) times (v_h - v)^2, the hypotheses' speeds ``speeds`` less the
+    event's estimated ``speed`` (m/s); zeros where the speed is unknown (NaN: H_real
+    then holds every speed).
+
+    The negative log of a Gaussian prior on the true speed about its estimate, in the
+    score's units: H_red holds every speed within the reduction's tolerance alike, and
+    without it a wrong type at a wrong speed (a longer wheelbase passing faster) can fit
+    the event's timing better than the true type at the nearest speed of the grid.
+    """
+    speeds = np.asarray(speeds, dtype=np.float64)
+    if not weight or not np.isfinite(speed):
+        return np.zeros(speeds.shape)
+    return weight * (speeds - speed) ** 2
+
+
 def rerank(kind: str, event: np.ndarray, cells: CellSet, index: np.ndarray,
-           sdist: np.ndarray, candidates: int) -> np.ndarray:
+           sdist: np.ndarray, candidates: int, prior: np.ndarray | None = None
+           ) -> np.ndarray:
     """Distances of one event to hypotheses after re-ranking sdist's nearest.
 
     The ``candidates`` hypotheses nearest by sdist (:func:`nearest`) get the score
-    ``kind``'s distance in millionths (0 .. RERANK_UNIT); every other keeps
-    RERANK_UNIT + 1 + its sdist, behind all of them in sdist's order.
+    ``kind``'s distance plus their ``prior`` term (:func:`speed_prior`; None: none) in
+    millionths, at most RERANK_UNIT; every other keeps RERANK_UNIT + 1 + its sdist,
+    behind all of them in sdist's order.
 
     Parameters
     ----------
@@ -433,13 +457,16 @@ def rerank(kind: str, event: np.ndarray, cells: CellSet, index: np.ndarray,
     cells : the simulations' cells, alike (at least the candidates')
     index : (n,) each hypothesis's position in ``cells`` (read only for the candidates)
     sdist : (n,) int, sdist of each hypothesis
+    prior : (n,) the prior term of each hypothesis, in the score's units
     """
     sdist = np.asarray(sdist, dtype=np.int64)
     out = RERANK_UNIT + 1 + sdist
     near = nearest(sdist, candidates)
     if near.size:
         d = score_many(kind, event, cells, which=index[near])
-        out[near] = np.rint(d * RERANK_UNIT).astype(np.int64)
+        if prior is not None:
+            d = d + np.asarray(prior, dtype=np.float64)[near]
+        out[near] = np.minimum(np.rint(d * RERANK_UNIT), RERANK_UNIT).astype(np.int64)
     return out
 
 
@@ -495,7 +522,9 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
             [matrices[e] for e in names], None if coded is None else [coded[e] for e in names],
             [span.positions(h) for h in hred], sims, plan.settings, plan.columns,
             lambda union: span.take(union, lambda lo, hi: _chunk_cells(*chunk, lo, hi,
-                                                                       second.score)))
+                                                                       second.score)),
+            speed_priors(plan.settings, events["speed"].to_numpy(), hred,
+                         plan.index.coords["speed"].to_numpy()))
         for i, (h, d) in enumerate(zip(hred, found, strict=True)):
             if h.size:
                 ids.append(np.full(h.size, i, dtype=np.int32))
@@ -513,10 +542,23 @@ def score_unit(plan: MatchPlan, batch: str, block: int) -> int:
     return table.num_rows
 
 
+def speed_priors(settings: MatchSettings, speeds: np.ndarray, hred: list[np.ndarray],
+                 hypothesis_speeds: np.ndarray) -> list[np.ndarray] | None:
+    """Each event's :func:`speed_prior` over its ``hred`` (bank indices), ``speeds`` the
+    events' estimated speeds and ``hypothesis_speeds`` the bank's; None where the
+    settings hold no speed prior."""
+    second = settings.rerank
+    if second is None or not second.speed_weight:
+        return None
+    return [speed_prior(second.speed_weight, float(v), hypothesis_speeds[h])
+            for v, h in zip(speeds, hred, strict=True)]
+
+
 def block_distances(matrices: list[np.ndarray], coded: list[np.ndarray] | None,
                     at: list[np.ndarray], sims: SimulationSet, settings: MatchSettings,
                     columns: np.ndarray | None,
-                    candidate_cells: Callable[[np.ndarray], CellSet]) -> list[np.ndarray]:
+                    candidate_cells: Callable[[np.ndarray], CellSet],
+                    priors: list[np.ndarray] | None = None) -> list[np.ndarray]:
     """The distances of some events to their H_red within one bank block: sdist, re-ranked
     by the settings' second score (:func:`rerank`) among each event's nearest of the block.
 
@@ -528,6 +570,13 @@ def block_distances(matrices: list[np.ndarray], coded: list[np.ndarray] | None,
     sims : the block's simulations (at least those of every ``at``)
     candidate_cells : positions in ``sims`` -> their cells for the second score (called
         once, with the union of every event's candidates)
+    priors : each event's speed prior term over its ``at`` (:func:`speed_priors`); None
+        when the settings hold none
+
+    Raises
+    ------
+    ValueError
+        Settings with a speed prior and no ``priors``.
     """
     found = [sdist_many(masked(m, columns), sims, settings.kernel, settings.min_overlap_rows,
                         which=a) if a.size else np.zeros(0, np.int64)
@@ -535,6 +584,9 @@ def block_distances(matrices: list[np.ndarray], coded: list[np.ndarray] | None,
     second = settings.rerank
     if second is None:
         return found
+    if second.speed_weight and priors is None:
+        raise ValueError("the settings' re-rank has a speed prior: block_distances needs "
+                         "each event's priors (speed_priors)")
     # the candidates of every event first, so that the bank's cells are read and laid out
     # once per block
     picked = [a[nearest(d, second.candidates)] for a, d in zip(at, found, strict=True)]
@@ -548,7 +600,7 @@ def block_distances(matrices: list[np.ndarray], coded: list[np.ndarray] | None,
             event = codes.log_deviation(coded[i]) if second.score == "signal" \
                 else matrices[i].astype(np.float64)
             d = rerank(second.score, counted(event, columns), cells, where[a], d,
-                       second.candidates)
+                       second.candidates, None if priors is None else priors[i])
         out.append(d)
     return out
 

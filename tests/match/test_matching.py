@@ -136,20 +136,23 @@ def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path, l
                       and len(by_pandas(coords, plan.real(row), tol))}
 
 
-@pytest.mark.parametrize("score", ["signal", "tanimoto"])
+@pytest.mark.parametrize(("score", "speed_weight"),
+                         [("signal", 0.0), ("signal", 0.4), ("tanimoto", 0.0)])
 def test_a_second_score_reranks_sdists_nearest_by_its_definition(matched_inputs, tmp_path,
-                                                                 score):
+                                                                 score, speed_weight):
     """With ``rerank``, the ``candidates`` hypotheses of each bank block nearest by sdist
     carry the second score's distance (score_literal on the event's and the bank's coded
-    deviations, or their B), in millionths; every other its sdist behind them."""
+    deviations, or their B) plus the speed prior's w (v_h - v)^2 (v the event's estimated
+    speed, none where it is unknown), in millionths and at most 10^6; every other its
+    sdist behind them."""
     from cavebank import codes
     from cavebank.overlap import score_literal
     from cavebank.settings import Rerank
 
     archive_url, events_url, bank_url = matched_inputs
     n = 5
-    s, _ = small_settings(tmp_path, lines=["perpendicular"], rerank=Rerank(score=score,
-                                                                           candidates=n))
+    s, _ = small_settings(tmp_path, lines=["perpendicular"], rerank=Rerank(
+        score=score, candidates=n, speed_weight=speed_weight))
     plain, _ = small_settings(tmp_path, lines=["perpendicular"])
     out, ref = str(tmp_path / "r"), str(tmp_path / "p")
     for settings, where in ((s, out), (plain, ref)):
@@ -160,10 +163,12 @@ def test_a_second_score_reranks_sdists_nearest_by_its_definition(matched_inputs,
     counted = bank.read_layout(bank_url).line == "perpendicular"
     ds = bank.open_bank(bank_url)
     block = 2 * bank.read_chunk_size(bank_url)
-    days = {str(e): d for e, d in zip(*[eventstore.read_events(events_url)[c]
-                                        for c in ("event_id", "day")], strict=True)}
+    table = eventstore.read_events(events_url)
+    days = dict(zip(table["event_id"].astype(str), table["day"], strict=True))
+    speeds = dict(zip(table["event_id"].astype(str), table["speed"], strict=True))
+    hyp_speed = bank.read_coordinates(bank_url)["speed"].to_numpy(np.float64)
     unit = matching.RERANK_UNIT
-    checked = 0
+    checked = moved = 0
     for event_id, mine in got.groupby("event_id"):
         sd = base.loc[mine.index, "distance"].to_numpy()
         h = mine["hypothesis"].to_numpy()
@@ -183,9 +188,33 @@ def test_a_second_score_reranks_sdists_nearest_by_its_definition(matched_inputs,
                     want = score_literal("signal", e_dev, sim)
                 else:
                     want = score_literal(score, e_bits, bank.activation(ds, int(h[k])) * counted)
-                assert d[k] == round(want * unit), (event_id, h[k])
+                want, v = float(want), speeds[event_id]
+                if not np.isnan(v):
+                    want += speed_weight * (hyp_speed[h[k]] - v) ** 2
+                    moved += want > 0 and hyp_speed[h[k]] != v and speed_weight > 0
+                assert d[k] == min(round(want * unit), unit), (event_id, h[k])
                 checked += 1
     assert checked >= 10
+    assert moved >= 10 if speed_weight else moved == 0
+
+
+def test_the_speed_prior_by_hand_and_without_it_the_fingerprint_of_before():
+    """w (v_h - v)^2 by hand, zeros where the speed is unknown or w is 0; settings without
+    a prior keep the fingerprint of the settings before it had a field, a prior changes it."""
+    from cavebank.settings import Rerank
+    got = matching.speed_prior(0.15, 6.0, np.array([5.0, 6.0, 6.5, 8.0]))
+    assert np.allclose(got, [0.15, 0.0, 0.0375, 0.6])
+    assert not matching.speed_prior(0.15, float("nan"), np.array([5.0, 7.0])).any()
+    assert not matching.speed_prior(0.0, 6.0, np.array([5.0, 7.0])).any()
+    s = match_settings("catalog/match-motion.yaml").model_copy(
+        update={"rerank": Rerank(score="signal", candidates=64)})
+    before = s.model_dump(mode="json")
+    before["rerank"] = {"score": "signal", "candidates": 64}
+    assert matching.fingerprint(s, "b", "e") == matching._fingerprint(before, "b", "e")
+    prior = s.model_copy(update={"rerank": Rerank(score="signal", candidates=64,
+                                                  speed_weight=0.15)})
+    assert matching.fingerprint(prior, "b", "e") != matching.fingerprint(s, "b", "e")
+    assert match_settings("catalog/match-motion-signal.yaml").rerank.speed_weight > 0
 
 
 def test_other_settings_are_refused_then_replaced(matched_inputs, tmp_path):
