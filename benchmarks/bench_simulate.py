@@ -8,7 +8,12 @@
    Once with the prior's scalar model, once with the vector model that a calibration
    fits (point dipoles along an Earth field 64 degrees below the horizontal, 8 degrees
    off the guiding line; the two-year world's calibrations find 31-66 degrees).
-2. The wall time of the whole default bank built by the Prefect flow on a LocalCluster
+2. The workers' allocator: the first chunks of the default bank simulated and written on
+   a 2-worker LocalCluster as Dask starts one (its nanny's ``MALLOC_TRIM_THRESHOLD_``,
+   the baseline) and as ``cavebank.compute.dask_client`` starts one (glibc's thresholds
+   as a plain process has them, :func:`cavebank.compute.tune_allocator`), in this
+   process; the stores must hold the same bits.
+3. The wall time of the whole default bank built by the Prefect flow on a LocalCluster
    (what ``make bank`` runs), with its store size.
 """
 
@@ -59,6 +64,45 @@ def throughput(sample: int, seed: int, earth_field: tuple[float, float] | None) 
             "mean_rows": float(np.mean([b.shape[0] for b in fast]))}
 
 
+def allocator(n_chunks: int) -> dict:
+    """Chunks per second of the default bank's first ``n_chunks`` on Dask's own worker
+    allocator and on cavebank's."""
+    from distributed import Client, LocalCluster, wait
+
+    from cavebank.compute import dask_client
+
+    objects = load_objects()
+    plan = bank.plan_bank(load_space(CATALOG / "spaces" / "default.yaml", objects), objects)
+    tmp = Path(tempfile.mkdtemp(prefix="cavebank-bench-"))
+
+    def build(client, name: str) -> float:
+        out = str(tmp / name)
+        bank.create_store(out, plan)
+        shared = client.scatter(plan, broadcast=True)
+        wait([client.submit(bank.build_chunk, c, out, shared, pure=False)
+              for c in range(2)])                       # compiled and warm on each worker
+        t0 = time.perf_counter()
+        wait([client.submit(bank.build_chunk, c, out, shared, pure=False)
+              for c in range(n_chunks)])
+        return time.perf_counter() - t0
+
+    try:
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                          host="127.0.0.1", dashboard_address="127.0.0.1:0") as cluster, \
+                Client(cluster) as client:
+            t_dask = build(client, "dask.zarr")
+        with dask_client(n_workers=2) as client:
+            t_tuned = build(client, "tuned.zarr")
+        import zarr
+        equal = all(np.array_equal(zarr.open_group(str(tmp / "dask.zarr"), mode="r")[a][:],
+                                   zarr.open_group(str(tmp / "tuned.zarr"), mode="r")[a][:])
+                    for a in ("bits", "n_rows"))
+        return {"chunks": n_chunks, "hypotheses": n_chunks * plan.space.chunk_size,
+                "dask_s": t_dask, "tuned_s": t_tuned, "equal": equal}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def default_bank() -> dict:
     from flows.bank import build_bank
 
@@ -79,6 +123,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--sample", type=int, default=40)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--chunks", type=int, default=40,
+                   help="bank chunks of the allocator comparison")
     p.add_argument("--no-bank", action="store_true", help="skip the full default bank")
     a = p.parse_args()
     os.environ.setdefault("DO_NOT_TRACK", "1")
@@ -91,6 +137,15 @@ def main() -> None:
         print(f"  ratio                     {r['ratio']:10.0f} x   (outputs equal: {r['equal']})")
         if not r["equal"]:
             raise SystemExit(f"fast and literal forward models disagree ({name})")
+    r = allocator(a.chunks)
+    print(f"bank chunks on a 2-worker LocalCluster, {r['chunks']} chunks "
+          f"({r['hypotheses']:,} hypotheses):")
+    print(f"  Dask's worker allocator   {r['hypotheses'] / r['dask_s']:10.1f} hypotheses/s")
+    print(f"  cavebank.compute's        {r['hypotheses'] / r['tuned_s']:10.1f} hypotheses/s")
+    print(f"  ratio                     {r['dask_s'] / r['tuned_s']:10.1f} x   "
+          f"(bits equal: {r['equal']})")
+    if not r["equal"]:
+        raise SystemExit("the allocator changed the bank's bits")
     if not a.no_bank:
         b = default_bank()
         print(f"default bank: {b['hypotheses']:,} hypotheses in {b['wall_s']:.0f} s wall "

@@ -2,19 +2,23 @@
 
 Set ``CAVEBANK_DASK_SCHEDULER`` (or pass ``address``), e.g. ``tcp://127.0.0.1:8786``, to
 use a running ``dask scheduler``; otherwise a LocalCluster of one single-threaded worker
-process per core starts on 127.0.0.1 and stops afterwards.
+process per core starts on 127.0.0.1 and stops afterwards. Either way every worker gets
+:class:`WorkerAllocator`: glibc's allocator as a plain process has it.
 """
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import os
+import platform
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
 from distributed import Client, LocalCluster, as_completed
+from distributed.diagnostics.plugin import WorkerPlugin
 from tqdm import tqdm
 
 SCHEDULER_ENV = "CAVEBANK_DASK_SCHEDULER"
@@ -22,7 +26,53 @@ SCHEDULER_ENV = "CAVEBANK_DASK_SCHEDULER"
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                      "MKL_NUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1"}
 
+#: glibc's mallopt parameters (malloc.h).
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+#: Blocks below this come from the heap, not from a fresh mmap (bytes): the upper bound of
+#: glibc's own dynamic threshold on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX, 32 MiB), which a
+#: plain process reaches once it frees blocks of that size.
+MMAP_THRESHOLD = 32 * 2**20
+#: Free memory kept at the top of the heap before it is given back (bytes): twice the
+#: mmap threshold, the ratio glibc's dynamic rule keeps.
+TRIM_THRESHOLD = 2 * MMAP_THRESHOLD
+
 log = logging.getLogger(__name__)
+
+
+def tune_allocator() -> bool:
+    """Set glibc's mmap and trim thresholds of this process to :data:`MMAP_THRESHOLD`
+    and :data:`TRIM_THRESHOLD`.
+
+    A Dask nanny starts its worker with ``MALLOC_TRIM_THRESHOLD_=65536`` (distributed's
+    ``distributed.nanny.pre-spawn-environ``, to give freed memory back to the system).
+    Setting it turns off glibc's dynamic mmap threshold, which then stays at 128 KiB
+    (mallopt(3)): every array above that is a fresh mmap whose pages fault in one by one
+    and go back when it is freed. The forward model and the matching allocate such arrays
+    (a simulation's rows x sensors, a candidate set) thousands of times a second: a bank
+    chunk of the default space simulated 3 times slower in such a worker than in a plain
+    process (0.61 s against 0.20 s). Memory above the trim threshold is still given back.
+
+    Returns
+    -------
+    bool
+        True if set; False where the C library is not glibc (nothing changed).
+    """
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return False
+    libc = ctypes.CDLL(None)
+    return bool(libc.mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD)
+                and libc.mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD))
+
+
+class WorkerAllocator(WorkerPlugin):
+    """Runs :func:`tune_allocator` on every worker of a cluster, those that join or
+    restart later included (a worker plugin the scheduler keeps)."""
+
+    name = "cavebank-allocator"
+
+    def setup(self, worker: Any) -> None:
+        if not tune_allocator():
+            log.info("worker %s: allocator left as it is (no glibc)", worker.address)
 
 
 @contextmanager
@@ -41,9 +91,11 @@ def dask_client(address: str | None = None, n_workers: int | None = None) -> Ite
     if address:
         log.info("connecting to Dask scheduler %s", address)
         with Client(address) as client:
+            client.register_plugin(WorkerAllocator())
             yield client
         return
     with _local_cluster(n_workers) as cluster, Client(cluster) as client:
+        client.register_plugin(WorkerAllocator())
         yield client
 
 
