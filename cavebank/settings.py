@@ -219,6 +219,16 @@ class SpaceReporting(Schema):
     noise_nT: NonNegativeFinite
 
 
+class SpaceTowing(Schema):
+    """Every aircraft type of a space again, towed nose first by the vehicle ``by`` (a
+    catalog vehicle), whose rear axle runs ``tow_bar_m`` ahead of the nose gear (m), at
+    the towing speeds ``speeds_mps`` (the other axes as the space's)."""
+
+    by: str
+    speeds_mps: _axis(PositiveFinite)
+    tow_bar_m: PositiveFinite
+
+
 class SpaceSettings(Schema):
     """``catalog/spaces/NAME.yaml``: the hypothesis space H0 and its simulations'
     settings (:class:`cavebank.forward.hypotheses.HypothesisSpace` once its types are
@@ -232,6 +242,7 @@ class SpaceSettings(Schema):
     start_position_m, detection_range_m, dt_s : m, m, s
     noise_level : the threshold model's noise (a share of its threshold), or
     reporting : the detection emulation's sensor; exactly one of the two
+    towed : the aircraft types towed as well (:class:`SpaceTowing`), or None
     seed : seed of the simulation noise; chunk_size : hypotheses per bank chunk
     """
 
@@ -247,6 +258,7 @@ class SpaceSettings(Schema):
     dt_s: PositiveFinite
     noise_level: NonNegativeFinite | None = None
     reporting: SpaceReporting | None = Field(None, validate_default=True)
+    towed: SpaceTowing | None = None
     seed: int = 0
     chunk_size: Count = 512
 

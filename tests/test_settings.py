@@ -193,17 +193,18 @@ def test_folder_stores_take_paths_and_file_urls_only():
 
 def test_the_coarse_space_doubles_the_default_speed_and_offset_steps():
     """``catalog/spaces/coarse.yaml`` inherits the default space and only doubles its
-    speed and offset steps: the default is 244 types x 2 directions x 21 speeds x
-    5 angles x 8 offsets, the coarse one 11 speeds (a subset of the default's) and
-    4 offsets."""
+    speed and offset steps, and tows nothing: the default is 244 types x 2 directions x
+    21 speeds x 5 angles x 8 offsets, then its 240 aircraft types towed at 7 speeds,
+    the coarse one 11 speeds (a subset of the default's) and 4 offsets."""
     from cavebank.forward.hypotheses import load_space
     from cavebank.scene.objects import load_objects
 
     objects = load_objects()
     default = load_space(CATALOG / "spaces" / "default.yaml", objects)
     coarse = load_space(CATALOG / "spaces" / "coarse.yaml", objects)
-    assert default.size == 244 * 2 * 21 * 5 * 8 == 409_920
+    assert default.size == 244 * 2 * 21 * 5 * 8 + 240 * 2 * 7 * 5 * 8 == 544_320
     assert coarse.size == 244 * 2 * 11 * 5 * 4 == 107_360
+    assert default.towed_by == "TUG" and coarse.towed_by is None
     assert set(coarse.speeds) <= set(default.speeds)
     assert np.allclose(np.diff(default.speeds), 0.5) and np.allclose(np.diff(coarse.speeds), 1)
     assert np.allclose(np.diff(default.offsets), 0.5) and np.allclose(np.diff(coarse.offsets), 1)

@@ -1,4 +1,5 @@
-# The full run: the default bank (409,920 hypotheses) and the two-year default world.
+# The full run: the default bank (544,320 hypotheses, the towed aircraft among them) and
+# the two-year default world.
 name: default
 space: catalog/spaces/default.yaml
 world: catalog/worlds/default.yaml

@@ -5,5 +5,7 @@
 # measured on it, and the live path holds it in memory (catalog/pipelines/live.yaml).
 base: default.yaml
 name: coarse
+# No towed aircraft: the live path's bank stays the size it was measured at.
+towed: null
 speeds_mps: {start: 2, stop: 12, step: 1}
 offsets_m: [-1.5, -0.5, 0.5, 1.5]

@@ -16,6 +16,19 @@ speeds_mps: {start: 2, stop: 12, step: 0.5}
 angles_deg: [-4, -2, 0, 2, 4]
 offsets_m: [-1.75, -1.25, -0.75, -0.25, 0.25, 0.75, 1.25, 1.75]
 start_position_m: 120
+# Aircraft towed nose first by a tow tractor (the movement log's towed_by; 5.9 % of the
+# two-year world's aircraft movements), simulated as the aircraft with the TUG's parts
+# ahead of its nose gear. Untowed, their events' nearest type was the TUG for 30 % of them
+# (99.7 % of the events whose nearest type was the TUG were towed aircraft). Chosen on
+# the two-year world's training days (before 2025-03-14): the towing speeds cover the
+# towed movements' 1-99 % (1.03-3.79 m/s) at the grid's step; the tow bar (from the nose
+# gear to the tug's rear axle) by the true type in group ranks 1-3 at the true motion,
+# signal score, 100 towed training events: untowed 21.0 %, 4 m 28.0 %, 4.5 m 30.0 %,
+# 5 m 33.0 %, 5.5 m 30.0 %, 6 m 26.0 % (docs/measurements.md, "Towed aircraft").
+towed:
+  by: TUG
+  speeds_mps: {start: 1.0, stop: 4.0, step: 0.5}
+  tow_bar_m: 5.0
 # The forward model's sensor (cavebank.reporting): the simulated field, in nT, through
 # the sensors' deadband reporting and the smoothed z-score of catalog/inverse.yaml, as
 # recorded events are made. The signal is evaluated within detection_range_m of a part

@@ -46,7 +46,7 @@ from cavebank.bits import pack, unpack
 from cavebank.errors import CatalogError, RefusedInput
 from cavebank.forward import VERSION
 from cavebank.forward.emulation import ReportingModel
-from cavebank.forward.hypotheses import HypothesisSpace
+from cavebank.forward.hypotheses import HypothesisSpace, object_key
 from cavebank.forward.simulate import Motion, SensorModel, _pairs, simulate, simulate_with_deviation
 from cavebank.overlap import CellSet
 from cavebank.scene.field import Layout, load_layout
@@ -56,6 +56,10 @@ from cavebank.settings import inverse_settings
 FORMAT = "cavebank-bank/1"
 REBUILD = "cavebank bank build --space SPACE --out URL --overwrite"
 COORDS = ("type", "arc", "cat17", "direction", "speed", "angle", "offset", "n_rows")
+#: The coordinate of a bank whose space tows (the towing vehicle, '' where not towed).
+TOWED = "towed_by"
+
+
 class BankMismatch(RefusedInput, RuntimeError):
     """An existing store was made from another catalog, space or forward version."""
 
@@ -73,7 +77,9 @@ class BankPlan:
     space : HypothesisSpace
     layout : Layout
     objects : dict of ObjectType
-        The object types of the space.
+        The objects the space simulates, by
+        :func:`cavebank.forward.hypotheses.object_key` (its types, and its towed types
+        with their towing vehicle).
     model : SensorModel
     hypotheses : pandas.DataFrame
         The grid (see :meth:`HypothesisSpace.grid`).
@@ -176,7 +182,7 @@ def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
     """
     layout = load_layout(space.layout)
     model = sensor_model(space, geometry_yaml)
-    used = {t: objects[t] for t in space.types}
+    used = space.simulated_objects(objects)
     extent = 0.0
     for t, obj in used.items():
         for d in space.directions:
@@ -195,7 +201,7 @@ def plan_bank(space: HypothesisSpace, objects: dict[str, ObjectType],
                             f"{space.start_position - lead:.1f} m")
                     extent = max(extent, float((rel + reach).max() - lead))
     catalog = catalog_files(layout, Path(geometry_yaml)) if files is None else files
-    max_rows = math.floor(extent / (min(space.speeds) * space.dt)) + 2
+    max_rows = math.floor(extent / (min(space.speeds + space.towed_speeds) * space.dt)) + 2
     files = sorted(map(Path, catalog), key=lambda f: f.name)
     parts = {"catalog": _sha(b"".join(f.name.encode() + f.read_bytes() for f in files)),
              "space": _sha(space.canonical().encode()),
@@ -233,7 +239,7 @@ def simulate_chunk(plan: BankPlan, c: int) -> tuple[np.ndarray, np.ndarray, np.n
         motion = Motion(int(row.direction), float(row.speed), float(row.angle),
                         float(row.offset), plan.space.start_position)
         rng = np.random.default_rng([plan.space.seed, i])
-        obj = plan.objects[row.type]
+        obj = plan.objects[object_key(row.type, row.towed_by)]
         if coded:
             b, dev = simulate_with_deviation(obj, plan.layout, motion, plan.model, rng)
             deviation[j, :dev.shape[0]] = codes.encode(dev, dev > 0)
@@ -277,8 +283,8 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
                    "rows padded to 64-bit words; rows past n_rows are zero",
         "dt_s": plan.space.dt, "cavebank_version": cavebank.__version__,
         "calibration": plan.calibration,
-        "coordinates": " ".join((*COORDS, "sensor_x", "sensor_y", "sensor_line",
-                                 "chunk_done")),
+        "coordinates": " ".join((*_coords(plan.space), "sensor_x", "sensor_y",
+                                 "sensor_line", "chunk_done")),
     })
 
     def coord(name: str, values: np.ndarray, dim: str, attrs: dict) -> None:
@@ -301,6 +307,10 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
     coord("speed", h["speed"].to_numpy(), "hypothesis", {"units": "m/s"})
     coord("angle", h["angle"].to_numpy(), "hypothesis", {"units": "degrees"})
     coord("offset", h["offset"].to_numpy(), "hypothesis", {"units": "m"})
+    if plan.space.towed_by is not None:
+        coord(TOWED, h[TOWED].to_numpy(dtype=strings), "hypothesis",
+              {"long_name": "the vehicle towing the aircraft ('' where not towed)",
+               "tow_bar_m": plan.space.tow_bar_m})
     root.create_array("n_rows", shape=(n,), chunks=(cs,), dtype=np.int32, fill_value=0,
                       dimension_names=["hypothesis"], attributes={"long_name": "rows of B"},
                       compressors=integrity.COMPRESSORS)
@@ -313,20 +323,25 @@ def create_store(url: str, plan: BankPlan, overwrite: bool = False,
                       chunks=(cs, plan.max_rows, plan.n_bytes), dtype=np.uint8, fill_value=0,
                       dimension_names=["hypothesis", "row", "byte"],
                       compressors=integrity.COMPRESSORS,
-                      attributes={"coordinates": " ".join(COORDS),
+                      attributes={"coordinates": " ".join(_coords(plan.space)),
                                   "long_name": "bit-packed activation matrix B(D_S)"})
     if plan.model.reporting is not None:
         root.create_array("deviation", shape=(n, plan.max_rows, lay.n_sensors),
                           chunks=(cs, plan.max_rows, lay.n_sensors), dtype=np.uint8,
                           fill_value=0, dimension_names=["hypothesis", "row", "sensor"],
                           compressors=integrity.COMPRESSORS,
-                          attributes={"coordinates": " ".join(COORDS),
+                          attributes={"coordinates": " ".join(_coords(plan.space)),
                                       "long_name": "coded held deviation of B(D_S)'s cells "
                                                    "(cavebank.codes)"})
     root.create_array("chunk_done", shape=(plan.n_chunks,), chunks=(1,), dtype=np.uint8,
                       fill_value=0, dimension_names=["bank_chunk"],
                       compressors=integrity.COMPRESSORS,
                       attributes={"long_name": "1 when the chunk is written"})
+
+
+def _coords(space: HypothesisSpace) -> tuple[str, ...]:
+    """The hypothesis coordinates of a bank of ``space``."""
+    return COORDS if space.towed_by is None else (*COORDS, TOWED)
 
 
 def pending_chunks(url: str, storage_options: dict | None = None) -> list[int]:
@@ -399,7 +414,9 @@ def open_bank(url: str, allow_partial: bool = False,
                              f"resume the build or pass allow_partial")
     ds = xr.open_zarr(url, consolidated=False, chunks={}, storage_options=storage_options)
     loaded = {}
-    for c in (*COORDS, "hypothesis", "sensor", "sensor_x", "sensor_y", "sensor_line"):
+    towing = (TOWED,) if TOWED in root else ()
+    for c in (*COORDS, *towing, "hypothesis", "sensor", "sensor_x", "sensor_y",
+              "sensor_line"):
         v = integrity.read(root[c], store=url)     # small: with zarr, no Dask computation
         if v.dtype.kind in "OT":      # zarr's variable-length strings as fixed-width numpy
             v = np.array(v.tolist(), dtype=str)
@@ -419,13 +436,16 @@ def _coordinates(root: zarr.Group) -> pd.DataFrame:
     for c in COORDS:
         v = root[c][:]
         cols[c] = np.array(v.tolist(), dtype=str) if v.dtype.kind in "OT" else v
+    cols[TOWED] = np.array(root[TOWED][:].tolist(), dtype=str) if TOWED in root \
+        else np.full(len(cols["type"]), "", dtype=str)
     return pd.DataFrame(cols)
 
 
 def read_coordinates(url: str, storage_options: dict | None = None) -> pd.DataFrame:
     """The bank's hypothesis coordinates (``type``, ``arc``, ``cat17``, ``direction``,
-    ``speed`` m/s, ``angle`` degrees, ``offset`` m, ``n_rows``), one row per hypothesis
-    in store order; reads no activation matrix."""
+    ``speed`` m/s, ``angle`` degrees, ``offset`` m, ``n_rows``, ``towed_by``: '' where
+    not towed, and everywhere in a bank whose space tows nothing), one row per
+    hypothesis in store order; reads no activation matrix."""
     return _coordinates(stores.open_group(url, "r", storage_options))
 
 

@@ -2,7 +2,9 @@
 
 A space is read from ``catalog/spaces/*.yaml`` into a frozen :class:`HypothesisSpace`;
 its :meth:`~HypothesisSpace.grid` enumerates the hypotheses in a fixed order (type, then
-direction, speed, angle, offset), which is the bank's ``hypothesis`` index.
+direction, speed, angle, offset), which is the bank's ``hypothesis`` index. A space with
+a ``towed`` section then enumerates every aircraft type again, towed by a vehicle at the
+towing speeds, in the same order: the untowed hypotheses keep their indices.
 """
 
 from __future__ import annotations
@@ -16,8 +18,18 @@ import numpy as np
 import pandas as pd
 
 from cavebank.errors import CatalogError
-from cavebank.scene.objects import ObjectType
+from cavebank.scene.objects import ObjectType, towed
 from cavebank.settings import ObjectSelection, space_settings
+
+#: The fields of a space's towing, left out of its canonical text when it tows nothing
+#: (a space written before towing keeps its fingerprint).
+TOWING_FIELDS = ("towed_by", "towed_types", "towed_speeds", "tow_bar_m")
+
+
+def object_key(type_: str, towed_by: str) -> str:
+    """The key of a hypothesis's simulated object: its type, or ``TYPE+VEHICLE`` when
+    towed ('' ``towed_by``: not towed)."""
+    return f"{type_}+{towed_by}" if towed_by else type_
 
 
 @dataclass(frozen=True)
@@ -58,6 +70,14 @@ class HypothesisSpace:
         The detection emulation's sensor (``reporting:`` in the YAML: ``nT_per_unit``,
         ``deadband_nT``, ``noise_nT``; cavebank.forward.emulation), or None for the threshold
         model.
+    towed_by : str or None
+        The vehicle that tows (``towed.by``), or None: nothing towed.
+    towed_types : tuple of str
+        The aircraft types of ``types``, each towed too.
+    towed_speeds : tuple of float
+        Towing speeds, m/s (the other axes are the space's).
+    tow_bar_m : float
+        From the nose gear to the towing vehicle's rear axle, metres.
     """
 
     name: str
@@ -74,12 +94,27 @@ class HypothesisSpace:
     seed: int = 0
     chunk_size: int = 512
     reporting: tuple[tuple[str, float], ...] | None = None
+    towed_by: str | None = None
+    towed_types: tuple[str, ...] = ()
+    towed_speeds: tuple[float, ...] = ()
+    tow_bar_m: float = 0.0
 
     @property
     def size(self) -> int:
         """Number of hypotheses."""
-        return (len(self.types) * len(self.directions) * len(self.speeds)
-                * len(self.angles) * len(self.offsets))
+        per_speed = len(self.directions) * len(self.angles) * len(self.offsets)
+        return per_speed * (len(self.types) * len(self.speeds)
+                            + len(self.towed_types) * len(self.towed_speeds))
+
+    def simulated_objects(self, objects: dict[str, ObjectType]) -> dict[str, ObjectType]:
+        """The objects the grid simulates, by :func:`object_key`: each type of the space,
+        and each towed type with its towing vehicle
+        (:func:`cavebank.scene.objects.towed`)."""
+        out = {t: objects[t] for t in self.types}
+        for t in self.towed_types:
+            out[object_key(t, self.towed_by)] = towed(objects[t], objects[self.towed_by],
+                                                      self.tow_bar_m)
+        return out
 
     def grid(self, objects: dict[str, ObjectType]) -> pd.DataFrame:
         """All hypotheses in bank order, with their labels from the catalog.
@@ -88,11 +123,15 @@ class HypothesisSpace:
         -------
         pandas.DataFrame
             Columns ``type``, ``arc``, ``cat17``, ``direction``, ``speed``, ``angle``,
-            ``offset``; index 0..size-1 is the hypothesis index.
+            ``offset``, ``towed_by`` ('' where not towed); index 0..size-1 is the
+            hypothesis index.
         """
-        rows = itertools.product(self.types, self.directions, self.speeds, self.angles,
-                                 self.offsets)
-        df = pd.DataFrame(list(rows), columns=["type", "direction", "speed", "angle", "offset"])
+        rows = [(*r, "") for r in itertools.product(
+            self.types, self.directions, self.speeds, self.angles, self.offsets)]
+        rows += [(*r, self.towed_by) for r in itertools.product(
+            self.towed_types, self.directions, self.towed_speeds, self.angles, self.offsets)]
+        df = pd.DataFrame(rows, columns=["type", "direction", "speed", "angle", "offset",
+                                         "towed_by"])
         df.insert(1, "arc", [objects[t].arc for t in df["type"]])
         df.insert(2, "cat17", np.array([objects[t].cat17 for t in df["type"]], dtype=np.int8))
         df["direction"] = df["direction"].astype(np.int8)
@@ -101,8 +140,13 @@ class HypothesisSpace:
         return df
 
     def canonical(self) -> str:
-        """A canonical JSON text of the space (for fingerprints)."""
-        return json.dumps(asdict(self), sort_keys=True, separators=(",", ":"))
+        """A canonical JSON text of the space (for fingerprints); without the towing
+        fields where nothing is towed."""
+        d = asdict(self)
+        if self.towed_by is None:
+            for f in TOWING_FIELDS:
+                del d[f]
+        return json.dumps(d, sort_keys=True, separators=(",", ":"))
 
 
 def _select_types(sel: ObjectSelection, objects: dict[str, ObjectType],
@@ -150,13 +194,23 @@ def load_space(path: str | Path, objects: dict[str, ObjectType]) -> HypothesisSp
         an unknown type, a negative or zero speed, a direction other than +-1, ...
     """
     s = space_settings(path)
+    types = _select_types(s.objects, objects, str(path))
+    tow = {}
+    if s.towed is not None:
+        by = s.towed.by
+        if by not in objects or objects[by].kind != "vehicle":
+            raise CatalogError(str(path), "towed", "by", f"unknown vehicle {by!r}")
+        tow = {"towed_by": by, "towed_speeds": tuple(s.towed.speeds_mps),
+               "tow_bar_m": s.towed.tow_bar_m,
+               "towed_types": tuple(t for t in types if objects[t].kind == "aircraft")}
     return HypothesisSpace(
-        name=s.name, layout=s.layout, types=_select_types(s.objects, objects, str(path)),
+        name=s.name, layout=s.layout, types=types,
         directions=tuple(s.directions), speeds=tuple(s.speeds_mps),
         angles=tuple(s.angles_deg), offsets=tuple(s.offsets_m),
         start_position=s.start_position_m, detection_range=s.detection_range_m,
         noise_level=s.noise_level or 0.0, dt=s.dt_s, seed=s.seed, chunk_size=s.chunk_size,
         reporting=None if s.reporting is None else tuple(s.reporting.model_dump().items()),
+        **tow,
     )
 
 

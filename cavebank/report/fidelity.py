@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 from cavebank.forward import emulation
 from cavebank.forward.bank import sensor_model
-from cavebank.forward.hypotheses import load_space
+from cavebank.forward.hypotheses import load_space, object_key
 from cavebank.forward.simulate import Motion, SensorModel, simulate, simulate_deviation
 from cavebank.inverse import detect, eventstore
 from cavebank.inverse.evaluation import labelled_aircraft
@@ -216,6 +216,11 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
     on_grid : simulate at the bank's grid point nearest the true motion (its nearest
         speed, angle and offset of the space) instead: what the grid costs
 
+    With the forward model (no ``world_path``) and a space that tows, an event of a
+    movement towed by the space's vehicle is matched against every aircraft type towed
+    (:meth:`cavebank.forward.hypotheses.HypothesisSpace.simulated_objects`), at the
+    towing speeds with ``on_grid``.
+
     Raises
     ------
     ValueError
@@ -245,6 +250,7 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
     deviations = recorded_deviation(archive_url, ev, recorded, model.dt) \
         if needs_deviation else [None] * len(ev)
     w = None if world_path is None else world.load_world(world_path)
+    simulated = space.simulated_objects(objects)    # a towed movement: its towed aircraft
     days: dict[int, dict[str, Movement]] = {}
     types = np.array(space.types)
     labels = {"type": types,
@@ -256,12 +262,16 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
     for k, m in enumerate(rows):
         motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
                         space.start_position)
+        by = space.towed_by if w is None and space.towed_by is not None \
+            and m.towed_by == space.towed_by else ""
         if on_grid:
-            motion = nearest_grid_motion(motion, space.speeds, space.angles, space.offsets)
+            motion = nearest_grid_motion(motion, space.towed_speeds if by else space.speeds,
+                                         space.angles, space.offsets)
         movement = world_movement(w, str(m.movement_id), objects, days) \
             if true_kinematics else None
+        sim_objects = [simulated.get(object_key(t, by), objects[t]) for t in types]
         if needs_deviation:
-            devs = [simulate_deviation(objects[t], layout, motion, model,
+            devs = [simulate_deviation(sim_objects[i], layout, motion, model,
                                        np.random.default_rng([space.seed, i])) if w is None
                     else world_simulation(w, objects[t], layout, motion, model, movement,
                                           deviation=True)
@@ -269,7 +279,7 @@ def true_motion_distances(events_url: str, archive_url: str, space_path: str | P
             sims = [thermometer(d > 0, d, levels_nT) for d in devs]
             event = thermometer(recorded[k], deviations[k], levels_nT)
         else:
-            sims = [simulate(objects[t], layout, motion, model,
+            sims = [simulate(sim_objects[i], layout, motion, model,
                              np.random.default_rng([space.seed, i])) if w is None
                     else world_simulation(w, objects[t], layout, motion, model, movement)
                     for i, t in enumerate(types)]

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import yaml
 from shapely import Polygon, box
+from shapely.affinity import translate
 
 from cavebank.errors import CatalogError
 from cavebank.scene.acd import AIRCRAFT_COLUMNS, parse_gear_config
@@ -383,3 +384,27 @@ def load_objects(aircraft_csv: Path = CATALOG / "aircraft.csv",
                 out[code] = ObjectType(code, kind, VEHICLE_ARC, VEHICLE_CAT17, 0, parts,
                                        dict(row))
     return out
+
+
+def towed(aircraft: ObjectType, vehicle: ObjectType, tow_bar_m: float) -> ObjectType:
+    """An aircraft towed nose first: its parts and the towing vehicle's, the vehicle's
+    rear axle ``tow_bar_m`` metres ahead of the nose gear (both on the centreline, facing
+    the same way). The object keeps the aircraft's type and labels (what a towed
+    aircraft's event is labelled with); the vehicle's parts are named ``tow_<part>``.
+
+    Raises
+    ------
+    ValueError
+        If ``aircraft`` is not an aircraft or ``vehicle`` not a vehicle, or the tow bar
+        is not positive.
+    """
+    if aircraft.kind != "aircraft" or vehicle.kind != "vehicle":
+        raise ValueError(f"{vehicle.type} ({vehicle.kind}) cannot tow {aircraft.type} "
+                         f"({aircraft.kind}): a vehicle tows an aircraft")
+    if not tow_bar_m > 0:
+        raise ValueError(f"the tow bar must be positive, got {tow_bar_m} m")
+    dx = float(aircraft.record["wheelbase_m"]) + tow_bar_m
+    tow = tuple(Part(f"tow_{p.name}", translate(p.polygon, dx, 0.0), p.height_m, p.moment,
+                     tuple((x + dx, y) for x, y in p.points)) for p in vehicle.parts)
+    return ObjectType(aircraft.type, aircraft.kind, aircraft.arc, aircraft.cat17,
+                      aircraft.ifr_operations, aircraft.parts + tow, aircraft.record)

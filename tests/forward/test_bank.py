@@ -280,3 +280,44 @@ def test_a_bank_without_nT_holds_no_deviations(small_bank):
         bank.read_deviation_rows(small_bank, np.array([0]))
     with pytest.raises(bank.BankMismatch, match="no deviations"):
         bank.read_deviation_cells(small_bank, np.array([0]))
+
+
+def test_a_towing_bank_stores_its_towed_hypotheses_as_simulated(objects, tmp_path):
+    import yaml
+
+    from cavebank.forward.simulate import simulate_literal
+    from cavebank.scene.objects import towed
+    from tests.conftest import SMALL_SPACE
+
+    doc = {**SMALL_SPACE, "objects": {"types": ["CRJ9"], "vehicles": ["TUG"]},
+           "towed": {"by": "TUG", "speeds_mps": [2.0], "tow_bar_m": 5.0}}
+    path = tmp_path / "towing.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    plan = bank.plan_bank(load_space(path, objects), objects)
+    url = str(tmp_path / "towing.zarr")
+    build_in_process(url, plan)
+    coords = bank.read_coordinates(url)
+    assert coords["towed_by"].tolist() == plan.hypotheses["towed_by"].tolist()
+    rows = np.flatnonzero(coords["towed_by"] == "TUG")
+    assert rows.size == 8 and set(coords["type"][rows]) == {"CRJ9"}
+    ds = bank.open_bank(url)
+    assert ds["towed_by"].attrs["tow_bar_m"] == 5.0
+    crj9 = towed(objects["CRJ9"], objects["TUG"], 5.0)
+    for i in rows:
+        h = coords.iloc[i]
+        m = Motion(int(h.direction), float(h.speed), float(h.angle), float(h.offset),
+                   plan.space.start_position)
+        rng = np.random.default_rng([plan.space.seed, int(i)])
+        expected = simulate_literal(crj9, plan.layout, m, plan.model, rng)
+        assert np.array_equal(bank.activation(ds, int(i)), expected), i
+        plain = simulate(objects["CRJ9"], plan.layout, m, plan.model,
+                         np.random.default_rng([plan.space.seed, int(i)]))
+        assert expected.sum() > plain.sum()        # the tug is seen too
+
+
+def test_a_bank_that_tows_nothing_has_no_towing_coordinate(small_bank):
+    import zarr
+
+    assert "towed_by" not in zarr.open_group(small_bank, mode="r")
+    assert (bank.read_coordinates(small_bank)["towed_by"] == "").all()
+    assert "towed_by" not in bank.open_bank(small_bank).coords

@@ -129,3 +129,58 @@ def test_a_speed_axis_loads_exactly_when_every_speed_is_positive(objects, tmp_pa
     with pytest.raises(CatalogError) as err:
         load_space(path, objects)
     assert err.value.record == f"speeds_mps[{bad[0]}]"
+
+
+TOWING = {"by": "TUG", "speeds_mps": [1.5, 2.5], "tow_bar_m": 5.0}
+
+
+def test_a_towing_space_adds_its_aircraft_towed_after_the_untowed_grid(objects, write_space):
+    plain = load_space(write_space("plain.yaml"), objects)
+    space = load_space(write_space("towing.yaml", towed=TOWING), objects)
+    grid, before = space.grid(objects), plain.grid(objects)
+    aircraft = ("A320", "CRJ9", "A388")                 # SMALL_SPACE's, not its TUG
+    assert space.towed_types == aircraft and space.towed_by == "TUG"
+    per_speed = 2 * 2 * 2                               # directions x angles x offsets
+    assert space.size == len(grid) == plain.size + 3 * 2 * per_speed == 4 * 2 * 8 + 48
+    # the untowed hypotheses keep their indices and values
+    assert grid.iloc[:plain.size].reset_index(drop=True).equals(before)
+    assert (before["towed_by"] == "").all()
+    towed = grid.iloc[plain.size:]
+    assert (towed["towed_by"] == "TUG").all()
+    assert list(dict.fromkeys(towed["type"])) == list(aircraft)
+    assert sorted(set(towed["speed"].astype(float))) == [1.5, 2.5]
+    expected = list(itertools.product(aircraft, space.directions, (1.5, 2.5), space.angles,
+                                      space.offsets))
+    assert list(towed[["type", "direction", "speed", "angle", "offset"]]
+                .itertuples(index=False, name=None)) == expected
+
+
+def test_a_space_that_tows_nothing_keeps_its_canonical_text(objects, write_space):
+    import json
+    from dataclasses import asdict
+
+    from cavebank.forward.hypotheses import TOWING_FIELDS
+
+    plain = load_space(write_space("plain.yaml"), objects)
+    doc = asdict(plain)
+    for f in TOWING_FIELDS:
+        del doc[f]
+    assert plain.canonical() == json.dumps(doc, sort_keys=True, separators=(",", ":"))
+    towing = load_space(write_space("towing.yaml", towed=TOWING), objects)
+    assert json.loads(towing.canonical())["tow_bar_m"] == 5.0
+    longer = load_space(write_space("longer.yaml", towed={**TOWING, "tow_bar_m": 6.0}), objects)
+    assert longer.canonical() != towing.canonical()
+
+
+@pytest.mark.parametrize("towed, field", [
+    ({**TOWING, "by": "A320"}, "by"),                 # an aircraft does not tow
+    ({**TOWING, "by": "TRACTOR"}, "by"),              # not in the catalog
+    ({**TOWING, "tow_bar_m": 0}, "tow_bar_m"),
+    ({**TOWING, "speeds_mps": []}, "speeds_mps"),
+    ({"by": "TUG", "speeds_mps": [2]}, "tow_bar_m"),   # missing
+])
+def test_a_bad_towing_section_is_refused_naming_its_field(objects, write_space, towed, field):
+    path = write_space("bad.yaml", towed=towed)
+    with pytest.raises(CatalogError) as err:
+        load_space(path, objects)
+    assert str(path) in str(err.value) and field in str(err.value)

@@ -333,3 +333,41 @@ def test_an_event_that_tells_no_type_apart_is_a_miss():
     assert s["top3_type"] == 0.5 and s["n_uninformative"] == 1 and s["hub_rate"] == 1.0
     # per type: A's one event a hit, B's one a miss
     assert s["per_type_top3"] == 0.5
+
+
+def test_a_towed_movement_meets_every_aircraft_towed(recorded, objects, tmp_path, monkeypatch):
+    import yaml
+
+    from cavebank.report import fidelity
+    from cavebank.scene.objects import towed
+
+    archive_url, events_url = recorded
+    doc = yaml.safe_load(SPACE.read_text())
+    doc["towed"] = {"by": "TUG", "speeds_mps": [2.0], "tow_bar_m": 5.0}
+    space_path = tmp_path / "towing.yaml"
+    space_path.write_text(yaml.safe_dump(doc))
+    real = fidelity.labelled_aircraft
+
+    def first_towed(*args, **kwargs):
+        ev, mv = real(*args, **kwargs)
+        mv = mv.copy()
+        mv["towed_by"] = [None] * len(mv)
+        mv.loc[0, "towed_by"] = "TUG"            # the log says the first one was towed
+        return ev, mv
+
+    monkeypatch.setattr(fidelity, "labelled_aircraft", first_towed)
+    d = fidelity.true_motion_distances(events_url, archive_url, space_path, n=2, seed=3)
+    ev, mv = real(events_url, archive_url, 2, 3, set(load_space(space_path, objects).types))
+    space = load_space(space_path, objects)
+    layout, model = load_layout(space.layout), sensor_model(space)
+    for k in range(2):
+        m = mv.iloc[k]
+        motion = Motion(int(m.direction), float(m.speed), float(m.angle), float(m.offset),
+                        space.start_position)
+        e = eventstore.read_activation(events_url, ev["event_id"][k])
+        for i, t in enumerate(space.types):
+            obj = towed(objects[t], objects["TUG"], 5.0) \
+                if k == 0 and objects[t].kind == "aircraft" else objects[t]
+            sim = simulate_literal(obj, layout, motion, model,
+                                   np.random.default_rng([space.seed, i]))
+            assert d.scores["sdist"][k, i] == sdist(e, sim), (k, t)

@@ -2,6 +2,7 @@
 
 import csv
 
+import numpy as np
 import pytest
 
 from cavebank.errors import CatalogError
@@ -167,3 +168,33 @@ def test_a_bad_type_geometry_names_type_and_key(tmp_path, section, record, field
     with pytest.raises(CatalogError, match=reason) as err:
         load_objects(geometry_yaml=path)
     assert (err.value.path, err.value.record, err.value.field) == (str(path), record, field)
+
+
+def test_a_towed_aircraft_carries_the_vehicle_ahead_of_its_nose_gear(objects):
+    from cavebank.scene.objects import towed
+
+    a320, tug = objects["A320"], objects["TUG"]
+    obj = towed(a320, tug, 5.0)
+    assert (obj.type, obj.arc, obj.cat17, obj.kind) == ("A320", a320.arc, a320.cat17,
+                                                         "aircraft")
+    assert obj.parts[:len(a320.parts)] == a320.parts
+    tow = obj.parts[len(a320.parts):]
+    assert [p.name for p in tow] == [f"tow_{p.name}" for p in tug.parts]
+    dx = float(a320.record["wheelbase_m"]) + 5.0          # nose gear + tow bar, by hand
+    for got, part in zip(tow, tug.parts, strict=True):
+        x0, y0, x1, y1 = part.polygon.bounds
+        assert got.polygon.bounds == pytest.approx((x0 + dx, y0, x1 + dx, y1))
+        assert np.allclose(got.points, [(x + dx, y) for x, y in part.points])
+        assert (got.height_m, got.moment) == (part.height_m, part.moment)
+    nose = next(p for p in a320.parts if p.name == "nose_gear").polygon.centroid.x
+    rear = min(p.polygon.centroid.x for p in tow)            # the tug's rear axle
+    assert rear - nose == pytest.approx(5.0)
+
+
+def test_only_a_vehicle_tows_only_an_aircraft(objects):
+    from cavebank.scene.objects import towed
+
+    with pytest.raises(ValueError, match="cannot tow"):
+        towed(objects["TUG"], objects["A320"], 5.0)
+    with pytest.raises(ValueError, match="positive"):
+        towed(objects["A320"], objects["TUG"], 0.0)
