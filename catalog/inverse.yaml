@@ -20,6 +20,17 @@ fusion:
   # (a stopped object sends only heartbeats, 60 s apart).
   event_gap_s: 75.0
   edge_window_s: 2.0
+  # Fragment fusion: consecutive events closer than this (or overlapping) of which one
+  # has no activated sample on the perpendicular line are one pass. Every pass crosses
+  # that line; such an event is a run of along-line sensors activated apart from the rest
+  # of its pass (on the two-year default world 91 % of them share their movement with
+  # another event, a median 3.5 s away; they were 8.1 % of the training days' events and
+  # could only be missed by the matching). Chosen on the training days (before
+  # 2025-03-14, 24,990 events, inverse version 2's events against the movement log) by
+  # fusions into the right movement less fusions into another: 4 s 1,003 - 79, 8 s
+  # 1,530 - 121, 15 s 1,599 - 150, 20 s 1,620 - 161, 30 s 1,658 - 176, 45 s
+  # 1,679 - 218, 60 s 1,658 - 251 (docs/measurements.md, "Fragments of a pass").
+  fragment_gap_s: 30.0
 motion:
   min_along_sensors: 6     # fewer activated along-line sensors: motion unknown
   min_kendall_tau: 0.8     # weaker monotone order of onsets: direction unknown

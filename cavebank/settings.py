@@ -92,12 +92,24 @@ class Clustering(Schema):
 
 
 class EventFusion(Schema):
-    """Cluster fusion (``cluster_gap_s``) and event fusion of a stopped object
-    (``event_gap_s``, ``edge_window_s``), s."""
+    """Cluster fusion (``cluster_gap_s``), event fusion of a stopped object
+    (``event_gap_s``, ``edge_window_s``) and of a pass's fragments (``fragment_gap_s``:
+    events of which one has no activated sample on the perpendicular line), s."""
 
     cluster_gap_s: NonNegative
     event_gap_s: NonNegative
     edge_window_s: Positive
+    fragment_gap_s: NonNegative
+
+    @model_validator(mode="after")
+    def _fragments_within_the_wait(self) -> EventFusion:
+        # the live path gives an event out once nothing can start within event_gap_s of
+        # its end (cavebank.live.stream): a longer fragment gap could still change it
+        if self.fragment_gap_s > self.event_gap_s:
+            raise ValueError(f"fragment_gap_s ({self.fragment_gap_s}) exceeds event_gap_s "
+                             f"({self.event_gap_s}), the live path's wait for a "
+                             "continuation")
+        return self
 
 
 class MotionRules(Schema):

@@ -10,4 +10,4 @@ import :mod:`cavebank.scene`, :mod:`cavebank.readings` and the shared modules; n
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the
 # output changes for the same input, and record the new golden digest
-VERSION = 2
+VERSION = 3

@@ -12,7 +12,11 @@ Rules (parameters in ``catalog/inverse.yaml``):
    are one object; groups of clusters apart in time become separate events.
 5. Event fusion: consecutive events closer than fusion.event_gap_s, where a sensor
    active in the last edge_window_s of the first is active in the first edge_window_s of
-   the second, are one object that stopped on the field.
+   the second, are one object that stopped on the field; and consecutive events closer
+   than fusion.fragment_gap_s (or overlapping) of which one has no activated sample on
+   the perpendicular line are one object: every pass over the field crosses that line,
+   so such an event is a fragment of a pass (its along-line sensors activated apart from
+   the rest), not an object of its own.
 6. B(E): each sensor's state from its own samples (activated and belonging to the
    event, or not), held between samples, on a dt grid from the first to the last
    activated sample.
@@ -123,14 +127,24 @@ def detect_events(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, layo
     for a, b in segment_events(time_ns[idx], det.event_gap_s):
         events.extend(segment_objects(idx[a:b], time_ns, sensor, layout, cfg))
     events.sort(key=lambda e: e.t_start)
-    return DayDetection(fuse_events(events, time_ns, sensor, cfg.fusion), active, dev,
-                        baseline)
+    return DayDetection(fuse_events(events, time_ns, sensor, cfg.fusion, crossing(layout)),
+                        active, dev, baseline)
+
+
+def crossing(layout: Layout) -> np.ndarray:
+    """The sensors of the line every pass crosses (bool per sensor): the perpendicular
+    line's."""
+    return np.asarray(layout.line) == "perpendicular"
 
 
 def fusable(prev: Event, e: Event, time_ns: np.ndarray, sensor: np.ndarray,
-            fusion: EventFusion) -> bool:
-    """Rule 5: whether ``e`` continues ``prev`` (one object that stopped on the field)."""
+            fusion: EventFusion, crossing: np.ndarray) -> bool:
+    """Rule 5: whether ``e`` continues ``prev``: one object that stopped on the field, or
+    a fragment of one pass (``crossing``: bool per sensor, the perpendicular line's)."""
     gap = e.t_start - prev.t_end
+    if gap <= fusion.fragment_gap_s * 1e9 and not (
+            crossing[sensor[prev.points]].any() and crossing[sensor[e.points]].any()):
+        return True
     if not 0 <= gap <= fusion.event_gap_s * 1e9:
         return False
     edge = int(fusion.edge_window_s * 1e9)
@@ -146,12 +160,12 @@ def fused(prev: Event, e: Event) -> Event:
 
 
 def fuse_events(events: list[Event], time_ns: np.ndarray, sensor: np.ndarray,
-                fusion: EventFusion) -> list[Event]:
+                fusion: EventFusion, crossing: np.ndarray) -> list[Event]:
     """Rule 5 over a day's events in order: each one that continues the last fused one
-    joins it."""
+    joins it (``crossing``: bool per sensor, the perpendicular line's)."""
     out: list[Event] = []
     for e in events:
-        if out and fusable(out[-1], e, time_ns, sensor, fusion):
+        if out and fusable(out[-1], e, time_ns, sensor, fusion, crossing):
             out[-1] = fused(out[-1], e)
         else:
             out.append(e)

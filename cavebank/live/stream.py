@@ -15,7 +15,8 @@ final, reading by reading:
   more than ``event_gap_s`` past its last activated reading: every later reading is later.
 - **Its objects** (rules 3-4) are the batch path's clustering of the closed segment.
 - **Fusion** (rule 5) joins an object to the one before it when it starts within
-  ``fusion.event_gap_s`` of its end: an object is final when the next one does not
+  ``fusion.event_gap_s`` of its end (``fusion.fragment_gap_s``, never longer, for a
+  fragment of a pass): an object is final when the next one does not
   continue it, or when nothing can start that soon any more (the open segment's first
   reading, else the stream's time, lies further on). This is the stream's longest wait:
   75 s of readings after an event's end on the default settings. Meanwhile the event is
@@ -40,6 +41,7 @@ import numpy as np
 from cavebank.inverse.detect import deviation, rest_baseline
 from cavebank.inverse.events import (
     Event,
+    crossing,
     fusable,
     fused,
     readings_after_ns,
@@ -141,6 +143,7 @@ class DetectionStream:
             raise ValueError("detection.baseline is 'day': a day's own median is known only "
                              "when it ends; the live path needs 'previous_day' "
                              "(catalog/inverse-live.yaml)")
+        self._crossing = crossing(self.layout)
         self._start_day(self.day, self.previous)
 
     # --- the day's state ---------------------------------------------------------------
@@ -276,7 +279,7 @@ class DetectionStream:
         t, s = self._t.values, self._s.values
         for e in segment_objects(points.copy(), t, s, self.layout, self.settings):
             if self._current is not None and fusable(self._current, e, t, s,
-                                                      self.settings.fusion):
+                                                      self.settings.fusion, self._crossing):
                 self._current = fused(self._current, e)
             else:
                 if self._current is not None:

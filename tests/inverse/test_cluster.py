@@ -90,6 +90,10 @@ def test_cluster_fusion_by_hand():
     assert [g.tolist() for g in groups] == [[0, 1, 2, 3], [4, 5]]   # noise dropped
 
 
+FUSION = EventFusion(cluster_gap_s=2.0, event_gap_s=75.0, edge_window_s=2.0,
+                     fragment_gap_s=30.0)
+
+
 @pytest.mark.parametrize("shared,fused", [(True, True), (False, False)])
 def test_event_fusion_by_hand(shared, fused):
     s = 10**9
@@ -97,8 +101,50 @@ def test_event_fusion_by_hand(shared, fused):
     sensor = np.array([1, 2, 3, 3 if shared else 9, 4])
     a = Event(0, 10 * s, np.array([0, 1, 2]))
     b = Event(40 * s, 45 * s, np.array([3, 4]))
-    out = fuse_events([a, b], time, sensor,
-                       EventFusion(cluster_gap_s=2.0, event_gap_s=75.0, edge_window_s=2.0))
+    crossing = np.ones(10, bool)             # every sensor on the perpendicular line
+    out = fuse_events([a, b], time, sensor, FUSION, crossing)
     assert len(out) == (1 if fused else 2)
     if fused:
         assert (out[0].t_start, out[0].t_end) == (0, 45 * s)
+
+
+# sensors 0-4 along the guiding line, 5-9 on the perpendicular line
+CROSSING = np.arange(10) >= 5
+
+
+@pytest.mark.parametrize("gap_s,fragment_first,fused", [
+    (29.0, False, True), (29.0, True, True), (31.0, False, False), (31.0, True, False),
+    (-2.0, False, True)])
+def test_fragment_fusion_by_hand(gap_s, fragment_first, fused):
+    """A pass (perpendicular-line samples) and a fragment (along-line samples only, no
+    sensor shared at the edges) fuse when at most fragment_gap_s apart, on either side."""
+    s = 10**9
+    first_end = 10 * s
+    second_start = first_end + int(gap_s * s)
+    time = np.array([0, 5 * s, first_end, second_start, second_start + 2 * s], np.int64)
+    # the pass: sensors 6, 7, 8; the fragment: 0, 1 (no sensor shared at the edges)
+    sensor = np.array([0, 1, 1, 6, 7] if fragment_first else [6, 7, 8, 0, 1])
+    a = Event(0, first_end, np.array([0, 1, 2]))
+    b = Event(second_start, second_start + 2 * s, np.array([3, 4]))
+    out = fuse_events([a, b], time, sensor, FUSION, CROSSING)
+    assert len(out) == (1 if fused else 2)
+    if fused:
+        assert (out[0].t_start, out[0].t_end) == (0, max(first_end, second_start + 2 * s))
+        assert out[0].points.tolist() == [0, 1, 2, 3, 4]
+
+
+def test_two_passes_never_fuse_as_fragments():
+    """Two events that both cross the perpendicular line stay apart however near, unless
+    they share an edge sensor (a stop); two fragments fuse with each other."""
+    s = 10**9
+    time = np.array([0, 1 * s, 3 * s, 4 * s], np.int64)
+    a, b = Event(0, 1 * s, np.array([0, 1])), Event(3 * s, 4 * s, np.array([2, 3]))
+    passes = fuse_events([a, b], time, np.array([5, 6, 8, 9]), FUSION, CROSSING)
+    fragments = fuse_events([a, b], time, np.array([0, 1, 3, 4]), FUSION, CROSSING)
+    assert len(passes) == 2 and len(fragments) == 1
+
+
+def test_fragment_gap_longer_than_the_live_wait_refused():
+    with pytest.raises(ValueError, match="fragment_gap_s"):
+        EventFusion(cluster_gap_s=2.0, event_gap_s=20.0, edge_window_s=2.0,
+                    fragment_gap_s=30.0)
