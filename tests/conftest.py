@@ -158,15 +158,15 @@ def demo_world_archive(tmp: Path, name: str, days: int, movements: tuple[int, in
     return url, plan
 
 
-def demo_world_events(tmp: Path, name: str, days: int, movements: tuple[int, int]
-                      ) -> tuple[str, str]:
-    """A world of :func:`demo_world_archive` and the inverse run over all its days;
-    returns (archive url, events url)."""
+def demo_world_events(tmp: Path, name: str, days: int, movements: tuple[int, int],
+                      settings=None) -> tuple[str, str]:
+    """A world of :func:`demo_world_archive` and the inverse run over all its days (with
+    ``settings``, default ``catalog/inverse.yaml``); returns (archive url, events url)."""
     from cavebank.inverse import run as inverse
 
     archive_url, _ = demo_world_archive(tmp, name, days, movements)
     events_url = str(tmp / f"{name}-events.zarr")
-    plan = inverse.plan_inverse(archive_url, events_url)
+    plan = inverse.plan_inverse(archive_url, events_url, settings=settings)
     for d in plan.pending:
         inverse.process_day(d, plan)
     return archive_url, events_url

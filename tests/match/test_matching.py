@@ -20,7 +20,7 @@ from cavebank.match import matching
 from cavebank.match.ranking import rank_event
 from cavebank.match.reduction import Tolerances
 from cavebank.match.sdist import sdist
-from cavebank.settings import TASKS, match_settings
+from cavebank.settings import TASKS, inverse_settings, match_settings
 from tests.conftest import demo_world_events, run_and_kill
 from tests.match.test_reduction import by_pandas
 
@@ -30,9 +30,13 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def matched_inputs(tmp_path_factory, demo_bank):
     """Three demo-world days, their events, and a classification written back for half
-    of them (the true ARC; the other half unclassified, i.e. wildcards)."""
+    of them (the true ARC; the other half unclassified, i.e. wildcards). The inverse
+    fuses only overlapping fragments of a pass (``fragment_gap_s`` 0), so that some
+    events hold no cell on the perpendicular line: the matching's unmatchable path."""
     tmp = tmp_path_factory.mktemp("match")
-    archive_url, events_url = demo_world_events(tmp, "matchworld", 3, (10, 14))
+    inv = inverse_settings()
+    inv = inv.model_copy(update={"fusion": inv.fusion.model_copy(update={"fragment_gap_s": 0.0})})
+    archive_url, events_url = demo_world_events(tmp, "matchworld", 3, (10, 14), inv)
     from cavebank.classify.dataset import truth
     from cavebank.readings import archive
     events = eventstore.read_events(events_url)
