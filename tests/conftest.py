@@ -63,6 +63,21 @@ def prefect_api():
 
     with prefect_test_harness(server_startup_timeout=120):
         yield PREFECT_API_URL.value()
+        drain_prefect_workers(timeout_s=30.0)
+
+
+def drain_prefect_workers(timeout_s: float) -> None:
+    """Prefect's log and event workers stopped, waiting at most ``timeout_s`` each, before
+    the harness drains them without a bound. An events worker is memoized without its API
+    URL, so one made while a test ran its own server keeps sending there after that
+    server is gone, a client timeout per event (opsmill/infrahub#10541): the session's
+    teardown then hung with every test passed. ``drain_all`` evicts the instances first,
+    so the harness's own drain finds none left to wait for."""
+    from prefect.events.worker import EventsWorker
+    from prefect.logging.handlers import APILogWorker
+
+    for worker in (APILogWorker, EventsWorker):
+        worker.drain_all(timeout=timeout_s)
 
 
 SMALL_SPACE = {
