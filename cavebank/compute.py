@@ -14,7 +14,7 @@ import os
 import platform
 import time
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from typing import Any
 
 from distributed import Client, LocalCluster, as_completed
@@ -88,13 +88,11 @@ def dask_client(address: str | None = None, n_workers: int | None = None) -> Ite
         Workers of the LocalCluster (default: the number of cores).
     """
     address = address or os.environ.get(SCHEDULER_ENV) or None
-    if address:
-        log.info("connecting to Dask scheduler %s", address)
-        with Client(address) as client:
-            client.register_plugin(WorkerAllocator())
-            yield client
-        return
-    with _local_cluster(n_workers) as cluster, Client(cluster) as client:
+    with ExitStack() as stack:
+        if address:
+            log.info("connecting to Dask scheduler %s", address)
+        target = address or stack.enter_context(_local_cluster(n_workers))
+        client = stack.enter_context(Client(target))
         client.register_plugin(WorkerAllocator())
         yield client
 

@@ -43,7 +43,7 @@ from cavebank.inverse.motion import (
     pass_integral,
     velocity,
 )
-from cavebank.scene.field import Layout
+from cavebank.scene.field import Layout, line_columns
 from cavebank.settings import EventFusion, InverseSettings
 
 
@@ -134,7 +134,7 @@ def detect_events(time_ns: np.ndarray, sensor: np.ndarray, xyz: np.ndarray, layo
 def crossing(layout: Layout) -> np.ndarray:
     """The sensors of the line every pass crosses (bool per sensor): the perpendicular
     line's."""
-    return np.asarray(layout.line) == "perpendicular"
+    return line_columns(layout, ["perpendicular"])
 
 
 def fusable(prev: Event, e: Event, time_ns: np.ndarray, sensor: np.ndarray,
