@@ -71,7 +71,11 @@ def test_pipeline_end_to_end_beside_its_deployments(tmp_path, write_space, monke
                 assert run.state.is_completed(), run.state
                 c = pipeline_settings(cfg)
                 assert not bank.pending_chunks(c.bank)
-                assert progress_artifacts(str(run.id)).get("simulating") == 100.0
+                # the run that built it reported its progress to the end: this one, or a
+                # scheduled one (hourly at :15) that took the data folder's slot first
+                built_by = completed_runs("bank-refresh/bank-refresh")
+                assert str(run.id) in built_by
+                assert progress_artifacts(*built_by).get("simulating") == 100.0
                 built = Path(c.bank, "zarr.json").stat().st_mtime
                 again = run_deployment("bank-refresh/bank-refresh", timeout=300)
                 assert again.state.is_completed()
@@ -372,16 +376,37 @@ def wait_for_deployments(url, n, served, timeout_s=180):
     raise AssertionError(f"deployments not registered on {url}")
 
 
-def progress_artifacts(flow_run_id: str) -> dict[str, float]:
-    """Description -> last percentage of the progress artifacts of a flow run and of its
+def completed_runs(deployment: str) -> list[str]:
+    """The ids of the completed flow runs of ``deployment`` ("flow/deployment")."""
+    from prefect.client.orchestration import get_client
+    from prefect.client.schemas.filters import (
+        DeploymentFilter,
+        DeploymentFilterId,
+        FlowRunFilter,
+        FlowRunFilterState,
+        FlowRunFilterStateType,
+    )
+    from prefect.client.schemas.objects import StateType
+
+    with get_client(sync_client=True) as client:
+        d = client.read_deployment_by_name(deployment)
+        runs = client.read_flow_runs(
+            deployment_filter=DeploymentFilter(id=DeploymentFilterId(any_=[d.id])),
+            flow_run_filter=FlowRunFilter(state=FlowRunFilterState(
+                type=FlowRunFilterStateType(any_=[StateType.COMPLETED]))))
+    return [str(r.id) for r in runs]
+
+
+def progress_artifacts(*flow_run_ids: str) -> dict[str, float]:
+    """Description -> last percentage of the progress artifacts of flow runs and of their
     subflow runs."""
     from prefect.client.orchestration import get_client
     from prefect.client.schemas.filters import FlowRunFilter, FlowRunFilterParentFlowRunId
 
     with get_client(sync_client=True) as client:
-        runs = [flow_run_id] + [str(r.id) for r in client.read_flow_runs(
+        runs = list(flow_run_ids) + [str(r.id) for r in client.read_flow_runs(
             flow_run_filter=FlowRunFilter(parent_flow_run_id=FlowRunFilterParentFlowRunId(
-                any_=[flow_run_id])))]
+                any_=list(flow_run_ids))))]
         arts = [a for a in client.read_artifacts() if a.type == "progress"
                 and str(a.flow_run_id) in runs]
     return {a.description.split(":")[0]: float(a.data) for a in arts}
