@@ -75,6 +75,8 @@ RANKED_COLUMNS = {
     "cavebank.match.ranking)", "true_<task>": "from the movement log ('' unknown)",
     "rank_<task>": "group rank of the true class (0 not in H_red or not matchable, -1 "
     "truth unknown)",
+    "class_rank_<task>": "class rank of the true class (cavebank.match.ranking; 0 and -1 "
+    "as rank_<task>)",
 }
 
 
@@ -255,7 +257,7 @@ def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | N
                                     f"overwrite to replace them")
             shutil.rmtree(root)
     root.mkdir(parents=True, exist_ok=True)
-    if not meta.exists():
+    if not meta.exists() or json.loads(meta.read_text()).get("columns") != RANKED_COLUMNS:
         _atomic_write_text(meta, json.dumps({
             "format": FORMAT, "fingerprint": fp, "fingerprint_scheme": versioning.SCHEME,
             "settings": settings.model_dump(mode="json"), "bank": bank_url,
@@ -297,7 +299,7 @@ def plan_matching(events_url: str, bank_url: str, out: str, archive_url: str | N
     units = sorted(pairs, key=lambda u: (u[1], u[0]))
     _remove_stale(root, set(plan.batches))
     pending_units = [u for u in units if not _unit_path(out, *u).exists()]
-    pending_batches = [b for b in plan.batches if not _ranked_path(out, b).exists()]
+    pending_batches = [b for b in plan.batches if not _ranked_current(_ranked_path(out, b))]
     plan.index.clear()
     return MatchPlan(**{**plan.__dict__, "units": units, "unit_pairs": pairs,
                         "pending_units": pending_units,
@@ -310,6 +312,12 @@ def _unit_path(out: str, batch: str, block: int) -> Path:
 
 def _ranked_path(out: str, batch: str) -> Path:
     return Path(out) / "ranked" / f"{batch}.parquet"
+
+
+def _ranked_current(path: Path) -> bool:
+    """Whether a batch's ranked file exists with today's columns: one written before a
+    column was added is ranked again from its kept scores (the scores are the same)."""
+    return path.exists() and pq.read_schema(path).names == _SCHEMA.names
 
 
 def _remove_stale(root: Path, batches: set[str]) -> None:
@@ -673,7 +681,8 @@ def ranked_record(ranker: Ranker, real: RealHypothesis, event_id: str, day: dt.d
         "top_distances": r.top_distances.tolist(), "n_groups": r.n_groups,
         **{f"predicted_{t}": r.predicted[t] for t in TASKS},
         **{f"true_{t}": truth[t] for t in TASKS},
-        **{f"rank_{t}": r.group_rank[t] for t in TASKS}}
+        **{f"rank_{t}": r.group_rank[t] for t in TASKS},
+        **{f"class_rank_{t}": r.class_rank[t] for t in TASKS}}
 
 
 _SCHEMA = pa.schema(
@@ -684,7 +693,8 @@ _SCHEMA = pa.schema(
      ("n_groups", pa.int64())]
     + [(f"predicted_{t}", pa.string()) for t in TASKS]
     + [(f"true_{t}", pa.string()) for t in TASKS]
-    + [(f"rank_{t}", pa.int64()) for t in TASKS])
+    + [(f"rank_{t}", pa.int64()) for t in TASKS]
+    + [(f"class_rank_{t}", pa.int64()) for t in TASKS])
 
 
 def run_local(plan: MatchPlan) -> None:

@@ -4,6 +4,12 @@
   of distance; group rank 1 holds the smallest distance. H̃ = G_1.
 - Group rank of a class (a type, a cat17 category, an ARC letter): the rank of the group
   holding that class's best hypothesis; 0 when the class has no hypothesis in H_red.
+- Class rank of a class: 1 + the number of other classes whose best hypothesis is
+  strictly nearer than its own (classes whose best tie share a rank); 0 as above. The
+  group rank counts hypotheses: a wrong type with several motions nearer than the true
+  type's best takes several groups, where it takes one class rank. With sdist's integer
+  distances many hypotheses tie in one group; with a real-valued score (the signal
+  score) each hypothesis is a group of its own and the two ranks part most.
 - Top-k: the k hypotheses of smallest distance, ties in bank order.
 - Predicted class of a task, the tie rule: the class with the most hypotheses in G_1;
   a tie goes to the one with more in G_2, then G_3, and so on; a tie through every group
@@ -46,6 +52,8 @@ class EventRanking:
     group_rank : dict task -> int
         Group rank of the true class (0: not in H_red, or the event cannot be matched;
         -1: truth unknown).
+    class_rank : dict task -> int
+        Class rank of the true class (0 and -1 as the group rank).
     """
 
     n_hred: int
@@ -56,6 +64,7 @@ class EventRanking:
     n_groups: int
     predicted: dict[str, str]
     group_rank: dict[str, int]
+    class_rank: dict[str, int]
 
 
 class Ranker:
@@ -98,9 +107,9 @@ class Ranker:
                                      or distances.size == 0 else np.float64)
         if hypotheses.size == 0 or not matchable:
             none = np.zeros(0, np.int64)
+            unranked = {t: (-1 if not truth.get(t) else 0) for t in TASKS}
             return EventRanking(int(hypotheses.size), -1, none, none, distances[:0], 0,
-                                dict.fromkeys(TASKS, ""),
-                                {t: (-1 if not truth.get(t) else 0) for t in TASKS})
+                                dict.fromkeys(TASKS, ""), unranked, dict(unranked))
         order = np.lexsort((hypotheses, distances))
         hypotheses, distances = hypotheses[order], distances[order]
         new_group = np.empty(distances.size, bool)
@@ -108,23 +117,30 @@ class Ranker:
         np.not_equal(distances[1:], distances[:-1], out=new_group[1:])
         starts = np.flatnonzero(new_group)              # first position of G_1, G_2, ...
         group = np.cumsum(new_group)                    # 1-based group of every position
-        predicted, ranks = {}, {}
+        predicted, ranks, class_ranks = {}, {}, {}
         for task in TASKS:
             classes = self.classes[task]
             codes = self.codes[task][hypotheses]
             predicted[task] = str(classes[predict(codes, starts, classes.size)])
             true = truth.get(task, "")
             if not true:
-                ranks[task] = -1
+                ranks[task] = class_ranks[task] = -1
                 continue
             k = int(np.searchsorted(classes, true))
             hit = np.flatnonzero(codes == k) if k < classes.size and classes[k] == true \
                 else np.zeros(0, np.int64)
-            ranks[task] = int(group[hit[0]]) if hit.size else 0   # sorted: first is best
+            if not hit.size:
+                ranks[task] = class_ranks[task] = 0
+                continue
+            ranks[task] = int(group[hit[0]])                      # sorted: first is best
+            # the hypotheses strictly nearer than the true class's best are all of other
+            # classes (its best is its first): their distinct classes rank above it
+            nearer = int(starts[group[hit[0]] - 1])
+            class_ranks[task] = 1 + int(np.unique(codes[:nearer]).size)
         return EventRanking(int(hypotheses.size), distances[0].item(),
                             np.sort(hypotheses[:starts[1] if starts.size > 1 else None]),
                             hypotheses[:top_k], distances[:top_k], int(starts.size),
-                            predicted, ranks)
+                            predicted, ranks, class_ranks)
 
 
 def predict(codes: np.ndarray, starts: np.ndarray, n_classes: int) -> int:

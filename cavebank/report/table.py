@@ -174,13 +174,15 @@ def since_training(ident: pd.DataFrame, ranked: pd.DataFrame, last_day,
 
 def _group_ranks(test: pd.DataFrame, ranked: pd.DataFrame, name: str, out: Path,
                  pngs: list) -> dict:
-    """Mean H_red and the share in ranks 1-3 per task of the test events of a results
-    store, plain and per class (:func:`cavebank.shares.per_class_share`); their
-    histograms written as PNGs (appended to ``pngs``)."""
+    """Mean H_red and the share in group ranks 1-3 per task of the test events of a
+    results store, plain and per class (:func:`cavebank.shares.per_class_share`), and in
+    class ranks 1-3 (:mod:`cavebank.match.ranking`); the group ranks' histograms written
+    as PNGs (appended to ``pngs``)."""
     m = test[["event_id"]].merge(ranked, on="event_id", how="inner")
     f = {"mean_hred": float(m["n_hred"].mean()) if len(m) else math.nan}
     for t in TASKS:
         f[f"top3_{t}"] = rank_counts(m[f"rank_{t}"].to_numpy())[1]
+        f[f"class_top3_{t}"] = rank_counts(m[f"class_rank_{t}"].to_numpy())[1]
         known = m[m[f"rank_{t}"] >= 0]
         f[f"per_class_top3_{t}"] = per_class_share(
             known[f"rank_{t}"].between(1, 3).to_numpy(), known[f"true_{t}"].astype(str).to_numpy())
@@ -369,13 +371,17 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
              "## Table 1 ([CSV](table1.csv))", "", md, "",
              "## Group ranks of the true class", "",
              "Each share beside its mean over the true classes (each class counted once: "
-             "a gain there is not the frequent classes taking the ranks).", "",
+             "a gain there is not the frequent classes taking the ranks). The class rank "
+             "counts each wrong class once, however many of its hypotheses are nearer "
+             "(the group rank counts them all).", "",
              "| results | " + " | ".join(f"{t} in ranks 1-3 (per class)" for t in TASKS)
+             + " | " + " | ".join(f"{t} in class ranks 1-3" for t in TASKS)
              + " | mean H_red |",
-             "|---|" + "---|" * (len(TASKS) + 1)]
+             "|---|" + "---|" * (2 * len(TASKS) + 1)]
     for name, f in figures["stores"].items():
         lines.append(f"| {name} | " + " | ".join(
             f"{f[f'top3_{t}']:.1%} ({f[f'per_class_top3_{t}']:.1%})" for t in TASKS)
+            + " | " + " | ".join(f"{f[f'class_top3_{t}']:.1%}" for t in TASKS)
             + f" | {f['mean_hred']:,.0f} |")
     lines += [""] + [f"- {c}" for c in caveats] + [""]
     lines += [f"- {name}: the nearest type is the {f['hub']['type']} for "

@@ -124,6 +124,7 @@ def test_scores_are_sdist_over_hred_and_ranks_follow(matched_inputs, tmp_path, l
         assert r["n_hred"] == len(expected) and r["d_min"] == ref.d_min
         assert list(r["htilde"]) == ref.htilde.tolist()
         assert [r[f"rank_{t}"] for t in TASKS] == [ref.group_rank[t] for t in TASKS]
+        assert [r[f"class_rank_{t}"] for t in TASKS] == [ref.class_rank[t] for t in TASKS]
         if len(mine) and seen:
             assert r["d_min"] == mine["distance"].min()
         if not seen:     # nothing on the counted lines: no groups, no answer, ranks 0
@@ -231,6 +232,28 @@ def test_other_settings_are_refused_then_replaced(matched_inputs, tmp_path):
         matching.plan_matching(events_url, bank_url, out, archive_url, other)
     plan = matching.plan_matching(events_url, bank_url, out, archive_url, other, overwrite=True)
     assert len(plan.pending_units) == len(plan.units)
+
+
+def test_a_ranked_file_of_older_columns_is_ranked_again_from_its_scores(matched_inputs,
+                                                                       tmp_path):
+    """A batch ranked before the class ranks existed (its file lacks their columns) is
+    pending again, its scores are kept and not scored again, and the store ends as an
+    uninterrupted run writes it."""
+    import pyarrow.parquet as pq
+    archive_url, events_url, bank_url = matched_inputs
+    s, _ = small_settings(tmp_path)
+    out = str(tmp_path / "m")
+    matching.run_local(matching.plan_matching(events_url, bank_url, out, archive_url, s))
+    whole = matching.read_matches(out)
+    old = sorted((tmp_path / "m" / "ranked").glob("*.parquet"))[0]
+    table = pq.read_table(old)
+    pq.write_table(table.drop([f"class_rank_{t}" for t in TASKS]), old)
+    scores = {p: p.stat().st_mtime_ns for p in (tmp_path / "m" / "scores").rglob("*.parquet")}
+    plan = matching.plan_matching(events_url, bank_url, out, archive_url, s)
+    assert plan.pending_units == [] and plan.pending_batches == [old.stem]
+    matching.run_local(plan)
+    assert {p: p.stat().st_mtime_ns for p in scores} == scores
+    pd.testing.assert_frame_equal(matching.read_matches(out), whole)
 
 
 def test_a_bank_chunk_is_read_once_and_the_bank_opened_once(matched_inputs, tmp_path,

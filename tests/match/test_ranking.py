@@ -21,18 +21,34 @@ def test_groups_and_ranks_by_hand():
     assert r.top_hypotheses.tolist() == [1, 2, 5, 4] and r.top_distances.tolist() == [3, 3, 3, 5]
     # A320's best hypothesis (0, at 7) lies in group 3; cat17 6 in group 1; ARC D nowhere
     assert r.group_rank == {"type": 3, "cat17": 1, "arc": 0}
+    # A321, B738 and E75L each have a hypothesis nearer than A320's best: class rank 4
+    assert r.class_rank == {"type": 4, "cat17": 1, "arc": 0}
     # H̃ holds A321, B738 and E75L once each: G_2 (hypothesis 4, B738) breaks the tie
     assert r.predicted["type"] == "B738"
     # cat17: 5 (A321), 6 (B738), 2 (E75L) once each in G_1; G_2 is B738's 6
     assert r.predicted["cat17"] == "6"
 
 
+def test_one_wrong_type_at_several_motions_takes_one_class_rank():
+    """B's three motions all nearer than A's only one: A is in group 4 but B is the one
+    class above it."""
+    labels = np.array(["B", "B", "B", "A", "C"])
+    r = rank_event(np.arange(5), np.array([0.1, 0.2, 0.3, 0.4, 0.4]),
+                   dict.fromkeys(LABELS, labels), dict.fromkeys(LABELS, "A"))
+    assert r.group_rank["type"] == 4 and r.class_rank["type"] == 2
+    # C ties A's best: not strictly nearer, so it shares A's class rank
+    c = rank_event(np.arange(5), np.array([0.1, 0.2, 0.3, 0.4, 0.4]),
+                   dict.fromkeys(LABELS, labels), dict.fromkeys(LABELS, "C"))
+    assert c.class_rank["type"] == 2
+
+
 def test_unknown_truth_and_empty_hred():
     r = rank_event(np.array([2]), np.array([4]), LABELS, {"type": "", "cat17": "", "arc": ""})
-    assert r.group_rank == {"type": -1, "cat17": -1, "arc": -1}
+    assert r.group_rank == r.class_rank == {"type": -1, "cat17": -1, "arc": -1}
     e = rank_event(np.zeros(0, np.int64), np.zeros(0, np.int64), LABELS,
                    {"type": "A320", "cat17": "", "arc": "C"})
-    assert e.n_hred == 0 and e.d_min == -1 and e.group_rank == {"type": 0, "cat17": -1, "arc": 0}
+    assert e.n_hred == 0 and e.d_min == -1
+    assert e.group_rank == e.class_rank == {"type": 0, "cat17": -1, "arc": 0}
 
 
 def test_an_event_that_cannot_be_matched_has_no_groups_and_no_answer():
@@ -47,7 +63,7 @@ def test_an_event_that_cannot_be_matched_has_no_groups_and_no_answer():
     assert r.n_hred == 6 and r.d_min == -1 and r.n_groups == 0
     assert r.htilde.size == r.top_hypotheses.size == r.top_distances.size == 0
     assert r.predicted == {"type": "", "cat17": "", "arc": ""}
-    assert r.group_rank == {"type": 0, "cat17": -1, "arc": 0}
+    assert r.group_rank == r.class_rank == {"type": 0, "cat17": -1, "arc": 0}
 
 
 def test_a_tie_through_every_group_goes_to_the_smallest_label():
@@ -69,6 +85,9 @@ def test_rank_and_prediction_against_a_literal_reading(items):
                    {"type": "A", "cat17": "A", "arc": "A"}, top_k=3)
     a = [d for c, d in items if c == "A"]
     assert r.group_rank["type"] == (values.index(min(a)) + 1 if a else 0)
+    best = {c: min(d for x, d in items if x == c) for c, _ in items}
+    assert r.class_rank["type"] == (
+        1 + sum(1 for c, d in best.items() if c != "A" and d < best["A"]) if a else 0)
     assert set(r.htilde.tolist()) == {i for i, (_, d) in enumerate(items) if d == values[0]}
 
     def key(c):      # counts in G_1, G_2, ... then the label, as the rule says
