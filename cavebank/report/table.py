@@ -193,6 +193,27 @@ def _group_ranks(test: pd.DataFrame, ranked: pd.DataFrame, name: str, out: Path,
     return f
 
 
+def frequent_classes(train: pd.DataFrame, test: pd.DataFrame, k: int = 3) -> dict:
+    """The trivial ranking's shares, the baseline of the group and class ranks: per task,
+    the share of the test events whose true class is one of the ``k`` most frequent of
+    the training split (ties by label), plain and per class.
+
+    Parameters
+    ----------
+    train, test : the saved split's rows (``true_type``, ``cat17``, ``arc``)
+    """
+    f = {}
+    for t in TASKS:
+        col = "true_type" if t == "type" and "true_type" in train else t
+        counts = train[col].astype(str).value_counts()
+        top = sorted(counts.index, key=lambda c: (-counts[c], c))[:k]
+        truth = test[col].astype(str).to_numpy()
+        hit = np.isin(truth, top)
+        f[f"top3_{t}"] = float(hit.mean()) if hit.size else math.nan
+        f[f"per_class_top3_{t}"] = per_class_share(hit, truth)
+    return f
+
+
 def hub(nearest: np.ndarray, truth: np.ndarray, floor: float = 0.01, limit: float = 3.0
         ) -> dict:
     """The hub among a store's test events: the type nearest for most of them, the share
@@ -378,6 +399,11 @@ def _page(figures: dict, test: pd.DataFrame, md: str, caveats: list[str],
              + " | " + " | ".join(f"{t} in class ranks 1-3" for t in TASKS)
              + " | mean H_red |",
              "|---|" + "---|" * (2 * len(TASKS) + 1)]
+    base = figures["frequent_classes"]
+    lines.append("| the three most frequent training classes (the trivial ranking) | "
+                 + " | ".join(f"{base[f'top3_{t}']:.1%} ({base[f'per_class_top3_{t}']:.1%})"
+                              for t in TASKS)
+                 + " | " + " | ".join(f"{base[f'top3_{t}']:.1%}" for t in TASKS) + " | - |")
     for name, f in figures["stores"].items():
         lines.append(f"| {name} | " + " | ".join(
             f"{f[f'top3_{t}']:.1%} ({f[f'per_class_top3_{t}']:.1%})" for t in TASKS)
@@ -494,7 +520,9 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
     figures: dict = {"n_test": len(test), "n_validation": int((labels["split"] == "validation")
                                                             .sum()),
                      "n_train": int((labels["split"] == "train").sum()),
-                     "phi": {t: v["name"] for t, v in phi["tasks"].items()}, "stores": {}}
+                     "phi": {t: v["name"] for t, v in phi["tasks"].items()}, "stores": {},
+                     "frequent_classes": frequent_classes(labels[labels["split"] == "train"],
+                                                          test)}
     pngs, caveats, alone_rows = [], [], []
     last_day = labels["day"].max()
     idents = {name: (identify.read_identification(url), identify.read_meta(url))

@@ -85,6 +85,17 @@ def test_group_rank_histogram_and_share_by_hand():
     assert math.isnan(report.rank_counts(np.array([-1]))[1])
 
 
+def test_the_trivial_ranking_is_the_training_splits_three_most_frequent_by_hand():
+    # training: A x3, B x2, C x2, D x1 -> top three A, B, C (the B-C tie by label)
+    train = _table(true_type=list("AAABBCCD"), cat17=list("55533333"), arc=list("CCCCCCCC"))
+    test = _table(true_type=list("ABDDE"), cat17=list("55559"), arc=list("CCCDD"))
+    f = report.frequent_classes(train, test)
+    assert f["top3_type"] == pytest.approx(2 / 5)
+    # per class: A 1, B 1, D 0 (two events, once), E 0 -> 2 / 4
+    assert f["per_class_top3_type"] == pytest.approx(2 / 4)
+    assert f["top3_cat17"] == pytest.approx(4 / 5) and f["top3_arc"] == pytest.approx(3 / 5)
+
+
 def test_days_since_training_are_counted_apart():
     import datetime as dt
 
