@@ -6,6 +6,7 @@ import argparse
 import datetime as dt
 import logging
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -764,11 +765,20 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _terminated(signum: int, frame: object) -> None:
+    """SIGTERM as an exit, not a kill: Prefect marks the flow run crashed and then
+    re-delivers the signal to the handler it found; under the default one the process
+    died at once and Prefect's temporary API server (a uvicorn subprocess, stopped at
+    exit) lived on as an orphan. Raised as SystemExit, the exit handlers run."""
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``cavebank`` console script."""
     args = parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         return args.fn(args)
     except RefusedInput as err:
@@ -776,6 +786,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"error: {err}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

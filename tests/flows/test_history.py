@@ -1,9 +1,13 @@
-"""The history flow: a killed generation resumes to the same archive; a longer span
-appends; a changed world is refused."""
+"""The history flow: a killed generation resumes to the same archive; a terminated one
+leaves no temporary Prefect server behind; a longer span appends; a changed world is
+refused."""
 
 import os
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -50,6 +54,57 @@ def test_killed_generation_resumes_to_the_same_archive(prefect_api, tmp_path):
     assert f"({6 - done} generated now" in rerun.stdout
     reference(world, str(tmp_path / "ref"))
     assert_same_archive(out, str(tmp_path / "ref"))
+
+
+def _processes_with(env_key: str, value: str) -> list[int]:
+    """Live processes whose environment holds ``env_key=value``."""
+    found, entry = [], f"{env_key}={value}".encode()
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and entry in (d / "environ").read_bytes().split(b"\0"):
+                found.append(int(d.name))
+        except OSError:      # ended meanwhile, or not ours to read
+            pass
+    return found
+
+
+def test_a_terminated_run_stops_its_temporary_prefect_server(tmp_path):
+    """SIGTERM (a scheduler's or systemd's stop) to a command on Prefect's temporary API:
+    it exits 143 and takes the API's server process with it (it used to live on, an
+    orphan holding its port and its database)."""
+    world = small_world(tmp_path)
+    out = str(tmp_path / "terminated")
+    home = str(tmp_path / "prefect-home")
+    env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"} | {
+        "PREFECT_HOME": home, "PREFECT_SERVER_ANALYTICS_ENABLED": "false"}
+    proc = subprocess.Popen([sys.executable, "-m", "cavebank.cli", "world", "generate",
+                             "--world", str(world), "--archive", out], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 240
+    try:
+        while proc.poll() is None and time.monotonic() < deadline:
+            try:
+                if len(archive.days(out)) >= 1:
+                    break
+            except Exception:  # noqa: BLE001 - the archive may not exist yet
+                pass
+            time.sleep(0.05)
+        assert proc.poll() is None, "the generation ended before it was terminated"
+        assert [p for p in _processes_with("PREFECT_HOME", home) if p != proc.pid], \
+            "no temporary server was started"
+        proc.send_signal(signal.SIGTERM)
+        status = proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        deadline = time.monotonic() + 15
+        while _processes_with("PREFECT_HOME", home) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        left = _processes_with("PREFECT_HOME", home)
+        for p in left:
+            os.kill(p, signal.SIGKILL)
+    assert not left, f"processes left behind: {left}"
+    assert status == 128 + signal.SIGTERM
 
 
 def test_longer_span_appends_and_other_world_is_refused(tmp_path):
