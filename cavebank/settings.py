@@ -390,8 +390,8 @@ class TypeGeometrySearch(Schema):
     ranking (``ranking``, :mod:`cavebank.calibrate.choice`: among the candidates one
     first step from the rules, as ``ranking`` says, and, where their steps are not 0,
     the engines' height and lateral offset ``engine_height_log_step`` and
-    ``engine_lateral_log_step`` up and down on their logarithms), in ``workers``
-    processes."""
+    ``engine_lateral_log_step`` up and down on their logarithms, and their shift by
+    ``engine_fine_step_m`` (m) fore and aft), in ``workers`` processes."""
 
     method: Literal["rules", "passes", "ranking"]
     min_passes: Annotated[int, Field(ge=2)]
@@ -400,6 +400,7 @@ class TypeGeometrySearch(Schema):
     engine_step_m: Positive
     engine_height_log_step: Annotated[float, Field(ge=0, le=1)]
     engine_lateral_log_step: Annotated[float, Field(ge=0, le=1)]
+    engine_fine_step_m: Annotated[float, Field(ge=0)] = 0.0
     workers: Count
     ranking: RankingShapes
 

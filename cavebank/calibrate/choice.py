@@ -69,12 +69,14 @@ SAMPLE_COLUMNS = ("event_id", "day", "type", "motion_source", "fold", "rank_rule
 
 
 def candidates(log_step: float, engine_step_m: float, engine_height_log_step: float,
-               engine_lateral_log_step: float) -> list[Point]:
+               engine_lateral_log_step: float, engine_fine_step_m: float = 0.0
+               ) -> list[Point]:
     """The shapes tried for a type, as :data:`.shape.Point`: ln gear-height factor and ln
     tyre factor on a 3 x 3 grid of ``log_step`` without its centre (the rules), the
     engines shifted ``engine_step_m`` (m) aft and fore, then their ln height factor
-    ``engine_height_log_step`` down and up and their ln lateral factor
-    ``engine_lateral_log_step`` in and out (each pair left out where its step is 0)."""
+    ``engine_height_log_step`` down and up, their ln lateral factor
+    ``engine_lateral_log_step`` in and out, and their shift ``engine_fine_step_m`` (m)
+    aft and fore (each pair left out where its step is 0)."""
     grid = [(i * log_step, j * log_step, 0.0, 0.0, 0.0) for i in (-1, 0, 1)
             for j in (-1, 0, 1) if (i, j) != (0, 0)]
     grid += [(0.0, 0.0, k * engine_step_m, 0.0, 0.0) for k in (-1, 1)]
@@ -82,6 +84,8 @@ def candidates(log_step: float, engine_step_m: float, engine_height_log_step: fl
         grid += [(0.0, 0.0, 0.0, k * engine_height_log_step, 0.0) for k in (-1, 1)]
     if engine_lateral_log_step > 0:
         grid += [(0.0, 0.0, 0.0, 0.0, k * engine_lateral_log_step) for k in (-1, 1)]
+    if engine_fine_step_m > 0:
+        grid += [(0.0, 0.0, k * engine_fine_step_m, 0.0, 0.0) for k in (-1, 1)]
     return grid
 
 
@@ -362,7 +366,7 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
     types = list(space.types)
     truth = np.array([types.index(t) for t in sample.events["type"]])
     points = candidates(search.log_step, search.engine_step_m, search.engine_height_log_step,
-                        search.engine_lateral_log_step)
+                        search.engine_lateral_log_step, search.engine_fine_step_m)
     columns_scored = line_columns(layout, r.lines)
     base = _simulated(_Work(sample, [objects[t] for t in types], list(range(len(types))),
                             layout, model, columns_scored, space.seed),

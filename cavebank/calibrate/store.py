@@ -51,7 +51,7 @@ from cavebank.inverse import eventstore
 from cavebank.readings import archive
 from cavebank.scene.field import load_layout
 from cavebank.scene.objects import load_objects
-from cavebank.settings import CATALOG, calibration_settings
+from cavebank.settings import CATALOG, CalibrationSettings, calibration_settings
 
 FORMAT = "cavebank-calibration/1"
 META, GEOMETRY, TYPES, REJECTED = "calibration.json", "geometry.yaml", "types.csv", "rejected.csv"
@@ -119,6 +119,15 @@ def read_calibration(path: str | Path) -> Calibration:
     return Calibration(p, meta, p / GEOMETRY, pd.read_csv(p / TYPES))
 
 
+def fingerprinted(settings: CalibrationSettings) -> dict:
+    """The settings a calibration's fingerprint holds: without the ranking's finer engine
+    step where it is 0, so that the stores made before the setting existed keep theirs."""
+    raw = settings.model_dump()
+    if not raw["type_geometry"]["engine_fine_step_m"]:
+        del raw["type_geometry"]["engine_fine_step_m"]
+    return raw
+
+
 def plan_fingerprint(events_url: str, archive_url: str, models_dir: str, space_path: str,
                      settings: dict, geometry_yaml: Path) -> tuple[str, dict]:
     """The fingerprint of a calibration and the inputs it is made of."""
@@ -152,7 +161,7 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
     settings = calibration_settings(settings_path)
     geometry_yaml = Path(geometry_yaml)
     fp, inputs = plan_fingerprint(events_url, archive_url, models_dir, space_path,
-                                  settings.model_dump(), geometry_yaml)
+                                  fingerprinted(settings), geometry_yaml)
     target = Path(out)
     if (target / META).exists():
         old = read_calibration(target)

@@ -48,6 +48,20 @@ def test_the_candidates_are_one_first_step_from_the_rules():
     # a step of 0 leaves its pair out: the candidates before the engines' height
     assert candidates(0.2, 1.0, 0.0, 0.0) == points[:10]
     assert candidates(0.2, 1.0, 0.0, 0.1) == points[:10] + points[12:]
+    # the finer engine shift comes last, fore and aft
+    assert candidates(0.2, 1.0, 0.15, 0.1, 0.5) == points + [(0.0, 0.0, -0.5, 0.0, 0.0),
+                                                              (0.0, 0.0, 0.5, 0.0, 0.0)]
+
+
+def test_a_finer_engine_step_of_0_keeps_the_fingerprint_of_before():
+    from cavebank.calibrate.store import fingerprinted
+    from cavebank.settings import calibration_settings
+    s = calibration_settings()
+    assert s.type_geometry.engine_fine_step_m == 0.0
+    assert "engine_fine_step_m" not in fingerprinted(s)["type_geometry"]
+    finer = s.model_copy(update={"type_geometry": s.type_geometry.model_copy(
+        update={"engine_fine_step_m": 0.5})})
+    assert fingerprinted(finer)["type_geometry"]["engine_fine_step_m"] == 0.5
 
 
 @settings(max_examples=60, deadline=None)
