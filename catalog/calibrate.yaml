@@ -69,6 +69,16 @@ type_geometry:
   engine_step_m: 1.0
   engine_height_log_step: 0.2
   engine_lateral_log_step: 0.1
+  # The engines' shift by half the first step too (0 m: not tried). The 1 m step is
+  # coarse for a type whose engines sit a few decimetres off the catalog's placement:
+  # at the true motion the B737 ranked 1-3 for 30 % of its 30 validation events at 0 m
+  # and 53 % with its engines 1 m forward. With 0.5 m among the candidates the choice
+  # keeps it for the B737, A21N, B738 and E75S, and the fidelity (cavebank fidelity, 300
+  # validation events, seed 1, signal score) is 66.0 / 89.7 / 91.3 % against 60.3 /
+  # 89.7 / 91.0 % (type +5.7 [+2.8, +8.8] by day; the B737 83 %, the other types 64.1
+  # against 63.7 %). Not yet the default: the two-year end-to-end figures are of 0 m,
+  # and the rerun that would move them to 0.5 m is pending (docs/measurements.md).
+  engine_fine_step_m: 0.0
   workers: 2
   ranking: {events: 400, seed: 3, min_events: 2, top: 3, objective: graded, thieves: 10,
             lines: [perpendicular], folds: 2}
