@@ -272,7 +272,8 @@ def _match_show(args: argparse.Namespace) -> int:
         if m.empty:
             raise CommandError(f"no event {args.event} in {args.out}")
     cols = ["event_id", "scenario", "n_hred", "d_min", "n_htilde", "n_groups",
-            "predicted_type", "true_type", "rank_type", "rank_cat17", "rank_arc"]
+            "predicted_type", "true_type", "rank_type", "class_rank_type", "rank_cat17",
+            "rank_arc"]
     print(m[cols].head(args.rows).to_string(index=False))
     return 0
 
