@@ -59,7 +59,21 @@ def _fitted(models: Path, calibration: Path) -> dict[str, bytes]:
     return out
 
 
-def test_shuffling_held_out_labels_leaves_every_fitted_artifact_byte_equal(tmp_path):
+@pytest.fixture
+def one_torch_thread():
+    """Torch on one thread for the test, restored after: the two fits below must be
+    byte-equal, and in one clean-clone run (at bac62b5) a fit on two threads chose other
+    phi(E) mixture weights than its twin; it did not recur alone, so thread scheduling,
+    not the held-out labels, is the suspect."""
+    import torch
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def test_shuffling_held_out_labels_leaves_every_fitted_artifact_byte_equal(tmp_path,
+                                                                           one_torch_thread):
     archive, events = demo_world_events(tmp_path, "held", 5, (25, 30))
     labels = load_labelled(events, archive, CFG.min_type_count, train_share=0.6,
                            val_share=0.2).labels
