@@ -303,11 +303,18 @@ def _scores(text: str) -> tuple[str, ...]:
 def _fidelity(args: argparse.Namespace) -> int:
     import pandas as pd
 
-    from cavebank.report.fidelity import hub_radii, ranks_of, summary, true_motion_distances
+    from cavebank.report.fidelity import (
+        hub_radii,
+        paired_against,
+        ranks_of,
+        summary,
+        true_motion_distances,
+    )
     from cavebank.settings import match_settings, resolve
 
     if args.true_kinematics and not args.world:
         raise CommandError("--true-kinematics needs --world")
+    base = _fidelity_base(args.against) if args.against else None
     _require(args.events, "events store", "zarr.json")
     _require(args.archive, "archive")
     # catalog/... defaults found from any working directory (an installed package too)
@@ -338,7 +345,30 @@ def _fidelity(args: argparse.Namespace) -> int:
         hub_radii(distances, args.hub_k).to_csv(args.radii_out, index=False)
     print(summary(ranks).to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     print(f"{len(distances.events)} events" + (f", per event: {args.out}" if args.out else ""))
+    if base is not None:        # after --out is written: a mismatch loses no run
+        try:
+            paired = paired_against(ranks, base)
+        except ValueError as e:
+            raise CommandError(f"{args.against}: {e}") from None
+        print(f"against {args.against} (group ranks 1-3, paired by day, 95 %):")
+        signed = {c: "{:+.3f}".format for c in ("difference", "lo", "hi")}
+        print(paired.to_string(index=False, formatters=signed,
+                               float_format=lambda v: f"{v:.3f}"))
     return 0
+
+
+def _fidelity_base(path: str):
+    """``--against CSV``: another fidelity run's ``--out``, its columns checked."""
+    import pandas as pd
+
+    _require(path, "file")
+    base = pd.read_csv(path)
+    need = ["event_id", "day", "score", "hubness", "rank_type", "rank_cat17", "rank_arc"]
+    missing = [c for c in need if c not in base.columns]
+    if missing:
+        raise CommandError(f"{path}: no column {missing[0]!r}; expected the CSV that "
+                           "cavebank fidelity --out writes")
+    return base
 
 
 def _classify(args: argparse.Namespace) -> int:
@@ -685,6 +715,9 @@ def _fidelity_command(stages: argparse._SubParsersAction) -> None:
                     help="thermometer-code both sides by these increasing deviation "
                          "thresholds, nT (cavebank.levels; default: binary, as the bank)")
     fi.add_argument("--out", help="CSV of the per-event ranks")
+    fi.add_argument("--against", metavar="CSV",
+                    help="another run's --out on the same events (another geometry, say): "
+                         "print each share's difference with its 95 %% interval by day")
     fi.set_defaults(fn=_fidelity)
 
 

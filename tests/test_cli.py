@@ -53,6 +53,8 @@ def test_the_parser_knows_every_stage():
      "unknown score 'cosine'"),
     (["fidelity", "--events", "e", "--archive", "a", "--levels", "a,b"],
      "'a,b': could not convert"),
+    (["fidelity", "--events", "e", "--archive", "a", "--against", "/no/base.csv"],
+     "file /no/base.csv does not exist"),
     (["identify", "--events", "/no/e.zarr", "--models", "m", "--matches", "x", "--out", "o"],
      "events store /no/e.zarr"),
     (["report", "--models", "/no/models", "--identification", "CP=x", "--out", "r"],
@@ -75,6 +77,14 @@ def test_missing_inputs_are_named(argv, named, tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert code == 2 and named in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1, err
+
+
+def test_a_fidelity_base_of_other_columns_is_named(tmp_path, capsys):
+    base = tmp_path / "base.csv"
+    base.write_text("event_id,day,score,hubness,rank_type\ne1,2025-01-01,signal,none,1\n")
+    code = main(["fidelity", "--events", "e", "--archive", "a", "--against", str(base)])
+    err = capsys.readouterr().err
+    assert code == 2 and f"{base}: no column 'rank_cat17'" in err, err
 
 
 def run(argv, cwd, *options):

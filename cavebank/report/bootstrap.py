@@ -12,6 +12,7 @@ sample (paired). The interval is the 2.5 and 97.5 percentiles of the replicates'
 predictions and support per class and day, summed with the days' multiplicities);
 :func:`day_bootstrap_literal` builds each replicate's events and scores them with
 ``weighted_prf``. Both draw the same days from the same seed and must agree.
+:func:`share_bootstrap` does the same for the difference of two shares of hits.
 """
 
 from __future__ import annotations
@@ -86,6 +87,24 @@ def day_bootstrap_literal(truth: np.ndarray, a: np.ndarray, b: np.ndarray, days:
                              or [np.zeros(0, np.int64)])
         out[r] = weighted_prf(truth[idx], a[idx])[2] - weighted_prf(truth[idx], b[idx])[2]
     return out
+
+
+def share_bootstrap(a: np.ndarray, b: np.ndarray, days: np.ndarray,
+                    n_replicates: int = 2000, seed: int = 0) -> np.ndarray:
+    """The replicates' gains share(a) - share(b) (n_replicates,), resampled by day: two
+    hit indicators of the same events (the true type in group ranks 1-3 under two
+    models, say), each replicate's share its drawn events' mean, as a fraction.
+
+    Parameters
+    ----------
+    a, b : hits of the same events (bool)
+    days : each event's day
+    """
+    a, b = (np.asarray(x, dtype=float) for x in (a, b))
+    labels, day_index = np.unique(np.asarray(days), return_inverse=True)
+    w = _draws(labels.size, n_replicates, seed)
+    count = w @ np.bincount(day_index, minlength=labels.size)
+    return (w @ np.bincount(day_index, weights=a - b, minlength=labels.size)) / count
 
 
 def interval(gains: np.ndarray, level: float = 0.95) -> tuple[float, float]:

@@ -416,3 +416,47 @@ def summary(ranks: pd.DataFrame) -> pd.DataFrame:
         row["hub_type"], row["hub_ratio"] = str(ratio.idxmax()), float(ratio.max())
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def paired_against(ranks: pd.DataFrame, base: pd.DataFrame, n_replicates: int = 2000,
+                   seed: int = 0) -> pd.DataFrame:
+    """Each score's share of events with the true class in group ranks 1-3 beside
+    ``base``'s (another model's :func:`ranks_of` of the same events, as ``--out`` writes
+    it), and their difference with its 95 % interval paired by day
+    (:func:`cavebank.report.bootstrap.share_bootstrap`).
+
+    Returns
+    -------
+    DataFrame, one row per score, hubness and task present in both: ``share``,
+    ``base_share``, ``difference``, ``lo`` and ``hi`` (fractions).
+
+    Raises
+    ------
+    ValueError
+        If the two hold other events (another sample: other ``-n``, ``--seed``,
+        ``--before`` or ``--after``) or no score in common.
+    """
+    from cavebank.report.bootstrap import interval, share_bootstrap
+
+    rows = []
+    for (name, hub), g in ranks.groupby(["score", "hubness"], sort=False):
+        b = base[(base["score"] == name) & (base["hubness"] == hub)]
+        if b.empty:
+            continue
+        if sorted(g["event_id"]) != sorted(b["event_id"]):
+            raise ValueError(f"the base ranks of score {name} hold other events than "
+                             "these: sample both with the same -n, --seed, --before and "
+                             "--after")
+        b = b.set_index("event_id").loc[g["event_id"]]
+        for t in TASKS:
+            hit = g[f"rank_{t}"].between(1, 3).to_numpy()
+            base_hit = b[f"rank_{t}"].between(1, 3).to_numpy()
+            lo, hi = interval(share_bootstrap(hit, base_hit, g["day"].to_numpy(),
+                                              n_replicates, seed))
+            rows.append({"score": name, "hubness": hub, "task": t,
+                         "share": float(hit.mean()), "base_share": float(base_hit.mean()),
+                         "difference": float(hit.mean() - base_hit.mean()), "lo": lo,
+                         "hi": hi})
+    if not rows:
+        raise ValueError("the base ranks share no score with these")
+    return pd.DataFrame(rows)

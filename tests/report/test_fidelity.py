@@ -371,3 +371,34 @@ def test_a_towed_movement_meets_every_aircraft_towed(recorded, objects, tmp_path
             sim = simulate_literal(obj, layout, motion, model,
                                    np.random.default_rng([space.seed, i]))
             assert d.scores["sdist"][k, i] == sdist(e, sim), (k, t)
+
+
+def _ranks(score, hits, days):
+    """Ranks rows of one score: rank 1 where hit, 5 otherwise, every task alike."""
+    return pd.DataFrame({"event_id": [f"e{k}" for k in range(len(hits))], "day": days,
+                         "score": score, "hubness": "none",
+                         **{f"rank_{t}": [1 if h else 5 for h in hits]
+                            for t in ("type", "cat17", "arc")}})
+
+
+def test_paired_against_another_model_by_hand():
+    from cavebank.report.fidelity import paired_against
+
+    base = _ranks("signal", [1, 0, 0, 1], ["d1", "d1", "d2", "d2"])
+    other = _ranks("signal", [1, 1, 0, 1], ["d1", "d1", "d2", "d2"]).iloc[::-1]
+    out = paired_against(other, pd.concat([base, _ranks("sdist", [0] * 4, ["d1"] * 4)]))
+    assert sorted(out["task"]) == ["arc", "cat17", "type"] and set(out["score"]) == {"signal"}
+    row = out.set_index("task").loc["type"]
+    assert (row["share"], row["base_share"], row["difference"]) == (0.75, 0.5, 0.25)
+    # the gain lies on day d1 alone: replicates gain 0 (d2 twice) to 0.5 (d1 twice)
+    assert 0.0 <= row["lo"] <= 0.25 <= row["hi"] <= 0.5
+
+
+def test_paired_against_other_events_or_scores_is_refused():
+    from cavebank.report.fidelity import paired_against
+
+    base = _ranks("signal", [1, 0], ["d1", "d2"])
+    with pytest.raises(ValueError, match="other events"):
+        paired_against(_ranks("signal", [1, 0, 1], ["d1", "d2", "d2"]), base)
+    with pytest.raises(ValueError, match="share no score"):
+        paired_against(_ranks("sdist", [1, 0], ["d1", "d2"]), base)
