@@ -75,13 +75,12 @@ type_geometry:
   # and 53 % with its engines 1 m forward. With 0.5 m among the candidates the choice
   # keeps it for the B737, A21N, B738 and E75S, and the fidelity (cavebank fidelity, 300
   # validation events, seed 1, signal score) is 66.0 / 89.7 / 91.3 % against 60.3 /
-  # 89.7 / 91.0 % (type +5.7 [+2.8, +8.8] by day; the B737 83 %, the other types 64.1
-  # against 63.7 %). On the check worlds' validation days (each its own calibration,
-  # 300 events, 2024-05-12..29) type +1.7 [+0.0, +3.0] (check-seed), -0.3 [-1.2, +0.0]
-  # (check-noisy), +3.7 [+1.6, +6.1] (check-mix); cat17 and ARC within 0.3. Not yet the
-  # default: the end-to-end figures are of 0 m, and the rerun that would move them to
-  # 0.5 m is pending (docs/measurements.md).
-  engine_fine_step_m: 0.0
+  # 89.7 / 91.0 % (type +5.7 [+2.6, +8.8] by day, `--against`; the B737 83 %, the other
+  # types 64.1 against 63.7 %); on the test days, once, +1.7 [-0.6, +4.2]. On the check
+  # worlds' validation days (each its own calibration, 300 events, 2024-05-12..29) type
+  # +1.7 [+0.0, +3.0] (check-seed), -0.3 [-1.2, +0.0] (check-noisy), +3.7 [+1.6, +6.1]
+  # (check-mix); cat17 and ARC within 0.3.
+  engine_fine_step_m: 0.5
   workers: 2
   ranking: {events: 400, seed: 3, min_events: 2, top: 3, objective: graded, thieves: 10,
             lines: [perpendicular], folds: 2}

@@ -57,11 +57,16 @@ def test_a_finer_engine_step_of_0_keeps_the_fingerprint_of_before():
     from cavebank.calibrate.store import fingerprinted
     from cavebank.settings import calibration_settings
     s = calibration_settings()
-    assert s.type_geometry.engine_fine_step_m == 0.0
-    assert "engine_fine_step_m" not in fingerprinted(s)["type_geometry"]
-    finer = s.model_copy(update={"type_geometry": s.type_geometry.model_copy(
-        update={"engine_fine_step_m": 0.5})})
-    assert fingerprinted(finer)["type_geometry"]["engine_fine_step_m"] == 0.5
+
+    def with_step(step):
+        return s.model_copy(update={"type_geometry": s.type_geometry.model_copy(
+            update={"engine_fine_step_m": step})})
+    # at 0 the settings dump as they did before the field existed; otherwise it is held
+    before = with_step(0.0).model_dump()
+    del before["type_geometry"]["engine_fine_step_m"]
+    assert fingerprinted(with_step(0.0)) == before
+    assert fingerprinted(with_step(0.5))["type_geometry"]["engine_fine_step_m"] == 0.5
+    assert fingerprinted(with_step(0.5)) != fingerprinted(with_step(0.0))
 
 
 @settings(max_examples=60, deadline=None)
