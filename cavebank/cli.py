@@ -400,10 +400,41 @@ def _report(args: argparse.Namespace) -> int:
     _require(args.models, "models folder", "labels.parquet")
     ident = _pairs(args.identification, "--identification", "identification store",
                    "identification.json")
+    base = _report_base(args.against) if args.against else None
     figures = write_report(models=args.models, identification=ident, out=args.out)
     print(Path(figures["report"]).read_text())
     print(f"report: {figures['report']}")
+    if base is not None:        # after the report is written: a mismatch loses no run
+        import pandas as pd
+
+        from cavebank.report.comparison import EVENTS_FILE, paired_markdown, paired_runs
+
+        try:
+            paired = paired_runs(pd.read_parquet(Path(args.out) / EVENTS_FILE), base)
+        except ValueError as e:
+            raise CommandError(f"{args.against}: {e}") from None
+        paired.to_csv(Path(args.out) / "against.csv", index=False, float_format="%.4f")
+        md = paired_markdown(paired, args.against)
+        (Path(args.out) / "against.md").write_text(md)
+        print(md)
+        print(f"against: {Path(args.out) / 'against.md'}")
     return 0
+
+
+def _report_base(folder: str):
+    """``--against FOLDER``: another report's per-event answers, their columns checked."""
+    import pandas as pd
+
+    from cavebank.report.comparison import COLUMNS, EVENTS_FILE
+
+    path = Path(folder) / EVENTS_FILE
+    _require(str(path), "per-event answers of a report")
+    base = pd.read_parquet(path)
+    missing = [c for c in COLUMNS if c not in base.columns]
+    if missing:
+        raise CommandError(f"{path}: no column {missing[0]!r}; expected the file that "
+                           "cavebank report writes")
+    return base
 
 
 def _combination_fit(args: argparse.Namespace) -> int:
@@ -637,6 +668,10 @@ def _identify_and_report(stages: argparse._SubParsersAction) -> None:
                     help="Table 1 row name and identification store, e.g. "
                          "CavePerception=data/identification")
     rp.add_argument("--out", required=True, help="report folder")
+    rp.add_argument("--against", metavar="REPORT",
+                    help="another run's report folder of the same test split: each figure "
+                         "paired with its, event by event, with 95 %% intervals by day "
+                         "(against.md and against.csv in --out)")
     rp.set_defaults(fn=_report)
 
 

@@ -87,6 +87,24 @@ def test_a_fidelity_base_of_other_columns_is_named(tmp_path, capsys):
     assert code == 2 and f"{base}: no column 'rank_cat17'" in err, err
 
 
+def test_a_report_base_of_other_columns_is_named_before_the_report_runs(tmp_path, capsys):
+    import pandas as pd
+
+    (tmp_path / "models").mkdir()
+    (tmp_path / "models" / "labels.parquet").write_bytes(b"")
+    (tmp_path / "ident").mkdir()
+    (tmp_path / "ident" / "identification.json").write_text("{}")
+    (tmp_path / "other").mkdir()
+    pd.DataFrame({"results": ["CP"], "event_id": [1]}).to_parquet(
+        tmp_path / "other" / "events.parquet")
+    code = main(["report", "--models", str(tmp_path / "models"), "--identification",
+                 f"CP={tmp_path / 'ident'}", "--out", str(tmp_path / "r"), "--against",
+                 str(tmp_path / "other")])
+    err = capsys.readouterr().err
+    assert code == 2 and f"{tmp_path / 'other' / 'events.parquet'}: no column 'day'" in err
+    assert not (tmp_path / "r").exists()
+
+
 def run(argv, cwd, *options):
     return subprocess.run([sys.executable, "-m", "cavebank.cli", *options, *argv],
                           capture_output=True, text=True, cwd=cwd, timeout=120,

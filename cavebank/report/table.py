@@ -51,6 +51,7 @@ from cavebank.identify import identification as identify
 from cavebank.identify import vocabulary
 from cavebank.match import matching  # noqa: E402
 from cavebank.report.bootstrap import day_bootstrap, interval  # noqa: E402
+from cavebank.report.comparison import EVENTS_FILE, event_answers  # noqa: E402
 from cavebank.settings import TASKS  # noqa: E402
 from cavebank.shares import per_class_share  # noqa: E402
 
@@ -523,7 +524,11 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                      "phi": {t: v["name"] for t, v in phi["tasks"].items()}, "stores": {},
                      "frequent_classes": frequent_classes(labels[labels["split"] == "train"],
                                                           test)}
-    pngs, caveats, alone_rows = [], [], []
+    pngs, caveats, alone_rows, per_event = [], [], [], []
+    support = test["true_type" if "true_type" in test else "type"].astype(str).map(
+        vocabulary.training_counts(labels) if "true_type" in labels
+        else labels.loc[labels["split"] == "train", "type"].astype(str).value_counts()) \
+        .fillna(0).to_numpy()
     last_day = labels["day"].max()
     idents = {name: (identify.read_identification(url), identify.read_meta(url))
               for name, url in identification.items()}
@@ -542,13 +547,17 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
         restricted = answers[[f"restricted_{t}" for t in TASKS]].set_axis(list(TASKS), axis=1)
         rows += score(f"{name}: phi(E) restricted to H_red", test, restricted, classes)
         gains += _gains(name, test, answers, classes)
+        alone = test[["event_id"]].merge(ranked, on="event_id", how="left", validate="1:1") \
+            .rename(columns={f"predicted_{t}": t for t in TASKS}).fillna({t: "" for t in TASKS})
         if name == alone_from:
-            m = test[["event_id"]].merge(ranked, on="event_id", how="left", validate="1:1")
-            alone_rows += score(f"{name}: matching alone", test, m.rename(
-                columns={f"predicted_{t}": t for t in TASKS}).fillna(
-                {t: "" for t in TASKS}), classes)
+            alone_rows += score(f"{name}: matching alone", test, alone, classes)
             alone_rows += score(f"{name}: matching alone, calibrated", test, answers[
                 [f"matching_{t}" for t in TASKS]].set_axis(list(TASKS), axis=1), classes)
+        per_event.append(event_answers(name, test, pd.DataFrame(
+            {c: _answer(answers[c], t, classes) for t in TASKS
+             for c in (t, f"restricted_{t}", f"matching_{t}")}
+            | {f"alone_{t}": _answer(alone[t], t, classes) for t in TASKS}),
+            ranked, support))
         provenance = bank_provenance(name, meta["inputs"]["matches"])
         if provenance:
             caveats.append(provenance)
@@ -570,6 +579,7 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                   "since_training": since_training(ident, ranked, last_day, classes["type"])})
         figures["stores"][name] = f
     figures["gains"] = gains
+    pd.concat(per_event, ignore_index=True).to_parquet(out / EVENTS_FILE, index=False)
     if "true_type" in labels:
         by_event = {n: test[["event_id"]].merge(i, on="event_id", how="left",
                                                 validate="1:1").fillna("")

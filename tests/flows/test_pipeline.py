@@ -48,7 +48,8 @@ def tiny_pipeline(tmp_path, write_space, days=4):
     return str(cfg)
 
 
-def test_pipeline_end_to_end_beside_its_deployments(tmp_path, write_space, monkeypatch):
+def test_pipeline_end_to_end_beside_its_deployments(tmp_path, write_space, monkeypatch,
+                                                    capsys):
     from prefect.deployments import run_deployment
     from prefect.settings import PREFECT_API_URL, temporary_settings
 
@@ -80,7 +81,7 @@ def test_pipeline_end_to_end_beside_its_deployments(tmp_path, write_space, monke
                 again = run_deployment("bank-refresh/bank-refresh", timeout=300)
                 assert again.state.is_completed()
                 assert Path(c.bank, "zarr.json").stat().st_mtime == built   # up to date
-                end_to_end(cfg, c, tmp_path, write_space, monkeypatch, url)
+                end_to_end(cfg, c, tmp_path, write_space, monkeypatch, url, capsys)
                 # the nightly by deployment adds a day: identified with the saved
                 # combination, shown apart from Table 1, which stays on the models' own
                 # test split
@@ -126,7 +127,7 @@ def test_pipeline_end_to_end_beside_its_deployments(tmp_path, write_space, monke
             served.wait(timeout=60)
 
 
-def end_to_end(cfg, c, tmp_path, write_space, monkeypatch, api):
+def end_to_end(cfg, c, tmp_path, write_space, monkeypatch, api, capsys):
     """The pipeline's first run in this process, its figures and stores, a rerun, and
     what a user does next with the stores."""
     import cavebank.compute
@@ -202,6 +203,7 @@ def end_to_end(cfg, c, tmp_path, write_space, monkeypatch, api):
     plain_xarray_opens_the_stores(c)
     killed_identification_resumes(c, tmp_path, api)
     stores_at_file_urls(c, tmp_path)
+    report_against_the_pipelines(c, tmp_path, capsys)
     real_readings_end_to_end(c, tmp_path)
     moved_bank(c, tmp_path, write_space)
     cold_start_curve(cfg, c, tmp_path)
@@ -323,6 +325,31 @@ def stores_at_file_urls(c, tmp_path):
     got = pd.read_csv(tmp_path / "at-urls" / "report" / "table1.csv", index_col=0)
     want = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
     pd.testing.assert_series_equal(got.loc["CavePerception"], want.loc["CavePerception"])
+
+
+def report_against_the_pipelines(c, tmp_path, capsys):
+    """`cavebank report --against` the pipeline's own report, on the same stores: every
+    figure equals the other run's, and each F1 is Table 1's, from the per-event file."""
+    from cavebank.cli import main
+    from flows.pipeline import _identification
+
+    out = tmp_path / "report-again"
+    named = [f"{n}={u}" for n, u in _identification(c).items()]
+    assert main(["report", "--models", c.models, "--identification", *named, "--out",
+                 str(out), "--against", c.report]) == 0
+    assert "against.md" in capsys.readouterr().out
+    paired = pd.read_csv(out / "against.csv")
+    assert set(paired["results"]) == set(_identification(c))
+    scored = paired.dropna(subset=["value"])
+    assert len(scored) and (scored["difference"] == 0).all() and (scored["lo"] == 0).all()
+    table = pd.read_csv(Path(c.report) / "table1.csv", index_col=0)
+    f1 = paired[paired["figure"] == "CavePerception"].set_index(["results", "task"])["value"]
+    for (name, task), v in f1.items():
+        assert v == pytest.approx(table.loc[name, f"{task} f1"], abs=5e-4)
+    # a folder that is not a report is named with the file it lacks
+    code = main(["report", "--models", c.models, "--identification", *named, "--out",
+                 str(tmp_path / "r3"), "--against", str(tmp_path)])
+    assert code == 2 and f"{tmp_path}/events.parquet does not exist" in capsys.readouterr().err
 
 
 def killed_identification_resumes(c, tmp_path, api):
