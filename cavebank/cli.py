@@ -407,7 +407,12 @@ def _report(args: argparse.Namespace) -> int:
     if base is not None:        # after the report is written: a mismatch loses no run
         import pandas as pd
 
-        from cavebank.report.comparison import EVENTS_FILE, paired_markdown, paired_runs
+        from cavebank.report.comparison import (
+            EVENTS_FILE,
+            paired_markdown,
+            paired_runs,
+            plot_paired,
+        )
 
         try:
             paired = paired_runs(pd.read_parquet(Path(args.out) / EVENTS_FILE), base)
@@ -415,7 +420,8 @@ def _report(args: argparse.Namespace) -> int:
             raise CommandError(f"{args.against}: {e}") from None
         paired.to_csv(Path(args.out) / "against.csv", index=False, float_format="%.4f")
         md = paired_markdown(paired, args.against)
-        (Path(args.out) / "against.md").write_text(md)
+        (Path(args.out) / "against.md").write_text(md + "\n![differences](against.png)\n")
+        plot_paired(paired, Path(args.out) / "against.png")
         print(md)
         print(f"against: {Path(args.out) / 'against.md'}")
     return 0
@@ -671,7 +677,7 @@ def _identify_and_report(stages: argparse._SubParsersAction) -> None:
     rp.add_argument("--against", metavar="REPORT",
                     help="another run's report folder of the same test split: each figure "
                          "paired with its, event by event, with 95 %% intervals by day "
-                         "(against.md and against.csv in --out)")
+                         "(against.md, .csv and .png in --out)")
     rp.set_defaults(fn=_report)
 
 

@@ -20,12 +20,18 @@ a paired 95 % interval resampled by test day (:mod:`cavebank.report.bootstrap`):
 
 from __future__ import annotations
 
-import numpy as np
-import pandas as pd
+from pathlib import Path
 
-from cavebank.classify.metrics import weighted_prf
-from cavebank.report.bootstrap import day_bootstrap, interval, share_bootstrap
-from cavebank.settings import TASKS
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from cavebank.classify.metrics import weighted_prf  # noqa: E402
+from cavebank.report.bootstrap import day_bootstrap, interval, share_bootstrap  # noqa: E402
+from cavebank.settings import TASKS  # noqa: E402
 
 #: the file of a report folder that holds its test events' answers and ranks
 EVENTS_FILE = "events.parquet"
@@ -167,3 +173,29 @@ def paired_markdown(table: pd.DataFrame, against: str) -> str:
                      f"{fmt(r['value'])} | {fmt(r['base'])} | {sfmt(r['difference'])} "
                      f"[{sfmt(r['lo'])}, {sfmt(r['hi'])}] |")
     return "\n".join(lines) + "\n"
+
+
+def plot_paired(table: pd.DataFrame, path: str | Path) -> Path:
+    """:func:`paired_runs`' differences with their 95 % intervals as a PNG: weighted F1
+    on the left, shares in percentage points on the right, one row per results store,
+    task and figure, a line at 0 (no change)."""
+    table = table.dropna(subset=["value"])
+    f1 = table[table["figure"].isin(ANSWERS.values())]
+    shares = table[~table["figure"].isin(ANSWERS.values())]
+    fig, axes = plt.subplots(1, 2, figsize=(13, 0.3 * max(len(f1), len(shares), 4) + 1.2),
+                             constrained_layout=True)
+    for ax, part, scale, unit in ((axes[0], f1, 1.0, "weighted F1"),
+                                  (axes[1], shares, 100.0, "percentage points")):
+        y = np.arange(len(part))[::-1]
+        d = scale * part["difference"].to_numpy()
+        err = scale * np.abs(part[["lo", "hi"]].to_numpy().T - part["difference"].to_numpy())
+        ax.errorbar(d, y, xerr=err, fmt="o", capsize=3)
+        ax.axvline(0, color="grey", lw=0.8)
+        ax.set_yticks(y, [f"{r}: {t}, {f}" for r, t, f in
+                          part[["results", "task", "figure"]].itertuples(index=False)],
+                      fontsize=7)
+        ax.set_xlabel(f"this run - the other, {unit} (95 % by day)", fontsize=9)
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -337,7 +337,7 @@ def report_against_the_pipelines(c, tmp_path, capsys):
     named = [f"{n}={u}" for n, u in _identification(c).items()]
     assert main(["report", "--models", c.models, "--identification", *named, "--out",
                  str(out), "--against", c.report]) == 0
-    assert "against.md" in capsys.readouterr().out
+    assert "against.md" in capsys.readouterr().out and (out / "against.png").exists()
     paired = pd.read_csv(out / "against.csv")
     assert set(paired["results"]) == set(_identification(c))
     scored = paired.dropna(subset=["value"])

@@ -107,3 +107,10 @@ def test_event_answers_takes_the_ranks_of_each_event_and_minus_one_where_none():
     assert e["rank_type"].tolist() == [-1, 4] and e["class_rank_arc"].tolist() == [-1, 4]
     assert e["true_cat17"].tolist() == ["3", "5"] and e["support"].tolist() == [12, 0]
     assert e["cavebank_type"].tolist() == ["x", "y"]
+
+
+def test_the_differences_are_drawn(tmp_path):
+    t = comparison.paired_runs(_run(["A", "A", "B", "B"], [1, 2, 5, -1]),
+                               _run(["A", "B", "B", "B"], [1, 4, 3, -1]), n_replicates=100)
+    png = comparison.plot_paired(t, tmp_path / "against.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10000
