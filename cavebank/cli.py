@@ -428,7 +428,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _report_base(folder: str):
-    """``--against FOLDER``: another report's per-event answers, their columns checked."""
+    """``--against REPORT``: another report's per-event answers, their columns checked."""
     import pandas as pd
 
     from cavebank.report.comparison import COLUMNS, EVENTS_FILE
