@@ -502,6 +502,14 @@ def bank_provenance(name: str, matches_dir: str) -> str | None:
     return None
 
 
+def training_support(labels: pd.DataFrame, test: pd.DataFrame) -> np.ndarray:
+    """Training events of each test event's true type (the log's ``true_type`` where the
+    split keeps it, else the scored ``type``), 0 for a type training never saw."""
+    col = "true_type" if "true_type" in labels else "type"
+    counts = labels.loc[labels["split"] == "train", col].astype(str).value_counts()
+    return test[col].astype(str).map(counts).fillna(0).to_numpy()
+
+
 def write_report(models_dir: str | Path, identification: dict[str, str],
                  out: str | Path) -> dict:
     """Table 1 (the classifiers' rows and phi(E) from ``models_dir``, one CavePerception
@@ -525,10 +533,7 @@ def write_report(models_dir: str | Path, identification: dict[str, str],
                      "frequent_classes": frequent_classes(labels[labels["split"] == "train"],
                                                           test)}
     pngs, caveats, alone_rows, per_event = [], [], [], []
-    support = test["true_type" if "true_type" in test else "type"].astype(str).map(
-        vocabulary.training_counts(labels) if "true_type" in labels
-        else labels.loc[labels["split"] == "train", "type"].astype(str).value_counts()) \
-        .fillna(0).to_numpy()
+    support = training_support(labels, test)
     last_day = labels["day"].max()
     idents = {name: (identify.read_identification(url), identify.read_meta(url))
               for name, url in identification.items()}

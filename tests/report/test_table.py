@@ -183,3 +183,17 @@ def test_a_bank_fitted_on_another_archive_is_said_so(tmp_path, monkeypatch):
     assert said["own"] is None
     assert "prior geometry" in said["prior"]
     assert "fitted elsewhere" in said["other"] and str(there) in said["other"]
+
+
+def test_training_support_counts_the_true_types_training_events_by_hand():
+    """The log's true type where the split keeps it (a type scored Unknown counted as
+    itself), else the scored type; a type training never saw has 0."""
+    labels = pd.DataFrame({
+        "split": ["train", "train", "train", "validation", "test", "test", "test"],
+        "type": ["A320", "Unknown", "A320", "B738", "A320", "Unknown", "B738"],
+        "true_type": ["A320", "C172", "A320", "B738", "A320", "C172", "B738"]})
+    test = labels[labels["split"] == "test"]
+    assert report.training_support(labels, test).tolist() == [2, 1, 0]
+    plain = labels.drop(columns="true_type")
+    assert report.training_support(plain, plain[plain["split"] == "test"]).tolist() == \
+        [2, 1, 0]
