@@ -1,11 +1,12 @@
-"""Best distance per (event, class), the input of the combination and the identification,
-against the literal row-by-row loop.
+"""Best distance and votes of the nearest hypotheses per (event, class), the input of the
+combination and the identification, against the literal row-by-row loop.
 
     python benchmarks/bench_identify.py [--matches DIR --bank BANK] [--literal-rows N]
 
 Both read the same score files of a results store (the first files up to N rows for the
 literal loop, which is slow) in this process, with the bank's types, ARC letters and
-cat17 categories as classes; outputs compared. Then the fast one over every file.
+cat17 categories as classes; outputs compared. Then the fast one over every file, with
+the votes and without them.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from cavebank.identify.combination import (
     class_distances,
     class_distances_reference,
 )
+from cavebank.identify.evidence import VOTES
 
 
 def inputs(matches: str, bank_url: str) -> tuple[list[Path], list[str], dict, dict]:
@@ -55,25 +57,30 @@ def main() -> None:
             break
         some.append(f)
         total += pq.read_metadata(f).num_rows
-    class_distances(some, ids, codes, n)                      # the files into the page cache
+    class_distances(some, ids, codes, n, VOTES)               # the files into the page cache
     t0 = time.perf_counter()
-    fast = class_distances(some, ids, codes, n)
+    fast = class_distances(some, ids, codes, n, VOTES)
     t_fast = time.perf_counter() - t0
     t0 = time.perf_counter()
-    ref = class_distances_reference(some, ids, codes, n)
+    ref = class_distances_reference(some, ids, codes, n, VOTES)
     t_ref = time.perf_counter() - t0
-    equal = all(np.array_equal(fast[t], ref[t]) for t in codes)
-    print(f"best distance per class, {a.matches}: {len(some)} score files, {total:,} rows, "
-          f"{len(ids):,} events, {sum(n.values())} classes over 3 tasks:")
+    equal = all(np.array_equal(fast[i][t], ref[i][t]) for t in codes for i in (0, 1))
+    print(f"best distance and votes per class, {a.matches}: {len(some)} score files, "
+          f"{total:,} rows, {len(ids):,} events, {sum(n.values())} classes over 3 tasks, "
+          f"{VOTES} nearest:")
     print(f"  literal loop {total / t_ref:14,.0f} rows/s")
     print(f"  cavebank     {total / t_fast:14,.0f} rows/s")
     print(f"  ratio        {t_ref / t_fast:14.0f} x   (outputs equal: {equal})")
     if not equal:
         raise SystemExit("fast and literal class distances disagree")
     t0 = time.perf_counter()
+    class_distances(files, ids, codes, n, VOTES)
+    t_all = time.perf_counter() - t0
+    t0 = time.perf_counter()
     class_distances(files, ids, codes, n)
-    print(f"  every file   {len(files)} files, {rows(files):,} rows in "
-          f"{time.perf_counter() - t0:.1f} s")
+    t_plain = time.perf_counter() - t0
+    print(f"  every file   {len(files)} files, {rows(files):,} rows in {t_all:.1f} s "
+          f"({t_plain:.1f} s without the votes)")
 
 
 if __name__ == "__main__":

@@ -163,13 +163,18 @@ def outputs() -> dict[str, str]:
 
     dist = np.stack([[d[labels["type"] == c].min() for c in ("A320", "B738", "DH8D")]
                      for d in ranked[0::3]]).astype(float)
+    # each event's votes: the three types among its top-5 hypotheses
+    votes = np.stack([[np.sum(labels["type"][top] == c) for c in ("A320", "B738", "DH8D")]
+                      for top in ranked[1::3]]).astype(float)
     truth = np.arange(len(dist)) % 3
-    ev = evidence.fit(dist, truth, 3)
-    log_ev = ev.log_proba(dist)
+    ev = evidence.fit(dist, truth, 3, votes=votes)
+    log_ev = ev.log_proba(dist, votes)
     q = combination.posterior(proba[0], log_ev, 0.5)
-    # the open vocabulary: DH8D a bank type the classifier (A320, B738, Unknown) lacks
+    # the open vocabulary (its evidence reads no votes): DH8D a bank type the classifier
+    # (A320, B738, Unknown) lacks
     names = ["A320", "B738", "Unknown", "DH8D"]
-    opened = vocabulary.OpenVocabulary(["A320", "B738", "DH8D"], names[:2], ev, 0.3).answer(
+    opened = vocabulary.OpenVocabulary(["A320", "B738", "DH8D"], names[:2],
+                                       evidence.fit(dist, truth, 3), 0.3).answer(
         q, names[:3], dist)
     out["identify"] = {"log_evidence": log_ev, "posterior": q,
                        "combined": combination.combine(proba[0], log_ev, 0.5),

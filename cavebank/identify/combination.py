@@ -4,7 +4,8 @@ model's matching evidence, combined.
 For an event and a task (type, cat17, ARC), every class c of the classifier has a
 probability p(c) (calibrated, written back as ``proba_<task>``) and, when H_red holds
 hypotheses of c, a best distance d_c (the smallest sdist over them; a bank type outside
-the classifier's type classes counts for ``Unknown``). The matching's evidence
+the classifier's type classes counts for ``Unknown``) and its votes v_c among the
+event's nearest hypotheses (:func:`class_distances`). The matching's evidence
 P_m(c | event) is the calibrated conditional logit of :mod:`cavebank.identify.evidence`,
 fit on the training split. The combined score is
 
@@ -73,23 +74,36 @@ def class_codes(bank_labels: np.ndarray, classes: list[str]) -> np.ndarray:
 
 
 def class_distances(score_files: Iterable[Path], event_ids: list[str],
-                    codes: dict[str, np.ndarray], n_classes: dict[str, int]
-                    ) -> dict[str, np.ndarray]:
+                    codes: dict[str, np.ndarray], n_classes: dict[str, int], votes: int = 0
+                    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Per task, the (event, class) best sdist over each event's H_red (inf where H_red
-    holds no hypothesis of the class), for the events ``event_ids``; the matching's score
-    files are read once, one at a time.
+    holds no hypothesis of the class) and the class's votes, for the events
+    ``event_ids``; the matching's score files are read once, one at a time.
 
     The event ids of a file are looked up in one hashed pass (Arrow) and the minima
-    taken over flat (event, class) cells; :func:`class_distances_reference` is the same
-    by the row (``benchmarks/bench_identify.py`` compares them).
+    taken over flat (event, class) cells; each event's ``votes`` nearest hypotheses
+    (by distance, ties by bank index) are merged file by file into a running table.
+    :func:`class_distances_reference` is the same by the row
+    (``benchmarks/bench_identify.py`` compares them).
 
     Parameters
     ----------
     codes : task -> :func:`class_codes` of the bank
     n_classes : task -> number of classes
+    votes : the nearest hypotheses counted per event (:data:`cavebank.identify.evidence.VOTES`);
+        0: no votes (the second dict is empty)
+
+    Returns
+    -------
+    distances : task -> (n_events, n_classes)
+    votes : task -> (n_events, n_classes) how many of the event's ``votes`` nearest
+        hypotheses are of each class (a hypothesis of no class takes its place and counts
+        for none)
     """
     wanted = pa.array(list(event_ids), pa.string())
-    out = {t: np.full(len(event_ids) * n_classes[t], np.inf) for t in codes}
+    n = len(event_ids)
+    out = {t: np.full(n * n_classes[t], np.inf) for t in codes}
+    near = _Nearest(n, votes)
     for f in score_files:
         table = pq.read_table(f, columns=["event_id", "hypothesis", "distance"])
         index = pc.index_in(table.column("event_id").cast(pa.string()), value_set=wanted)
@@ -104,7 +118,56 @@ def class_distances(score_files: Iterable[Path], event_ids: list[str],
             cl = c[hyp]
             ok = cl >= 0
             np.minimum.at(out[task], ev[ok] * n_classes[task] + cl[ok], d[ok])
-    return {t: v.reshape(len(event_ids), n_classes[t]) for t, v in out.items()}
+        near.merge(ev, d, hyp)
+    distances = {t: v.reshape(n, n_classes[t]) for t, v in out.items()}
+    return distances, ({t: near.votes(c, n_classes[t]) for t, c in codes.items()}
+                       if votes else {})
+
+
+class _Nearest:
+    """Each event's k nearest hypotheses so far: distances and bank indices (n, k),
+    sorted by distance then index; empty places hold inf and :data:`_NONE`."""
+
+    def __init__(self, n_events: int, k: int):
+        self.k = k
+        self.d = np.full((n_events, k), np.inf)
+        self.h = np.full((n_events, k), _NONE, dtype=np.int64)
+
+    def merge(self, ev: np.ndarray, d: np.ndarray, hyp: np.ndarray) -> None:
+        """Take the rows (event index, distance, hypothesis) of one file in."""
+        if not self.k:
+            return
+        # only a row nearer than the event's k-th so far (or as near, of a smaller index)
+        # can enter: after the first files most rows are dropped here
+        last_d, last_h = self.d[ev, -1], self.h[ev, -1]
+        enter = (d < last_d) | ((d == last_d) & (hyp < last_h))
+        if not enter.any():
+            return
+        ev, d, hyp = ev[enter], d[enter], hyp[enter]
+        mine = np.unique(ev)
+        e = np.concatenate([np.repeat(mine, self.k), ev])
+        dd = np.concatenate([self.d[mine].ravel(), d])
+        hh = np.concatenate([self.h[mine].ravel(), hyp])
+        order = np.lexsort((hh, dd, e))
+        e, dd, hh = e[order], dd[order], hh[order]
+        place = np.arange(e.size) - np.searchsorted(e, e, side="left")
+        top = place < self.k
+        self.d[e[top], place[top]] = dd[top]
+        self.h[e[top], place[top]] = hh[top]
+
+    def votes(self, codes: np.ndarray, n_classes: int) -> np.ndarray:
+        """(n_events, n_classes) the classes of the nearest hypotheses, counted."""
+        out = np.zeros((self.h.shape[0], n_classes))
+        held = self.h != _NONE
+        rows = np.nonzero(held)[0]
+        cl = codes[self.h[held]]
+        ok = cl >= 0
+        np.add.at(out, (rows[ok], cl[ok]), 1.0)
+        return out
+
+
+#: no hypothesis (an empty place among an event's nearest)
+_NONE = np.iinfo(np.int64).max
 
 
 def from_types(type_distances: np.ndarray, type_labels: np.ndarray, classes: list[str]
@@ -128,20 +191,35 @@ def from_types(type_distances: np.ndarray, type_labels: np.ndarray, classes: lis
 
 
 def class_distances_reference(score_files: Iterable[Path], event_ids: list[str],
-                              codes: dict[str, np.ndarray], n_classes: dict[str, int]
-                              ) -> dict[str, np.ndarray]:
-    """:func:`class_distances` written literally: every score row, one at a time."""
+                              codes: dict[str, np.ndarray], n_classes: dict[str, int],
+                              votes: int = 0
+                              ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """:func:`class_distances` written literally: every score row, one at a time, and each
+    event's rows sorted whole for its nearest."""
     row = {e: i for i, e in enumerate(event_ids)}
     out = {t: np.full((len(event_ids), n_classes[t]), np.inf) for t in codes}
+    seen: dict[int, list[tuple[float, int]]] = {i: [] for i in range(len(event_ids))}
     for f in score_files:
         t = pq.read_table(f).to_pydict()
         for e, h, d in zip(t["event_id"], t["hypothesis"], t["distance"], strict=True):
             if e not in row:
                 continue
+            seen[row[e]].append((float(d), int(h)))
             for task, c in codes.items():
                 if c[h] >= 0 and d < out[task][row[e], c[h]]:
                     out[task][row[e], c[h]] = d
-    return out
+    counted = {t: np.zeros((len(event_ids), n_classes[t])) for t in codes}
+    for i, pairs in seen.items():
+        for _, h in sorted(pairs)[:votes]:
+            for task, c in codes.items():
+                if c[h] >= 0:
+                    counted[task][i, c[h]] += 1
+    return out, (counted if votes else {})
+
+
+def _of(votes: dict[str, np.ndarray] | None, task: str) -> np.ndarray | None:
+    """One task's votes (None where there are none)."""
+    return None if votes is None else votes[task]
 
 
 def _log_classifier(proba: np.ndarray) -> np.ndarray:
@@ -291,13 +369,15 @@ class TaskCombination:
     validation: dict = field(default_factory=dict)
     silent: evidence.MatchingEvidence | None = None
 
-    def log_evidence(self, distances: np.ndarray, silent: np.ndarray | None = None
-                     ) -> np.ndarray:
+    def log_evidence(self, distances: np.ndarray, silent: np.ndarray | None = None,
+                     votes: np.ndarray | None = None) -> np.ndarray:
         """log P_m(c | event), (n_events, n_classes): the silent events' (``silent``, bool
-        per event; None: none) from :attr:`silent`, the others' from :attr:`evidence`."""
-        out = self.evidence.log_proba(distances)
+        per event; None: none) from :attr:`silent`, the others' from :attr:`evidence`;
+        ``votes`` (n_events, n_classes) where the models were fit with them."""
+        out = self.evidence.log_proba(distances, votes)
         if silent is not None and self.silent is not None and np.any(silent):
-            out[silent] = self.silent.log_proba(distances[silent])
+            out[silent] = self.silent.log_proba(distances[silent],
+                                                None if votes is None else votes[silent])
         return out
 
     def to_dict(self) -> dict:
@@ -335,7 +415,8 @@ class Combination:
     open: vocabulary.OpenVocabulary
 
     def posteriors(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
-                   silent: np.ndarray | None = None) -> dict[str, np.ndarray]:
+                   silent: np.ndarray | None = None,
+                   votes: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
         """The combined distribution of every task (type first: the others hear it).
 
         Parameters
@@ -344,20 +425,23 @@ class Combination:
         distances : task -> (n_events, n_classes) best sdist per class (inf: not in H_red)
         silent : bool (n_events,), the events with no cell on the counted sensors (None:
             none)
+        votes : task -> (n_events, n_classes) the classes' votes among each event's
+            nearest hypotheses (:func:`class_distances`; None: a combination fit without)
         """
         out: dict[str, np.ndarray] = {}
         for t in ("type", *(t for t in TASKS if t != "type")):
             f = self.tasks[t]
-            log_ev = f.log_evidence(distances[t], silent)
+            log_ev = f.log_evidence(distances[t], silent, _of(votes, t))
             log_types = None if f.shares is None else log_from_types(out["type"], f.shares)
             out[t] = posterior(proba[t], log_ev, f.mu, log_types, f.lam)
         return out
 
     def matching_alone(self, distances: dict[str, np.ndarray],
-                       silent: np.ndarray | None = None) -> dict[str, pd.Series]:
+                       silent: np.ndarray | None = None,
+                       votes: dict[str, np.ndarray] | None = None) -> dict[str, pd.Series]:
         """The calibrated matching's best class of every task ('' where H_red is empty)."""
-        return {t: matching_alone(f.log_evidence(distances[t], silent), f.classes)
-                for t, f in self.tasks.items()}
+        return {t: matching_alone(f.log_evidence(distances[t], silent, _of(votes, t)),
+                                  f.classes) for t, f in self.tasks.items()}
 
     def open_answer(self, q_type: np.ndarray, type_distances: np.ndarray, k: int = 3
                     ) -> vocabulary.OpenAnswer:
@@ -371,12 +455,27 @@ class Combination:
         return self.open.answer(q_type, self.tasks["type"].classes, type_distances, k)
 
     def restricted(self, proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
-                   silent: np.ndarray | None = None) -> dict[str, pd.Series]:
+                   silent: np.ndarray | None = None,
+                   votes: dict[str, np.ndarray] | None = None) -> dict[str, pd.Series]:
         """phi(E) restricted to H_red (mu = lambda = 0) for every task: the classifier's
         best class among those H_red holds (its own where H_red is empty, as the
         combination). What CavePerception gains above it is the bank's."""
-        return {t: predictions(proba[t], f.log_evidence(distances[t], silent), f.classes, 0.0)
-                for t, f in self.tasks.items()}
+        return {t: predictions(proba[t], f.log_evidence(distances[t], silent, _of(votes, t)),
+                               f.classes, 0.0) for t, f in self.tasks.items()}
+
+    def require_votes(self, path: str | Path) -> None:
+        """Refuse a combination whose evidence reads no votes (fitted before identify
+        version 9, or by a caller that had none), where the stage gives them.
+
+        Raises
+        ------
+        ValueError
+            Naming ``path`` (where it was loaded from) and the remedy.
+        """
+        if not all(f.evidence.voted for f in self.tasks.values()):
+            raise ValueError(f"{path}: fitted without the votes of the nearest hypotheses "
+                             f"(before identify version 9); run cavebank combination fit "
+                             f"again")
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
@@ -407,7 +506,8 @@ class Combination:
 def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarray],
                     classes: dict[str, list[str]], labels: pd.DataFrame,
                     fingerprints: dict[str, str], type_distances: np.ndarray,
-                    types: list[str], silent: np.ndarray | None = None) -> Combination:
+                    types: list[str], silent: np.ndarray | None = None,
+                    votes: dict[str, np.ndarray] | None = None) -> Combination:
     """Fit the combination on labelled events: the evidence of each task on the training
     split, mu and then lambda on the later half of the validation days (the half the
     classifiers' own choices did not read, :func:`validation_halves`; never the test
@@ -423,6 +523,8 @@ def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarra
     type_distances : (n, n_types) best sdist per bank type ``types``
     silent : bool (n,), the events with no cell on the counted sensors, which get an
         evidence model of their own (None: one model for every event)
+    votes : task -> (n, n_classes) the classes' votes among each event's nearest
+        hypotheses (:func:`class_distances`); None: evidence models without them
     """
     tr = (labels["split"] == "train").to_numpy()
     quiet = np.zeros(len(labels), bool) if silent is None else np.asarray(silent, bool)
@@ -433,10 +535,12 @@ def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarra
     for t in ("type", *(t for t in TASKS if t != "type")):
         c, p, d = classes[t], proba[t], distances[t]
         y = truth_index(labels[t].to_numpy(), c)
-        model = evidence.fit(d[tr & ~quiet], y[tr & ~quiet], len(c))
-        quiet_model = None if silent is None else evidence.fit(d[tr & quiet], y[tr & quiet],
-                                                               len(c))
-        log_ev = TaskCombination(c, model, 0.0, silent=quiet_model).log_evidence(d, silent)
+        v = _of(votes, t)
+        model = evidence.fit(d[tr & ~quiet], y[tr & ~quiet], len(c),
+                             votes=None if v is None else v[tr & ~quiet])
+        quiet_model = None if silent is None else evidence.fit(
+            d[tr & quiet], y[tr & quiet], len(c), votes=None if v is None else v[tr & quiet])
+        log_ev = TaskCombination(c, model, 0.0, silent=quiet_model).log_evidence(d, silent, v)
         truth = val[t].to_numpy()
         mu, trials = choose_weight(p[va], log_ev[va], truth, c)
         if t == "type":

@@ -50,7 +50,7 @@ from cavebank import versioning
 from cavebank.classify.dataset import read_labels
 from cavebank.classify.models import read_phi
 from cavebank.forward import bank
-from cavebank.identify import VERSION
+from cavebank.identify import VERSION, evidence
 from cavebank.identify.combination import Combination, class_codes, class_distances, fit_combination
 from cavebank.inverse import eventstore
 from cavebank.match import matching
@@ -113,21 +113,23 @@ def score_files(matches_dir: str) -> list[Path]:
 
 
 def type_distances(matches_dir: str, coords: pd.DataFrame, event_ids: list[str]
-                   ) -> np.ndarray:
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """(n_events, n_types) best sdist per bank type (:func:`bank_types`) of ``event_ids``
-    (inf where H_red holds none), the score files read once."""
+    (inf where H_red holds none) and each type's votes among the events' nearest
+    hypotheses (:data:`cavebank.identify.evidence.VOTES`), the score files read once."""
     types = bank_types(coords)
-    return class_distances(tqdm(score_files(matches_dir), desc="best distance per type",
+    d, v = class_distances(tqdm(score_files(matches_dir), desc="best distance per type",
                                 unit="file"), list(event_ids),
                            {BANK_TYPES: class_codes(coords["type"], types)},
-                           {BANK_TYPES: len(types)})[BANK_TYPES]
+                           {BANK_TYPES: len(types)}, evidence.VOTES)
+    return d[BANK_TYPES], v[BANK_TYPES]
 
 
 def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.DataFrame,
-            event_ids: list[str]) -> tuple[dict, dict, dict]:
-    """phi(E)'s classes and probabilities and the best distance per class, per task, of
-    ``event_ids``, and under :data:`BANK_TYPES` the best distance per bank type
-    (:func:`bank_types`).
+            event_ids: list[str]) -> tuple[dict, dict, dict, dict]:
+    """phi(E)'s classes and probabilities, the best distance per class and the classes'
+    votes (:data:`cavebank.identify.evidence.VOTES`), per task, of ``event_ids``, and under
+    :data:`BANK_TYPES` the best distance per bank type (:func:`bank_types`).
 
     Parameters
     ----------
@@ -153,9 +155,10 @@ def _inputs(events_url: str, events: pd.DataFrame, matches_dir: str, coords: pd.
     codes = {t: class_codes(labels[t], classes[t]) for t in TASKS}
     codes[BANK_TYPES] = class_codes(labels["type"], types)   # every type is there
     sizes = {t: len(classes[t]) for t in TASKS} | {BANK_TYPES: len(types)}
-    dists = class_distances(tqdm(files, desc="best distance per class", unit="file"),
-                            event_ids, codes, sizes)
-    return classes, proba, dists
+    dists, votes = class_distances(tqdm(files, desc="best distance per class", unit="file"),
+                                   event_ids, codes, sizes, evidence.VOTES)
+    votes.pop(BANK_TYPES)
+    return classes, proba, dists, votes
 
 
 def silent_events(ranked: pd.DataFrame) -> np.ndarray:
@@ -177,8 +180,8 @@ def fit(events_url: str, models_dir: str | Path, matches_dir: str,
                          f"split saved before the open vocabulary); run cavebank train again")
     labels = labels[labels["split"].isin(("train", "validation"))].reset_index(drop=True)
     coords = bank.read_coordinates(matching.bank_of(matches_dir, events_url, bank_url))
-    classes, proba, dists = _inputs(events_url, eventstore.read_events(events_url),
-                                    matches_dir, coords, list(labels["event_id"]))
+    classes, proba, dists, votes = _inputs(events_url, eventstore.read_events(events_url),
+                                           matches_dir, coords, list(labels["event_id"]))
     type_d = dists.pop(BANK_TYPES)
     ranked = matching.read_matches(matches_dir).set_index("event_id")
     missing = labels.loc[~labels["event_id"].isin(ranked.index), "event_id"]
@@ -189,7 +192,7 @@ def fit(events_url: str, models_dir: str | Path, matches_dir: str,
     combination = fit_combination(proba, dists, classes, labels, {
         "models": read_phi(models_dir)["fingerprint"],
         "matches": matching.read_meta(matches_dir)["fingerprint"]}, type_d, bank_types(coords),
-        silent)
+        silent, votes)
     return combination.save(combination_path(models_dir, matches_dir))
 
 
@@ -218,6 +221,7 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
     as in :func:`fit`. Returns a summary (events, months, the fingerprints).
     """
     combination = Combination.load(combination_path(models_dir, matches_dir))
+    combination.require_votes(combination_path(models_dir, matches_dir))
     phi = read_phi(models_dir)
     meta = matching.read_meta(matches_dir)
     wanted = {"models": phi["fingerprint"], "matches": meta["fingerprint"]}
@@ -228,8 +232,8 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
     everything = eventstore.read_events(events_url)
     bank_url = matching.bank_of(matches_dir, events_url, bank_url)
     coords = bank.read_coordinates(bank_url)
-    classes, proba, dists = _inputs(events_url, everything, matches_dir, coords,
-                                    list(ranked["event_id"]))
+    classes, proba, dists, votes = _inputs(events_url, everything, matches_dir, coords,
+                                           list(ranked["event_id"]))
     for t in TASKS:
         if classes[t] != combination.tasks[t].classes:
             raise ValueError(f"{events_url}: {t} classified with other classes than the "
@@ -239,7 +243,7 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
         raise ValueError(f"{combination_path(models_dir, matches_dir)}: fitted on a bank of "
                          f"other types; run cavebank combination fit again")
     events = everything.set_index("event_id").loc[ranked["event_id"]]
-    table = identification_table(ranked, events, proba, dists, type_d, combination,
+    table = identification_table(ranked, events, proba, dists, votes, type_d, combination,
                                  coords["type"].to_numpy().astype(str))
     doc = {"format": FORMAT, "fingerprints": {
         **wanted, "events": eventstore.fingerprint_of(events_url),
@@ -260,8 +264,8 @@ def identify(events_url: str, models_dir: str | Path, matches_dir: str, out: str
 
 def identification_table(ranked: pd.DataFrame, events: pd.DataFrame,
                          proba: dict[str, np.ndarray], dists: dict[str, np.ndarray],
-                         type_d: np.ndarray, combination: Combination, types: np.ndarray
-                         ) -> pd.DataFrame:
+                         votes: dict[str, np.ndarray], type_d: np.ndarray,
+                         combination: Combination, types: np.ndarray) -> pd.DataFrame:
     """The identification rows (:data:`COLUMNS`) of ranked events.
 
     Parameters
@@ -271,15 +275,17 @@ def identification_table(ranked: pd.DataFrame, events: pd.DataFrame,
         float32 as stored), in the same order
     proba : task -> (n, n_classes) phi(E)'s probabilities (float32 as stored, as float)
     dists : task -> (n, n_classes) the best distance per class of phi(E)'s classes
+    votes : task -> (n, n_classes) the classes' votes among each event's nearest
+        hypotheses (:data:`cavebank.identify.evidence.VOTES`)
     type_d : (n, n_types) the best distance per bank type
     types : every bank hypothesis' type
     """
     classes = {t: combination.tasks[t].classes for t in TASKS}
     silent = silent_events(ranked)
-    q = combination.posteriors(proba, dists, silent)
+    q = combination.posteriors(proba, dists, silent, votes)
     opened = combination.open_answer(q["type"], type_d, RANKS)
-    alone = combination.matching_alone(dists, silent)
-    restricted = combination.restricted(proba, dists, silent)
+    alone = combination.matching_alone(dists, silent, votes)
+    restricted = combination.restricted(proba, dists, silent, votes)
     cols = {
         "event_id": ranked["event_id"].to_numpy(), "day": ranked["day"].to_numpy(),
         "t_start": pd.to_datetime(events["t_start"].to_numpy(), utc=True),

@@ -29,6 +29,7 @@ from cavebank.classify.models import read_phi
 from cavebank.classify.training import answers
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import RealHypothesis
+from cavebank.identify import evidence
 from cavebank.identify.combination import Combination, class_codes
 from cavebank.identify.identification import (
     BANK_TYPES,
@@ -49,20 +50,27 @@ log = logging.getLogger(__name__)
 
 
 def event_class_distances(hypotheses: np.ndarray, distances: np.ndarray,
-                          codes_: dict[str, np.ndarray], n_classes: dict[str, int]
-                          ) -> dict[str, np.ndarray]:
+                          codes_: dict[str, np.ndarray], n_classes: dict[str, int],
+                          votes: int = evidence.VOTES
+                          ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """One event's best distance per class of every task (inf: no hypothesis of the class
-    in H_red), as :func:`cavebank.identify.combination.class_distances` finds it in the
-    score files: (1, n_classes) per task."""
-    out = {}
+    in H_red) and the classes' votes among its ``votes`` nearest hypotheses (by distance,
+    ties by bank index), as :func:`cavebank.identify.combination.class_distances` finds
+    them in the score files: (1, n_classes) per task."""
+    out, counted = {}, {}
     d = np.asarray(distances, dtype=np.float64)
+    h = np.asarray(hypotheses, dtype=np.int64)
+    nearest = h[np.lexsort((h, d))[:votes]]
     for task, c in codes_.items():
         row = np.full(n_classes[task], np.inf)
-        cl = c[np.asarray(hypotheses, dtype=np.int64)]
+        cl = c[h]
         ok = cl >= 0
         np.minimum.at(row, cl[ok], d[ok])
         out[task] = row[None, :]
-    return out
+        near = c[nearest]
+        counted[task] = np.bincount(near[near >= 0], minlength=n_classes[task]
+                                    ).astype(np.float64)[None, :]
+    return out, (counted if votes else {})
 
 
 def one_event_at_a_time(model):
@@ -97,6 +105,7 @@ class LiveIdentifier:
         self.threshold = models.confidence_threshold(models_dir)
         self.bank_url = bank_url
         self.combination = Combination.load(combination_path(models_dir, matches_dir))
+        self.combination.require_votes(combination_path(models_dir, matches_dir))
         phi = read_phi(models_dir)
         wanted = {"models": phi["fingerprint"],
                   "matches": matching.read_meta(matches_dir)["fingerprint"]}
@@ -177,7 +186,7 @@ class LiveIdentifier:
             stored[r.category] if r.category else np.zeros((n, 0), np.float32),
             r.category, r.probability_mass)
         coded = [codes.encode(x, m) for x, m in zip(d.deviations, d.matrices, strict=True)]
-        ranked, dists = [], {k: [] for k in self.codes}
+        ranked, dists, votes = [], {k: [] for k in self.codes}, {k: [] for k in self.codes}
         for i in range(n):
             classes = tuple(hred_class[i].split("|")) if hred_class[i] else None
             if classes is not None and len(classes) == 1:
@@ -204,12 +213,15 @@ class LiveIdentifier:
                 self.ranker, real, event_ids[i], day, str(hred_class[i]), hyps, dist,
                 {t: "" for t in TASKS}, self.settings.top_k,
                 matching.matchable(d.matrices[i], self.columns)))
-            for k, v in event_class_distances(hyps, dist, self.codes, self.sizes).items():
-                dists[k].append(v)
-        dists = {k: np.concatenate(v) if v else np.zeros((0, self.sizes[k]))
-                 for k, v in dists.items()}
+            best, near = event_class_distances(hyps, dist, self.codes, self.sizes)
+            for k in self.codes:
+                dists[k].append(best[k])
+                votes[k].append(near[k])
+        dists, votes = ({k: np.concatenate(v) if v else np.zeros((0, self.sizes[k]))
+                         for k, v in x.items()} for x in (dists, votes))
         type_d = dists.pop(BANK_TYPES)
+        votes.pop(BANK_TYPES)
         events = pd.DataFrame({"t_start": d.t_start, "t_end": d.t_end, "direction": direction,
                                "speed": speed, "angle": angle})
-        return identification_table(pd.DataFrame(ranked), events, proba, dists, type_d,
+        return identification_table(pd.DataFrame(ranked), events, proba, dists, votes, type_d,
                                     self.combination, self.types)

@@ -36,7 +36,12 @@ from cavebank.classify.metrics import weighted_prf
 from cavebank.classify.training import predict
 from cavebank.forward import bank
 from cavebank.identify import evidence
-from cavebank.identify.combination import fit_combination, from_types, matching_alone
+from cavebank.identify.combination import (
+    class_codes,
+    fit_combination,
+    from_types,
+    matching_alone,
+)
 from cavebank.identify.identification import (
     bank_types,
     hypothesis_labels,
@@ -60,6 +65,8 @@ class BankAnswers:
     event_ids : (n,) the labelled events, in the pipeline's saved split order
     types : every bank type (the columns of ``distances``)
     distances : (n, n_types) best sdist per bank type (inf: not in H_red)
+    votes : (n, n_types) each bank type's votes among the event's nearest hypotheses
+        (:data:`cavebank.identify.evidence.VOTES`)
     type_labels : task -> (n_types,) each bank type's class of that task
     silent : bool (n,), the events with no cell on the counted sensors
         (:func:`cavebank.identify.identification.silent_events`)
@@ -68,12 +75,23 @@ class BankAnswers:
     event_ids: np.ndarray
     types: list[str]
     distances: np.ndarray
+    votes: np.ndarray
     type_labels: dict[str, np.ndarray]
     silent: np.ndarray
 
     def of_classes(self, task: str, classes: list[str]) -> np.ndarray:
         """(n, n_classes) best sdist per class of a classifier's ``classes``."""
         return from_types(self.distances, self.type_labels[task], classes)
+
+    def votes_of_classes(self, task: str, classes: list[str]) -> np.ndarray:
+        """(n, n_classes) votes per class of a classifier's ``classes``: the sum of its
+        types' (a type outside the classes counts for ``Unknown``, as in
+        :func:`cavebank.identify.combination.class_codes`)."""
+        codes = class_codes(self.type_labels[task], classes)
+        out = np.zeros((self.votes.shape[0], len(classes)))
+        for c in range(len(classes)):
+            out[:, c] = self.votes[:, codes == c].sum(axis=1)
+        return out
 
 
 def bank_answers(matches_dir: str, event_ids: list[str]) -> BankAnswers:
@@ -97,8 +115,8 @@ def bank_answers(matches_dir: str, event_ids: list[str]) -> BankAnswers:
     labels = {t: (np.array(types, dtype=object) if t == "type"
                   else per_type[t].to_numpy().astype(object)) for t in TASKS}
     ranked = matching.read_matches(matches_dir).set_index("event_id")
-    return BankAnswers(np.asarray(event_ids, dtype=object), types,
-                       type_distances(matches_dir, coords, list(event_ids)), labels,
+    distances, votes = type_distances(matches_dir, coords, list(event_ids))
+    return BankAnswers(np.asarray(event_ids, dtype=object), types, distances, votes, labels,
                        silent_events(ranked.loc[list(event_ids)]))
 
 
@@ -141,13 +159,16 @@ def point_answers(bank_: BankAnswers, test: np.ndarray, inputs: EventInputs | No
     classes = {t: list(c) for t, (c, _) in scored.items()}
     proba = {t: p.astype(np.float64) for t, (_, p) in scored.items()}
     dists = {t: bank_.of_classes(t, classes[t])[rows] for t in TASKS}
+    votes = {t: bank_.votes_of_classes(t, classes[t])[rows] for t in TASKS}
     fit_part, test_part = np.arange(fit_rows.size), np.arange(fit_rows.size, rows.size)
     combination = fit_combination(
         {t: p[fit_part] for t, p in proba.items()}, {t: d[fit_part] for t, d in dists.items()},
         classes, labels.iloc[fit_rows].reset_index(drop=True), {},
-        bank_.distances[fit_rows], bank_.types, bank_.silent[fit_rows])
+        bank_.distances[fit_rows], bank_.types, bank_.silent[fit_rows],
+        {t: v[fit_part] for t, v in votes.items()})
     q = combination.posteriors({t: p[test_part] for t, p in proba.items()},
-                               {t: d[test_part] for t, d in dists.items()}, bank_.silent[test])
+                               {t: d[test_part] for t, d in dists.items()}, bank_.silent[test],
+                               {t: v[test_part] for t, v in votes.items()})
     opened = combination.open_answer(q["type"], bank_.distances[test], 1)
     phi = np.array(classes["type"], dtype=object)[np.argmax(proba["type"][test_part], axis=1)]
     return {"phi(E)": phi, "CavePerception": opened.names[:, 0],

@@ -250,7 +250,8 @@ def cold_start_curve(cfg, c, tmp_path):
     types = sorted(set(coords["type"]))
     files = sorted(Path(c.store("matches-motion"), "scores").glob("*/*.parquet"))
     d = class_distances_reference(files, list(test["event_id"]),
-                                  {"t": class_codes(coords["type"], types)}, {"t": len(types)})
+                                  {"t": class_codes(coords["type"], types)}, {"t": len(types)}
+                                  )[0]
     nearest = np.array([types[int(np.argmin(r))] if np.isfinite(r).any() else ""
                         for r in d["t"]])
     zero, whole = table.iloc[0], table.iloc[1]

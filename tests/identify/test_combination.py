@@ -42,11 +42,17 @@ def test_class_distances_are_minima_over_the_score_files(tmp_path):
         e, h, d = zip(*rows, strict=True)
         pq.write_table(pa.table({"event_id": list(e), "hypothesis": pa.array(h, pa.int32()),
                                  "distance": pa.array(d, pa.int32())}), tmp_path / f"{k}.parquet")
-    got = combination.class_distances(sorted(tmp_path.glob("*.parquet")), ["e1", "e2"],
-                                 {"type": codes, "one": np.zeros(4, np.int64)},
-                                 {"type": 3, "one": 1})
+    got, votes = combination.class_distances(sorted(tmp_path.glob("*.parquet")), ["e1", "e2"],
+                                             {"type": codes, "one": np.zeros(4, np.int64)},
+                                             {"type": 3, "one": 1}, votes=2)
     np.testing.assert_array_equal(got["type"], [[5, np.inf, 4], [8, 7, np.inf]])
     np.testing.assert_array_equal(got["one"], [[4], [7]])
+    # e1's two nearest: hypothesis 1 (4, Unknown) and 3 (5, A320); e2's: 2 (7, B738) and
+    # 0 (8, A320); e3 was not asked for
+    np.testing.assert_array_equal(votes["type"], [[1, 0, 1], [1, 1, 0]])
+    np.testing.assert_array_equal(votes["one"], [[2], [2]])
+    assert combination.class_distances(sorted(tmp_path.glob("*.parquet")), ["e1"],
+                                       {"one": np.zeros(4, np.int64)}, {"one": 1})[1] == {}
     assert combination.truth_index(np.array(["B738", "C172", "Unknown"]), CLASSES).tolist() \
         == [1, -1, 2]
 
@@ -127,7 +133,8 @@ def test_lambda_is_the_best_on_the_labelled_events():
 @given(seed=st.integers(0, 2**31 - 1))
 def test_class_distances_equal_the_row_by_row_reference(seed, tmp_path_factory):
     """Random score files (events repeated across files, some events not asked for,
-    hypotheses of no class): the same minima as the literal loop."""
+    hypotheses of no class, tied distances): the same minima and votes as the literal
+    loop, whatever the number of nearest counted."""
     rng = np.random.default_rng(seed)
     tmp = tmp_path_factory.mktemp("scores")
     n_hyp, events = 40, [f"e{i}" for i in range(12)]
@@ -137,14 +144,19 @@ def test_class_distances_equal_the_row_by_row_reference(seed, tmp_path_factory):
         pq.write_table(pa.table({
             "event_id": [events[i] for i in rng.integers(0, len(events), n)],
             "hypothesis": pa.array(rng.integers(0, n_hyp, n), pa.int32()),
-            "distance": pa.array(rng.integers(0, 500, n), pa.int32())}),
+            "distance": pa.array(rng.integers(0, 50, n), pa.int32())}),
             tmp / f"{k}.parquet")
     files = sorted(tmp.glob("*.parquet"))
     asked = list(rng.permutation(events)[:int(rng.integers(1, len(events)))])
-    got = combination.class_distances(files, asked, codes, {"type": 5, "arc": 3})
-    want = combination.class_distances_reference(files, asked, codes, {"type": 5, "arc": 3})
+    k = int(rng.integers(1, 30))
+    got, votes = combination.class_distances(files, asked, codes, {"type": 5, "arc": 3}, k)
+    want, want_votes = combination.class_distances_reference(files, asked, codes,
+                                                             {"type": 5, "arc": 3}, k)
     for task in codes:
         np.testing.assert_array_equal(got[task], want[task])
+        np.testing.assert_array_equal(votes[task], want_votes[task])
+        # an event counts at most k nearest, and all of its rows when it has fewer
+        assert (votes["arc"].sum(axis=1) <= k).all()
 
 
 @settings(max_examples=25, deadline=None)
@@ -167,9 +179,9 @@ def test_class_distances_from_types_equal_the_reference(seed, tmp_path_factory):
         "distance": pa.array(rng.integers(0, 500, n), pa.int32())}), tmp / "0.parquet")
     files = [tmp / "0.parquet"]
     by_type = combination.class_distances_reference(
-        files, events, {"t": hyp_type}, {"t": len(types)})["t"]
+        files, events, {"t": hyp_type}, {"t": len(types)})[0]["t"]
     got = combination.from_types(by_type, np.array([klass[t] for t in types]), classes)
     codes = combination.class_codes(np.array([klass[types[h]] for h in hyp_type]), classes)
     want = combination.class_distances_reference(files, events, {"c": codes},
-                                                 {"c": len(classes)})["c"]
+                                                 {"c": len(classes)})[0]["c"]
     np.testing.assert_array_equal(got, want)

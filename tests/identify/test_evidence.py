@@ -2,6 +2,7 @@
 from a known conditional logit, and its fallbacks."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -18,6 +19,25 @@ def test_features_by_hand():
     np.testing.assert_allclose(x[..., 1], np.sqrt(x[..., 0]))
     # ranks among the held classes, ties in class order: row 2 is (2, 0, 1)
     np.testing.assert_allclose(x[..., 2], np.log1p([[0, 1, 0], [0, 0, 0], [2, 0, 1]]))
+
+
+def test_votes_feature_by_hand_and_the_model_asks_for_what_it_was_fit_with():
+    d = np.array([[10.0, 12.0, INF], [20.0, 5.0, 5.0]])
+    v = np.array([[3.0, 0.0, 0.0], [1.0, 7.0, 2.0]])
+    finite, x = evidence.features(d, v)
+    np.testing.assert_allclose(x[..., 3], np.log1p([[3, 0, 0], [1, 7, 2]]))
+    np.testing.assert_array_equal(x[..., :3], evidence.features(d)[1])
+    m = evidence.fit(d, np.array([0, 1]), 3, votes=v)
+    assert m.voted and m.weights.size == 4
+    with pytest.raises(ValueError, match="give them too"):
+        m.log_proba(d)
+    with pytest.raises(ValueError, match="give them no votes"):
+        evidence.fit(d, np.array([0, 1]), 3).log_proba(d, v)
+    # with no usable event: the raw nearest class, the votes weighted 0
+    raw = evidence.fit(d, np.array([-1, -1]), 3, votes=v)
+    assert raw.weights.tolist() == [0.0, 0.0, 1.0, 0.0]
+    np.testing.assert_array_equal(raw.log_proba(d, v), evidence.fit(
+        d, np.array([-1, -1]), 3).log_proba(d))
 
 
 def _loglik(model: evidence.MatchingEvidence, d: np.ndarray, y: np.ndarray) -> float:

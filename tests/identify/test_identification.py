@@ -121,6 +121,42 @@ def test_silent_events_get_an_evidence_model_of_their_own(tmp_path):
         combination.Combination.load(tmp_path / "old.json")
 
 
+def test_votes_tell_a_class_that_the_best_distance_does_not(tmp_path):
+    """Events whose best distance per type is uninformative but whose nearest hypotheses
+    are mostly of the true type: the evidence fit with the votes names the type, the one
+    without them does not; a combination fit without votes is refused by the stage that
+    gives them, with the remedy."""
+    labels, proba, dists, classes = _labelled(900, seed=5)
+    rng = np.random.default_rng(6)
+    n = len(labels)
+    flat = {"type": 40 + rng.random((n, 3)) * 5, "cat17": 40 + rng.random((n, 2)) * 5,
+            "arc": np.full((n, 1), 40.0)}
+    t = np.array([classes["type"].index(x) for x in labels["type"]])
+    votes = {"type": rng.integers(0, 4, (n, 3)).astype(float)}
+    votes["type"][np.arange(n), t] += 8
+    votes["cat17"] = np.column_stack([votes["type"][:, :2].sum(1), votes["type"][:, 2]])
+    votes["arc"] = votes["type"].sum(1, keepdims=True)
+    types = classes["type"]
+    voted = combination.fit_combination(proba, flat, classes, labels, {}, flat["type"], types,
+                                        votes=votes)
+    blind = combination.fit_combination(proba, flat, classes, labels, {}, flat["type"], types)
+    test, truth = (labels["split"] == "test").to_numpy(), labels["type"].to_numpy()
+    assert voted.tasks["type"].evidence.voted and not blind.tasks["type"].evidence.voted
+    right = (voted.matching_alone(flat, votes=votes)["type"].to_numpy() == truth)[test].mean()
+    chance = (blind.matching_alone(flat)["type"].to_numpy() == truth)[test].mean()
+    assert right > 0.9 and chance < 0.5
+    # the weights and the votes travel together through a saved combination
+    back = combination.Combination.load(voted.save(tmp_path / "v.json"))
+    back.require_votes(tmp_path / "v.json")
+    for task, q in voted.posteriors(proba, flat, None, votes).items():
+        np.testing.assert_allclose(q, back.posteriors(proba, flat, None, votes)[task])
+    with pytest.raises(ValueError, match="give them"):
+        back.posteriors(proba, flat)
+    blind.save(tmp_path / "b.json")
+    with pytest.raises(ValueError, match="b.json.*combination fit"):
+        combination.Combination.load(tmp_path / "b.json").require_votes(tmp_path / "b.json")
+
+
 def test_top_classes_and_group_ranks_by_hand():
     names, p = identify._top(np.array([[0.2, 0.5, 0.3]]), ["A", "B", "C"], 3)
     assert names.tolist() == [["B", "C", "A"]] and p.tolist() == [[0.5, 0.3, 0.2]]

@@ -186,7 +186,10 @@ def test_a_second_score_reranks_sdists_nearest_by_its_definition(matched_inputs,
             near = inb[np.argsort(sd[inb], kind="stable")[:n]]
             rest = np.setdiff1d(inb, near)
             assert (d[rest] == unit + 1 + sd[rest]).all()
-            for k in near[:2]:
+            # the literal score (a loop over every shift) on the two nearest of a block,
+            # for the first 60 (events in store order; of ~300, whose literal loops cost a
+            # minute of the suite with the binary scores)
+            for k in near[:2] if checked < 60 else ():
                 if score == "signal":
                     sim = codes.log_deviation(bank.read_deviation_rows(
                         bank_url, h[k:k + 1])[0, :int(ds.n_rows[h[k]])]) * counted

@@ -10,11 +10,21 @@ import pytest
 from cavebank.report import coldstart
 
 
-def _bank(distances: list[list[float]], types=("X", "Y", "Z")) -> coldstart.BankAnswers:
+def _bank(distances: list[list[float]], types=("X", "Y", "Z"), votes=None,
+          labels=None) -> coldstart.BankAnswers:
     d = np.array(distances, dtype=float)
+    v = np.zeros_like(d) if votes is None else np.array(votes, dtype=float)
     return coldstart.BankAnswers(np.array([f"e{i}" for i in range(len(d))], dtype=object),
-                                 list(types), d, {"type": np.array(types, dtype=object)},
+                                 list(types), d, v,
+                                 {"type": np.array(labels or types, dtype=object)},
                                  np.zeros(len(d), bool))
+
+
+def test_class_votes_are_the_sums_of_their_types():
+    """By hand: types X and Y are class A, Z is a class the classifier lacks (Unknown)."""
+    b = _bank([[1, 2, 3], [4, 5, 6]], votes=[[2, 3, 5], [0, 1, 0]], labels=("A", "A", "Z"))
+    got = b.votes_of_classes("type", ["A", "Unknown"])
+    np.testing.assert_array_equal(got, [[5, 5], [1, 0]])
 
 
 def test_with_no_history_the_bank_alone_answers_its_nearest_type():
