@@ -190,6 +190,23 @@ def from_types(type_distances: np.ndarray, type_labels: np.ndarray, classes: lis
     return out
 
 
+def votes_from_types(type_votes: np.ndarray, type_labels: np.ndarray, classes: list[str]
+                     ) -> np.ndarray:
+    """The votes per class from the votes per bank type: the sum over the types of each
+    class (``type_labels`` as in :func:`from_types`). The same as :func:`class_distances`'s
+    votes on the classes' codes wherever each type has one class.
+
+    Parameters
+    ----------
+    type_votes : (n_events, n_types) each bank type's votes among the event's nearest
+    """
+    codes = class_codes(type_labels, classes)
+    out = np.zeros((type_votes.shape[0], len(classes)))
+    for c in range(len(classes)):
+        out[:, c] = type_votes[:, codes == c].sum(axis=1)
+    return out
+
+
 def class_distances_reference(score_files: Iterable[Path], event_ids: list[str],
                               codes: dict[str, np.ndarray], n_classes: dict[str, int],
                               votes: int = 0

@@ -70,7 +70,7 @@ def event_class_distances(hypotheses: np.ndarray, distances: np.ndarray,
         near = c[nearest]
         counted[task] = np.bincount(near[near >= 0], minlength=n_classes[task]
                                     ).astype(np.float64)[None, :]
-    return out, (counted if votes else {})
+    return out, counted
 
 
 def one_event_at_a_time(model):

@@ -37,10 +37,10 @@ from cavebank.classify.training import predict
 from cavebank.forward import bank
 from cavebank.identify import evidence
 from cavebank.identify.combination import (
-    class_codes,
     fit_combination,
     from_types,
     matching_alone,
+    votes_from_types,
 )
 from cavebank.identify.identification import (
     bank_types,
@@ -84,14 +84,8 @@ class BankAnswers:
         return from_types(self.distances, self.type_labels[task], classes)
 
     def votes_of_classes(self, task: str, classes: list[str]) -> np.ndarray:
-        """(n, n_classes) votes per class of a classifier's ``classes``: the sum of its
-        types' (a type outside the classes counts for ``Unknown``, as in
-        :func:`cavebank.identify.combination.class_codes`)."""
-        codes = class_codes(self.type_labels[task], classes)
-        out = np.zeros((self.votes.shape[0], len(classes)))
-        for c in range(len(classes)):
-            out[:, c] = self.votes[:, codes == c].sum(axis=1)
-        return out
+        """(n, n_classes) votes per class of a classifier's ``classes``."""
+        return votes_from_types(self.votes, self.type_labels[task], classes)
 
 
 def bank_answers(matches_dir: str, event_ids: list[str]) -> BankAnswers:

@@ -162,9 +162,9 @@ def test_class_distances_equal_the_row_by_row_reference(seed, tmp_path_factory):
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_class_distances_from_types_equal_the_reference(seed, tmp_path_factory):
-    """The best distance per class taken from the best per bank type is the literal loop
-    over the score files with each hypothesis coded by its type's class (a type outside
-    the classes counts for Unknown)."""
+    """The best distance and the votes per class taken from those per bank type are the
+    literal loop over the score files with each hypothesis coded by its type's class (a
+    type outside the classes counts for Unknown)."""
     rng = np.random.default_rng(seed)
     tmp = tmp_path_factory.mktemp("scores")
     types = ["T0", "T1", "T2", "T3", "T4", "T5"]
@@ -178,10 +178,13 @@ def test_class_distances_from_types_equal_the_reference(seed, tmp_path_factory):
         "hypothesis": pa.array(rng.integers(0, n_hyp, n), pa.int32()),
         "distance": pa.array(rng.integers(0, 500, n), pa.int32())}), tmp / "0.parquet")
     files = [tmp / "0.parquet"]
-    by_type = combination.class_distances_reference(
-        files, events, {"t": hyp_type}, {"t": len(types)})[0]["t"]
-    got = combination.from_types(by_type, np.array([klass[t] for t in types]), classes)
+    by_type, type_votes = combination.class_distances_reference(
+        files, events, {"t": hyp_type}, {"t": len(types)}, votes=5)
+    labels = np.array([klass[t] for t in types])
+    got = combination.from_types(by_type["t"], labels, classes)
     codes = combination.class_codes(np.array([klass[types[h]] for h in hyp_type]), classes)
-    want = combination.class_distances_reference(files, events, {"c": codes},
-                                                 {"c": len(classes)})[0]["c"]
-    np.testing.assert_array_equal(got, want)
+    want, want_votes = combination.class_distances_reference(files, events, {"c": codes},
+                                                             {"c": len(classes)}, votes=5)
+    np.testing.assert_array_equal(got, want["c"])
+    np.testing.assert_array_equal(
+        combination.votes_from_types(type_votes["t"], labels, classes), want_votes["c"])
