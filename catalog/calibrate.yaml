@@ -81,6 +81,16 @@ type_geometry:
   # +1.7 [+0.0, +3.0] (check-seed), -0.3 [-1.2, +0.0] (check-noisy), +3.7 [+1.6, +6.1]
   # (check-mix); cat17 and ARC within 0.3.
   engine_fine_step_m: 0.5
+  # Every part's moment e^-0.3 and e^+0.3 over the type factor its passes gave (the
+  # shrunk factor of cavebank.calibrate.fit): a factor that takes a type from its own
+  # events is judged by the same sample as the shapes. check-seed's B38M took a factor of
+  # 1.45 from its 25 passes and no test event ranked it 1-3; at the laws' 1.0, 5 of 6 did.
+  # Chosen on check-seed's validation days (its own calibration with each step, cavebank
+  # fidelity, 300 events, seed 1, 2024-05-12..29, signal score, --against the step of 0):
+  # 0.3 type +2.7 [+0.8, +4.7], cat17 +1.0 [+0.0, +2.0], ARC +0.0; 0.5 type +0.7 [-1.1,
+  # +2.5]. At 0.3 the ranking moves 6 types' moments (the B38M to 0.74, so 1.08 in all;
+  # the A319 0.66 -> 0.89, the A306 0.83 -> 1.12), the other 3 further from them.
+  moment_log_step: 0.3
   workers: 2
   ranking: {events: 400, seed: 3, min_events: 2, top: 3, objective: graded, thieves: 10,
             lines: [perpendicular], folds: 2}

@@ -390,8 +390,10 @@ class TypeGeometrySearch(Schema):
     ranking (``ranking``, :mod:`cavebank.calibrate.choice`: among the candidates one
     first step from the rules, as ``ranking`` says, and, where their steps are not 0,
     the engines' height and lateral offset ``engine_height_log_step`` and
-    ``engine_lateral_log_step`` up and down on their logarithms, and their shift by
-    ``engine_fine_step_m`` (m) fore and aft), in ``workers`` processes."""
+    ``engine_lateral_log_step`` up and down on their logarithms, their shift by
+    ``engine_fine_step_m`` (m) fore and aft, and the type's moments ``moment_log_step``
+    down and up on the logarithm of a factor over its type factor), in ``workers``
+    processes."""
 
     method: Literal["rules", "passes", "ranking"]
     min_passes: Annotated[int, Field(ge=2)]
@@ -401,6 +403,7 @@ class TypeGeometrySearch(Schema):
     engine_height_log_step: Annotated[float, Field(ge=0, le=1)]
     engine_lateral_log_step: Annotated[float, Field(ge=0, le=1)]
     engine_fine_step_m: Annotated[float, Field(ge=0)] = 0.0
+    moment_log_step: Annotated[float, Field(ge=0, le=1)] = 0.0
     workers: Count
     ranking: RankingShapes
 

@@ -20,8 +20,9 @@ events of their own and so would never be tried), each candidate (:func:`candida
 the gear height and the tyre factor one ``log_step`` either way on a 3 x 3 grid without
 its centre, and the engines one ``engine_step_m`` fore or aft, the first steps of
 :mod:`.shape`'s search; then the engines' height and lateral offset one
-``engine_height_log_step`` and ``engine_lateral_log_step`` up and down) replaces the
-type's distances, and the one that most raises the sample's score (:func:`points_of`:
+``engine_height_log_step`` and ``engine_lateral_log_step`` up and down, and every part's
+moment one ``moment_log_step`` down and up over the type factor its passes gave) replaces
+the type's distances, and the one that most raises the sample's score (:func:`points_of`:
 its hits, or its graded hits) is kept, provided the type's own events lose none
 (:func:`greedy_choice`). The sample's share is then in-sample, so the choice is also
 made without each of ``folds`` groups of days and scored on the group left out
@@ -69,24 +70,28 @@ SAMPLE_COLUMNS = ("event_id", "day", "type", "motion_source", "fold", "rank_rule
 
 
 def candidates(log_step: float, engine_step_m: float, engine_height_log_step: float,
-               engine_lateral_log_step: float, engine_fine_step_m: float = 0.0
-               ) -> list[Point]:
+               engine_lateral_log_step: float, engine_fine_step_m: float = 0.0,
+               moment_log_step: float = 0.0) -> list[Point]:
     """The shapes tried for a type, as :data:`.shape.Point`: ln gear-height factor and ln
     tyre factor on a 3 x 3 grid of ``log_step`` without its centre (the rules), the
     engines shifted ``engine_step_m`` (m) aft and fore, then their ln height factor
     ``engine_height_log_step`` down and up, their ln lateral factor
-    ``engine_lateral_log_step`` in and out, and their shift ``engine_fine_step_m`` (m)
-    aft and fore (each pair left out where its step is 0)."""
-    grid = [(i * log_step, j * log_step, 0.0, 0.0, 0.0) for i in (-1, 0, 1)
+    ``engine_lateral_log_step`` in and out, their shift ``engine_fine_step_m`` (m) aft
+    and fore, and the ln factor on every moment ``moment_log_step`` down and up (each
+    pair left out where its step is 0)."""
+    def pair(axis: int, step: float) -> list[Point]:
+        out = []
+        for k in (-1, 1):
+            p = [0.0] * len(RULES)
+            p[axis] = k * step
+            out.append(tuple(p))
+        return out if step > 0 else []
+
+    grid = [(i * log_step, j * log_step, 0.0, 0.0, 0.0, 0.0) for i in (-1, 0, 1)
             for j in (-1, 0, 1) if (i, j) != (0, 0)]
-    grid += [(0.0, 0.0, k * engine_step_m, 0.0, 0.0) for k in (-1, 1)]
-    if engine_height_log_step > 0:
-        grid += [(0.0, 0.0, 0.0, k * engine_height_log_step, 0.0) for k in (-1, 1)]
-    if engine_lateral_log_step > 0:
-        grid += [(0.0, 0.0, 0.0, 0.0, k * engine_lateral_log_step) for k in (-1, 1)]
-    if engine_fine_step_m > 0:
-        grid += [(0.0, 0.0, k * engine_fine_step_m, 0.0, 0.0) for k in (-1, 1)]
-    return grid
+    return (grid + pair(2, engine_step_m) + pair(3, engine_height_log_step)
+            + pair(4, engine_lateral_log_step) + pair(2, engine_fine_step_m)
+            + pair(5, moment_log_step))
 
 
 def ranks(distances: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -366,7 +371,8 @@ def choose_shapes(sample: RankingSample, geometry: dict, space: HypothesisSpace,
     types = list(space.types)
     truth = np.array([types.index(t) for t in sample.events["type"]])
     points = candidates(search.log_step, search.engine_step_m, search.engine_height_log_step,
-                        search.engine_lateral_log_step, search.engine_fine_step_m)
+                        search.engine_lateral_log_step, search.engine_fine_step_m,
+                        search.moment_log_step)
     columns_scored = line_columns(layout, r.lines)
     base = _simulated(_Work(sample, [objects[t] for t in types], list(range(len(types))),
                             layout, model, columns_scored, space.seed),

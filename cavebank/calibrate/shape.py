@@ -8,17 +8,19 @@ roughly: a wheel's axle sits at its tyre's loaded radius, tyre sizes are chosen 
 load, nacelles hang where the wing's structure allows. The moment factors
 (:mod:`cavebank.calibrate.fit`) scale a type's field but cannot move its parts. A
 type's shape (:data:`cavebank.scene.objects.TYPE_GEOMETRY_KEYS`) is a point
-(u, v, w, a, b) (:data:`Point`):
+(u, v, w, a, b, m) (:data:`Point`):
 
 - ``gear_height_m``, its wheels' height (the laws' gear height times e^u),
 - ``tyre_factor`` e^v on the rule's tyre width (so on its bogies' width, wheel spacings
   and length; the bogie keeps its outer edge at the gear width),
 - ``engine_shift_m`` w, its engines moved forward (m),
 - ``engine_height_factor`` e^a and ``engine_lateral_factor`` e^b on its engines' height
-  and lateral offset.
+  and lateral offset,
+- ``moment_factor`` e^m on every part's moment, over the type factor its passes gave.
 
 Here, with the laws held, the first three are searched on the type's passes (the
-ranking's candidates, :mod:`.choice`, also move the engines' height and lateral offset):
+ranking's candidates, :mod:`.choice`, also move the engines' height and lateral offset
+and the moments):
 
 Each candidate's cost is the robust cost of the fit's censored residuals (soft-L1 of
 scale :data:`cavebank.calibrate.fit.F_SCALE`) over every sensor of the pass's rows, with
@@ -65,15 +67,15 @@ from cavebank.scene.objects import ObjectType, build_parts
 from cavebank.settings import TypeGeometrySearch
 
 SHAPE_KEYS = ("gear_height_m", "tyre_factor", "engine_shift_m", "engine_height_factor",
-              "engine_lateral_factor")
+              "engine_lateral_factor", "moment_factor")
 SHAPE_COLUMNS = ("type", "n_passes", *SHAPE_KEYS, "cost_rules", "cost_best", "loo_gain",
                  "accepted", "n_candidates")
 # the search's reach: |u|, |v| <= 0.7 (a factor 2 either way), |w| <= 4 m
 LOG_LIMIT, SHIFT_LIMIT_M = 0.7, 4.0
 # a shape: ln gear-height factor, ln tyre factor, engine shift (m), ln engine height
-# factor, ln engine lateral factor; the rules are the origin
-Point = tuple[float, float, float, float, float]
-RULES: Point = (0.0, 0.0, 0.0, 0.0, 0.0)
+# factor, ln engine lateral factor, ln moment factor; the rules are the origin
+Point = tuple[float, float, float, float, float, float]
+RULES: Point = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -113,11 +115,12 @@ def shaped(obj: ObjectType, geometry: dict, section: dict) -> ObjectType | None:
 
 def section_of(point: Point, gear_height_m: float) -> dict:
     """The ``type_geometry`` entry of a :data:`Point` at the laws' gear height (m)."""
-    u, v, w, a, b = point
+    u, v, w, a, b, m = point
     return {"gear_height_m": round(float(gear_height_m * np.exp(u)), 4),
             "tyre_factor": round(float(np.exp(v)), 4), "engine_shift_m": round(float(w), 3),
             "engine_height_factor": round(float(np.exp(a)), 4),
-            "engine_lateral_factor": round(float(np.exp(b)), 4)}
+            "engine_lateral_factor": round(float(np.exp(b)), 4),
+            "moment_factor": round(float(np.exp(m)), 4)}
 
 
 def pass_costs(theta: np.ndarray, s: Signals, prior: dict, scale_nT: float) -> np.ndarray:
@@ -181,11 +184,11 @@ def _search(q: _Problem) -> TypeShapeFit:
     rules = RULES
     point, du, dw = rules, q.search.log_step, q.search.engine_step_m
     for _ in range(q.search.rounds):
-        grid = [(point[0] + i * du, point[1] + j * du, point[2], 0.0, 0.0)
+        grid = [(point[0] + i * du, point[1] + j * du, point[2], 0.0, 0.0, 0.0)
                 for i in (-1, 0, 1) for j in (-1, 0, 1)]
         point = min(grid, key=cost)
-        point = min([(point[0], point[1], point[2] + k * dw, 0.0, 0.0) for k in (-1, 0, 1)],
-                    key=cost)
+        point = min([(point[0], point[1], point[2] + k * dw, 0.0, 0.0, 0.0)
+                     for k in (-1, 0, 1)], key=cost)
         du, dw = du / 2, dw / 2
     keys = list(cache)
     costs = np.array([cache[k] for k in keys])

@@ -119,12 +119,18 @@ def read_calibration(path: str | Path) -> Calibration:
     return Calibration(p, meta, p / GEOMETRY, pd.read_csv(p / TYPES))
 
 
+# the ranking's steps added after stores were made; at 0 a step tries nothing
+_LATER_STEPS = ("engine_fine_step_m", "moment_log_step")
+
+
 def fingerprinted(settings: CalibrationSettings) -> dict:
-    """The settings a calibration's fingerprint holds: without the ranking's finer engine
-    step where it is 0, so that the stores made before the setting existed keep theirs."""
+    """The settings a calibration's fingerprint holds: without the ranking's steps added
+    later (the finer engine step, the moments' step) where they are 0, so that the stores
+    made before those settings existed keep theirs."""
     raw = settings.model_dump()
-    if not raw["type_geometry"]["engine_fine_step_m"]:
-        del raw["type_geometry"]["engine_fine_step_m"]
+    for key in _LATER_STEPS:
+        if not raw["type_geometry"][key]:
+            del raw["type_geometry"][key]
     return raw
 
 

@@ -173,7 +173,8 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
     if not mtow > 0:
         raise CatalogError(path, record, "mtow_kg", f"must be positive, got {mtow}")
     factor = float(mag.get("type_factor", {}).get(code, 1.0))
-    wheel = factor * wheel_moment(mtow, n_main_wheels, mag)     # one main wheel
+    # one main wheel
+    wheel = factor * shape["moment_factor"] * wheel_moment(mtow, n_main_wheels, mag)
     nose_wheel = wheel * mag["nose_moment_per_wheel"]
 
     def bogie_size(n_axles: int, per_axle: int, tyre_w: float) -> tuple[float, float]:
@@ -225,7 +226,8 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
         parts.append(_part("nose_gear", v["wheelbase_m"], 0.0, nl, nw, z_gear,
                            per_axle * nose_wheel, path, record,
                            "wheelbase_m", wheel_grid(1, per_axle, ntw)))
-    engine_factor = float(mag.get("type_engine_factor", {}).get(code, factor))
+    engine_factor = float(mag.get("type_engine_factor", {}).get(code, factor)) \
+        * shape["moment_factor"]
     return (*parts, *_engine_parts(row, v, n_eng, mag, engine_factor, shape, path, record))
 
 
@@ -233,11 +235,14 @@ def build_parts(row: dict, kind: str, geometry: dict, path: str, record: str) ->
 # section, by type; cavebank.calibrate.shape): its wheels' height above the ground (m; the
 # magnetics' gear_height_m where absent), a factor on the rule's tyre width (so on its
 # bogies' width, wheel spacings and length), a fore-aft shift of its engines (m) and
-# factors on their height and their lateral offset from the centreline. Their rules: the
-# tyre rule as it is, the engines at the catalog's positions (catalog/acd.yaml's placement
-# rule, whose semi-span fractions differ by 10 % between the A320 and the B777).
+# factors on their height and their lateral offset from the centreline, and a factor on
+# every one of its parts' moments over the calibrated type factor (the ranking's, where the
+# factor its passes ask for takes the type from its own events). Their rules: the tyre rule
+# as it is, the engines at the catalog's positions (catalog/acd.yaml's placement rule, whose
+# semi-span fractions differ by 10 % between the A320 and the B777), the moments as the
+# laws and the type factor give them.
 TYPE_GEOMETRY_RULES = {"tyre_factor": 1.0, "engine_shift_m": 0.0, "engine_height_factor": 1.0,
-                       "engine_lateral_factor": 1.0}
+                       "engine_lateral_factor": 1.0, "moment_factor": 1.0}
 TYPE_GEOMETRY_KEYS = ("gear_height_m", *TYPE_GEOMETRY_RULES)
 
 

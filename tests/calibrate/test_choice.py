@@ -28,45 +28,55 @@ from cavebank.calibrate.choice import (
 )
 from cavebank.calibrate.shape import RULES, section_of, shaped
 from cavebank.forward.bank import sensor_model
-from cavebank.forward.hypotheses import load_space
+from cavebank.forward.hypotheses import HypothesisSpace, load_space
 from cavebank.forward.simulate import Motion, simulate_deviation
-from cavebank.scene.field import load_layout
-from cavebank.scene.objects import CATALOG, load_objects
+from cavebank.scene.field import Layout, load_layout
+from cavebank.scene.objects import CATALOG, ObjectType, load_objects
 from cavebank.settings import RankingShapes, TypeGeometrySearch
 
 
 def test_the_candidates_are_one_first_step_from_the_rules():
     points = candidates(0.2, 1.0, 0.15, 0.1)
     assert len(points) == 14 and len(set(points)) == 14 and RULES not in points
+    assert all(len(p) == len(RULES) and p[5] == 0.0 for p in points)
     # each candidate moves one thing, or the gear height and tyre together
-    assert {(u, v) for u, v, w, a, b in points if (w, a, b) == (0.0, 0.0, 0.0)} == {
+    assert {(u, v) for u, v, w, a, b, m in points if (w, a, b) == (0.0, 0.0, 0.0)} == {
         (u, v) for u in (-0.2, 0.0, 0.2) for v in (-0.2, 0.0, 0.2)} - {(0.0, 0.0)}
     moved = [p for p in points if p[:2] == (0.0, 0.0)]
-    assert moved == [(0.0, 0.0, -1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0),
-                     (0.0, 0.0, 0.0, -0.15, 0.0), (0.0, 0.0, 0.0, 0.15, 0.0),
-                     (0.0, 0.0, 0.0, 0.0, -0.1), (0.0, 0.0, 0.0, 0.0, 0.1)]
+    assert moved == [(0.0, 0.0, -1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+                     (0.0, 0.0, 0.0, -0.15, 0.0, 0.0), (0.0, 0.0, 0.0, 0.15, 0.0, 0.0),
+                     (0.0, 0.0, 0.0, 0.0, -0.1, 0.0), (0.0, 0.0, 0.0, 0.0, 0.1, 0.0)]
     # a step of 0 leaves its pair out: the candidates before the engines' height
     assert candidates(0.2, 1.0, 0.0, 0.0) == points[:10]
     assert candidates(0.2, 1.0, 0.0, 0.1) == points[:10] + points[12:]
-    # the finer engine shift comes last, fore and aft
-    assert candidates(0.2, 1.0, 0.15, 0.1, 0.5) == points + [(0.0, 0.0, -0.5, 0.0, 0.0),
-                                                              (0.0, 0.0, 0.5, 0.0, 0.0)]
+    # the finer engine shift comes next, fore and aft, then the moments down and up
+    fine = [(0.0, 0.0, -0.5, 0.0, 0.0, 0.0), (0.0, 0.0, 0.5, 0.0, 0.0, 0.0)]
+    assert candidates(0.2, 1.0, 0.15, 0.1, 0.5) == points + fine
+    assert candidates(0.2, 1.0, 0.15, 0.1, 0.5, 0.3) == points + fine + [
+        (0.0, 0.0, 0.0, 0.0, 0.0, -0.3), (0.0, 0.0, 0.0, 0.0, 0.0, 0.3)]
+    assert candidates(0.2, 1.0, 0.15, 0.1, 0.0, 0.3) == points + [
+        (0.0, 0.0, 0.0, 0.0, 0.0, -0.3), (0.0, 0.0, 0.0, 0.0, 0.0, 0.3)]
 
 
-def test_a_finer_engine_step_of_0_keeps_the_fingerprint_of_before():
+@pytest.mark.parametrize(("key", "step"), [("engine_fine_step_m", 0.5),
+                                           ("moment_log_step", 0.3)])
+def test_a_later_step_of_0_keeps_the_fingerprint_of_before(key, step):
     from cavebank.calibrate.store import fingerprinted
     from cavebank.settings import calibration_settings
     s = calibration_settings()
 
-    def with_step(step):
+    def with_step(value):
         return s.model_copy(update={"type_geometry": s.type_geometry.model_copy(
-            update={"engine_fine_step_m": step})})
+            update={key: value})})
     # at 0 the settings dump as they did before the field existed; otherwise it is held
     before = with_step(0.0).model_dump()
-    del before["type_geometry"]["engine_fine_step_m"]
+    for k in ("engine_fine_step_m", "moment_log_step"):
+        if not before["type_geometry"][k]:
+            del before["type_geometry"][k]
+    assert key not in before["type_geometry"]
     assert fingerprinted(with_step(0.0)) == before
-    assert fingerprinted(with_step(0.5))["type_geometry"]["engine_fine_step_m"] == 0.5
-    assert fingerprinted(with_step(0.5)) != fingerprinted(with_step(0.0))
+    assert fingerprinted(with_step(step))["type_geometry"][key] == step
+    assert fingerprinted(with_step(step)) != fingerprinted(with_step(0.0))
 
 
 @settings(max_examples=60, deadline=None)
@@ -187,35 +197,27 @@ def test_the_held_out_ranks_use_the_choice_made_without_the_fold():
     assert held.tolist() == [2, 2, 2, 2]
 
 
-def _search(workers: int) -> TypeGeometrySearch:
+def _search(workers: int, moment_log_step: float = 0.0) -> TypeGeometrySearch:
     return TypeGeometrySearch(method="ranking", min_passes=3, rounds=1, log_step=0.2,
                               engine_step_m=1.0, engine_height_log_step=0.0,
-                              engine_lateral_log_step=0.0, workers=workers,
+                              engine_lateral_log_step=0.0, moment_log_step=moment_log_step,
+                              workers=workers,
                               ranking=RankingShapes(events=12, seed=0, min_events=2, top=1,
                                                     objective="hits", thieves=0, lines=None,
                                                     folds=2))
 
 
-@pytest.fixture(scope="module")
-def known_shape(tmp_path_factory):
-    """Events that a forward model recorded with the A320 in a known shape (lower wheels,
-    narrower tyres: a candidate) and the B738 by the rules, and the choice made on them.
-
-    The geometry gives the A20N (the A320's twin but for 1 t of take-off mass) that shape
-    too, so that at the rules the A20N, not the A320, is nearest to the A320's events:
-    only the A320 in its own shape comes nearer still."""
-    geometry = yaml.safe_load((CATALOG / "geometry.yaml").read_text())
-    h = geometry["magnetics"]["gear_height_m"]
-    section = section_of((-0.2, -0.2, 0.0, 0.0, 0.0), h)
-    geometry["type_geometry"] = {"A20N": section}
+def _recorded(tmp_path_factory, truth: dict[str, ObjectType]
+              ) -> tuple[RankingSample, HypothesisSpace, Layout]:
+    """Twelve events of the A320 and the B738, alternately, recorded by ``truth``'s objects
+    at seeded motions (with the noise the choice draws for their columns), on a space of
+    the A320, its twin the A20N, and four other types."""
     doc = yaml.safe_load((CATALOG / "spaces" / "demo.yaml").read_text())
     doc["objects"]["types"] = ["A320", "A20N", "A319", "A321", "B738", "CRJ9"]
     space_yaml = tmp_path_factory.mktemp("choice") / "space.yaml"
     space_yaml.write_text(yaml.safe_dump(doc))
-    objects = load_objects()
-    space = load_space(space_yaml, objects)
+    space = load_space(space_yaml, load_objects())
     layout, model = load_layout(space.layout), sensor_model(space)
-    truth = {"A320": shaped(objects["A320"], geometry, section), "B738": objects["B738"]}
     types = list(space.types)
     rng = np.random.default_rng(1)
     rows, motions, x = [], [], []
@@ -229,9 +231,48 @@ def known_shape(tmp_path_factory):
                      "motion_source": "log"})
         motions.append(m)
         x.append(codes.log_deviation(codes.encode(dev, dev > 0)))
-    sample = RankingSample(pd.DataFrame(rows), motions, x)
+    return RankingSample(pd.DataFrame(rows), motions, x), space, layout
+
+
+@pytest.fixture(scope="module")
+def known_shape(tmp_path_factory):
+    """Events that a forward model recorded with the A320 in a known shape (lower wheels,
+    narrower tyres: a candidate) and the B738 by the rules, and the choice made on them.
+
+    The geometry gives the A20N (the A320's twin but for 1 t of take-off mass) that shape
+    too, so that at the rules the A20N, not the A320, is nearest to the A320's events:
+    only the A320 in its own shape comes nearer still."""
+    geometry = yaml.safe_load((CATALOG / "geometry.yaml").read_text())
+    h = geometry["magnetics"]["gear_height_m"]
+    section = section_of((-0.2, -0.2, 0.0, 0.0, 0.0, 0.0), h)
+    geometry["type_geometry"] = {"A20N": section}
+    objects = load_objects()
+    truth = {"A320": shaped(objects["A320"], geometry, section), "B738": objects["B738"]}
+    sample, space, layout = _recorded(tmp_path_factory, truth)
     args = (sample, geometry, space, layout)
     return choose_shapes(*args, _search(1)), section, args
+
+
+def test_a_type_factor_that_takes_a_type_from_its_events_is_undone(tmp_path_factory):
+    """The calibrated geometry doubles the A320's moments (a type factor of 2) while its
+    events were recorded at the laws: its twin the A20N, at the laws, is nearest to them.
+    With the moments' candidates one ln 2 either way, the ranking gives the A320 the
+    factor 1/2 (so back to the laws) and its events rank it first; without them it
+    cannot."""
+    geometry = yaml.safe_load((CATALOG / "geometry.yaml").read_text())
+    h = geometry["magnetics"]["gear_height_m"]
+    objects = load_objects()
+    sample, space, layout = _recorded(tmp_path_factory,
+                                      {"A320": objects["A320"], "B738": objects["B738"]})
+    geometry["magnetics"]["type_factor"] = {"A320": 2.0}
+    args = (sample, geometry, space, layout)
+    choice = choose_shapes(*args, _search(1, moment_log_step=float(np.log(2.0))))
+    s = choice.sample.set_index("event_id")
+    a320 = s[s["type"] == "A320"]
+    assert (a320["rank_rules"] > 1).all() and (a320["rank_chosen"] == 1).all()
+    assert choice.type_geometry == {"A320": section_of((0.0,) * 5 + (-np.log(2.0),), h)}
+    assert choice.type_geometry["A320"]["moment_factor"] == 0.5
+    assert "A320" not in choose_shapes(*args, _search(1)).type_geometry
 
 
 def test_a_known_shape_is_chosen_exactly(known_shape):

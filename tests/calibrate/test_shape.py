@@ -25,7 +25,7 @@ TRUTH = {"moment_per_wheel": 1.3, "wheel_load_exponent": 0.6, "nose_moment_per_w
          "engine_diameter_exponent": 2.5, "gear_height_m": 0.6}
 FIELD = (58.0, 12.0)
 # the A320's own shape: a point of the search's first round (u, v, w) = (-0.2, 0.2, 1.0)
-SHAPE = section_of((-0.2, 0.2, 1.0, 0.0, 0.0), TRUTH["gear_height_m"])
+SHAPE = section_of((-0.2, 0.2, 1.0, 0.0, 0.0, 0.0), TRUTH["gear_height_m"])
 SEARCH = TypeGeometrySearch(method="passes", min_passes=3, rounds=2, log_step=0.2,
                             engine_step_m=1.0, engine_height_log_step=0.2,
                             engine_lateral_log_step=0.1, workers=1,

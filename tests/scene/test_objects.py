@@ -155,6 +155,22 @@ def test_a_types_engine_height_and_lateral_factors_scale_its_catalog_placement(o
         load_objects(type_geometry={"A320": {"engine_height_factor": low}})
 
 
+def test_a_types_moment_factor_multiplies_every_part_over_its_type_factor(objects):
+    """``moment_factor`` scales every part's moment (wheels, nose, engines) of its type
+    alone, on top of the magnetics' ``type_factor``; every part keeps its place."""
+    base = {p.name: p for p in objects["A320"].parts}
+    got = load_objects(type_geometry={"A320": {"moment_factor": 0.8}})
+    both = load_objects(type_geometry={"A320": {"moment_factor": 0.8}},
+                        magnetics={"type_factor": {"A320": 1.5}})
+    for name, b in base.items():
+        g, t = ({p.name: p for p in o["A320"].parts}[name] for o in (got, both))
+        assert g.moment == pytest.approx(0.8 * b.moment)
+        assert t.moment == pytest.approx(1.2 * b.moment)
+        assert g.points == b.points and g.height_m == b.height_m
+    assert {p.name for p in objects["A320"].parts if p.name.startswith("engine")}
+    assert [p.moment for p in got["B738"].parts] == [p.moment for p in objects["B738"].parts]
+
+
 @pytest.mark.parametrize(("section", "record", "field", "reason"), [
     ({"A320": {"gear_height_m": -0.1}}, "type_geometry.A320", "gear_height_m", "positive"),
     ({"A320": {"tyre_factor": "big"}}, "type_geometry.A320", "tyre_factor", "not a number"),
