@@ -21,8 +21,9 @@ previous store, or none, and a rerun fits again to the same bytes)::
 
 The fingerprint is the stage's version, its settings, and its inputs: the events store,
 the saved split, the movement log, the prior geometry and the catalog, the hypothesis
-space. The ``site`` (the archive and its layout) says whose recordings fitted it: a bank
-built from it belongs there.
+space. The ``site`` (the archive, its layout and its movement log's digest,
+:func:`cavebank.readings.archive.movements_digest`) says whose recordings fitted it: a
+bank built from it belongs there, wherever the archive has been copied.
 """
 
 from __future__ import annotations
@@ -65,11 +66,6 @@ class CalibrationMismatch(RefusedInput, RuntimeError):
 
 def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
-
-
-def _movements_digest(archive_url: str) -> str:
-    log = archive.read_movements(archive_url)
-    return _sha(pd.util.hash_pandas_object(log.astype(str), index=False).to_numpy().tobytes())
 
 
 @dataclass(frozen=True)
@@ -142,7 +138,7 @@ def plan_fingerprint(events_url: str, archive_url: str, models_dir: str, space_p
     objects = load_objects(geometry_yaml=Path(geometry_yaml))
     inputs = {"events": eventstore.fingerprint_of(events_url),
               "labels": _sha((Path(models_dir) / LABELS_FILE).read_bytes()),
-              "movements": _movements_digest(archive_url),
+              "movements": archive.movements_digest(archive_url),
               "catalog": _sha(b"".join(f.name.encode() + f.read_bytes() for f in catalog)),
               "space": _sha(load_space(space_path, objects).canonical().encode())}
     return versioning.fingerprint("calibrate", VERSION, settings, inputs), inputs
@@ -203,7 +199,8 @@ def calibrate(events_url: str, archive_url: str, models_dir: str, space_path: st
     meta = {"format": FORMAT, "fingerprint": fp, "fingerprint_scheme": versioning.SCHEME,
             "version": VERSION, "inputs": inputs, "settings": settings.model_dump(),
             "site": {"archive": str(Path(archive_url).resolve()) if "://" not in archive_url
-                     else archive_url, "layout": layout.name},
+                     else archive_url, "layout": layout.name,
+                     "movements": inputs["movements"]},
             "prior": str(geometry_yaml), "laws": fit.laws.magnetics(),
             "fit": {"n_passes": len(passes), "n_rejected": len(rejected),
                     "n_cells": fit.n_cells, "rms_log_residual": fit.rms,

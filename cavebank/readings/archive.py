@@ -20,6 +20,7 @@ complete batches, sorted by time then sensor.
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
 from pathlib import PurePosixPath
 
 import fsspec
@@ -213,3 +214,12 @@ def read_movements(url: str) -> pd.DataFrame:
     if not frames:
         return pd.DataFrame(columns=MOVEMENT_COLUMNS)
     return pd.concat(frames, ignore_index=True).sort_values("t_enter", ignore_index=True)
+
+
+def movements_digest(url: str) -> str:
+    """The SHA-256 of the movement log's content (:func:`read_movements`, every value as
+    text): the same for an archive copied or moved elsewhere, so it says whose recordings
+    a store was made from where paths do not."""
+    log = read_movements(url)
+    data = pd.util.hash_pandas_object(log.astype(str), index=False).to_numpy().tobytes()
+    return hashlib.sha256(data).hexdigest()

@@ -50,6 +50,7 @@ from cavebank.forward import bank  # noqa: E402
 from cavebank.identify import identification as identify
 from cavebank.identify import vocabulary
 from cavebank.match import matching  # noqa: E402
+from cavebank.readings import archive  # noqa: E402
 from cavebank.report.bootstrap import day_bootstrap, interval  # noqa: E402
 from cavebank.report.comparison import EVENTS_FILE, event_answers  # noqa: E402
 from cavebank.settings import TASKS  # noqa: E402
@@ -494,12 +495,21 @@ def bank_provenance(name: str, matches_dir: str) -> str | None:
     if record is None:
         return (f"{name}: the bank is the catalog's prior geometry (catalog/geometry.yaml), "
                 "fitted on no recordings.")
-    fitted = _resolved(record.get("site", {}).get("archive"))
-    here = _resolved(meta.get("archive"))
-    if here is not None and fitted != here:
-        return (f"{name}: the bank was calibrated on another site's recordings ({fitted}), "
-                f"not on this archive ({here}): it was fitted elsewhere.")
-    return None
+    site = record.get("site", {})
+    fitted, here = _resolved(site.get("archive")), _resolved(meta.get("archive"))
+    if here is None or fitted == here or _same_recordings(meta["archive"], site):
+        return None
+    return (f"{name}: the bank was calibrated on another site's recordings ({fitted}), "
+            f"not on this archive ({here}): it was fitted elsewhere.")
+
+
+def _same_recordings(url: str, site: dict) -> bool:
+    """Whether the archive at ``url`` holds the movement log the calibration's ``site``
+    was fitted on (an archive copied or moved: another path, the same recordings);
+    False where the site has no digest (a calibration made before it kept one)."""
+    digest = site.get("movements")
+    return digest is not None and archive.exists(url) and \
+        archive.movements_digest(url) == digest
 
 
 def training_support(labels: pd.DataFrame, test: pd.DataFrame) -> np.ndarray:

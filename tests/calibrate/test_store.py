@@ -15,6 +15,7 @@ import yaml
 from cavebank.calibrate import store
 from cavebank.forward import bank
 from cavebank.forward.hypotheses import load_space
+from cavebank.readings import archive
 from cavebank.scene.objects import CATALOG, load_objects
 from tests.conftest import demo_world_events, saved_split, small_calibration
 
@@ -65,6 +66,9 @@ def test_the_store_holds_the_fit_and_its_forward_model(calibrated, inputs):
     rms = fit["rms_log_residual"]
     assert rms["laws_and_types"] <= rms["laws"] < rms["prior"]
     assert cal.site["archive"] == str(Path(inputs[1]).resolve())
+    # the site also names its movement log by content (a copied archive is the same site)
+    assert cal.site["movements"] == archive.movements_digest(inputs[1]) == \
+        cal.meta["inputs"]["movements"]
     # the calibrated geometry is a forward model the catalog loads, with the factors
     objects = load_objects(geometry_yaml=cal.geometry_yaml)
     factors = cal.factors.set_index("type")["factor"]

@@ -1,6 +1,7 @@
 """The scoring path of Table 1 and the group ranks on small hand-made tables, with the
 expectations worked by hand."""
 
+import datetime as dt
 import math
 
 import numpy as np
@@ -183,6 +184,40 @@ def test_a_bank_fitted_on_another_archive_is_said_so(tmp_path, monkeypatch):
     assert said["own"] is None
     assert "prior geometry" in said["prior"]
     assert "fitted elsewhere" in said["other"] and str(there) in said["other"]
+
+
+def test_a_bank_fitted_on_a_copy_of_this_archive_is_this_sites(tmp_path, monkeypatch, paper):
+    """A calibration fitted on the archive at another path (copied, or moved to a
+    cluster's storage) whose movement log's digest is this archive's is not another
+    site's; another digest, or none (a calibration before the digest was kept), is."""
+    import json
+    import shutil
+
+    from cavebank.forward import bank
+    from cavebank.readings import archive
+    from cavebank.report.table import bank_provenance
+
+    there, here = tmp_path / "fitted", tmp_path / "archive"
+    archive.create_archive(str(there), paper)
+    log = pd.DataFrame([{c: None for c in archive.MOVEMENT_COLUMNS}])
+    log["movement_id"], log["object"] = ["m1"], ["A320"]
+    log["t_enter"] = pd.to_datetime(["2025-06-02T10:00Z"])
+    t = np.array([np.datetime64("2025-06-02T10:00", "ns").astype(np.int64)])
+    archive.write_batch(str(there), dt.date(2025, 6, 2), "w", t, np.array([0], np.int16),
+                        np.zeros((1, 3)), {}, log)
+    shutil.copytree(there, here)
+    matches = tmp_path / "matches"
+    matches.mkdir()
+    (matches / "matches.json").write_text(json.dumps({"bank": "B", "archive": str(here)}))
+    digest = archive.movements_digest(str(there))
+    said = {}
+    for kind, moved in (("copy", digest), ("other", "0" * 64), ("none", None)):
+        site = {"archive": str(there)} | ({"movements": moved} if moved else {})
+        monkeypatch.setattr(bank, "read_calibration_record",
+                            lambda url, s=site: {"fingerprint": "f", "site": s})
+        said[kind] = bank_provenance("CP", str(matches))
+    assert said["copy"] is None
+    assert "fitted elsewhere" in said["other"] and "fitted elsewhere" in said["none"]
 
 
 def test_training_support_counts_the_true_types_training_events_by_hand():
