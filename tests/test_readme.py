@@ -6,6 +6,8 @@ import contextlib
 import io
 import re
 
+from distributed.deploy.spec import SpecCluster
+
 from cavebank.forward import bank
 from tests.conftest import ROOT, demo_world_events
 
@@ -18,6 +20,7 @@ def test_ad_hoc_query_block_runs(demo_bank, tmp_path):
     code = code.replace("data/demo/bank.zarr", demo_bank) \
         .replace("data/demo/events.zarr", events_url)
     out = io.StringIO()
+    before = set(SpecCluster._instances)
     with contextlib.redirect_stdout(out):
         exec(compile(code, "docs/api.md", "exec"), {})
     c = bank.read_coordinates(demo_bank)
@@ -25,6 +28,9 @@ def test_ad_hoc_query_block_runs(demo_bank, tmp_path):
     assert expected > 0
     assert f"ARC-E hypotheses at 5-8 m/s: {expected}\n" in out.getvalue()
     assert "best:" in out.getvalue()
+    # the example closes what it started: no cluster of it is left for the interpreter's
+    # exit to close (where its logging would write to closed streams)
+    assert all(c.status.name == "closed" for c in SpecCluster._instances - before)
 
 
 def test_identification_example_runs(tmp_path):
