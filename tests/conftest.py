@@ -187,6 +187,29 @@ def demo_world_events(tmp: Path, name: str, days: int, movements: tuple[int, int
     return archive_url, events_url
 
 
+def archive_with_log(layout, url: str, objects: list[str]) -> None:
+    """An archive of ``layout`` at ``url`` holding one day (2025-06-02) of 20 seeded
+    readings and a movement log of ``objects``, one movement a minute from 10:00 UTC."""
+    import datetime as dt
+
+    import numpy as np
+    import pandas as pd
+
+    from cavebank.readings import archive
+    archive.create_archive(url, layout)
+    log = pd.DataFrame([{c: None for c in archive.MOVEMENT_COLUMNS}] * len(objects))
+    log["movement_id"] = [f"m{i}" for i in range(len(objects))]
+    log["t_enter"] = pd.to_datetime(["2025-06-02T10:00Z"] * len(objects)) + \
+        pd.to_timedelta(np.arange(len(objects)), unit="min")
+    log["object"] = objects
+    rng = np.random.default_rng(0)
+    t = np.sort(np.datetime64("2025-06-02", "ns").astype(np.int64)
+                + rng.integers(0, 86400 * 10**9, 20))
+    archive.write_batch(url, dt.date(2025, 6, 2), "world", t,
+                        rng.integers(0, 121, 20).astype(np.int16), rng.normal(0, 3e4, (20, 3)),
+                        {}, log)
+
+
 def small_calibration(path: Path, **over) -> Path:
     """Calibration settings for a small test world (few passes and cells), written to
     ``path`` with ``over`` replacing keys."""

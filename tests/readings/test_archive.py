@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from cavebank.readings import archive
+from tests.conftest import archive_with_log
 
 DAY = dt.date(2025, 6, 2)
 MIDNIGHT = np.datetime64("2025-06-02", "ns").astype(np.int64)
@@ -88,24 +89,14 @@ def test_xarray_view_and_movements(paper, tmp_path):
     assert archive.read_movements(url).movement_id.tolist() == ["m2", "m1"]
 
 
-def _archive_with_log(paper, url, objects):
-    archive.create_archive(url, paper)
-    log = pd.DataFrame([{c: None for c in archive.MOVEMENT_COLUMNS}] * len(objects))
-    log["movement_id"] = [f"m{i}" for i in range(len(objects))]
-    log["t_enter"] = pd.to_datetime(["2025-06-02T10:00Z"] * len(objects)) + \
-        pd.to_timedelta(np.arange(len(objects)), unit="min")
-    log["object"] = objects
-    archive.write_batch(url, DAY, "world", *_batch(20), {}, log)
-
-
 def test_the_movement_digest_follows_the_log_not_the_path(paper, tmp_path):
     """A copy of an archive elsewhere has its digest; one object changed in the log
     changes it; it is SHA-256 hex."""
     import shutil
     a, copy, other = (str(tmp_path / n) for n in ("a", "copy", "other"))
-    _archive_with_log(paper, a, ["A320", "B738"])
+    archive_with_log(paper, a, ["A320", "B738"])
     shutil.copytree(a, copy)
-    _archive_with_log(paper, other, ["A320", "B739"])
+    archive_with_log(paper, other, ["A320", "B739"])
     d = archive.movements_digest(a)
     assert len(d) == 64 and int(d, 16) >= 0
     assert archive.movements_digest(copy) == d

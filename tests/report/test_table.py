@@ -1,7 +1,6 @@
 """The scoring path of Table 1 and the group ranks on small hand-made tables, with the
 expectations worked by hand."""
 
-import datetime as dt
 import math
 
 import numpy as np
@@ -196,15 +195,10 @@ def test_a_bank_fitted_on_a_copy_of_this_archive_is_this_sites(tmp_path, monkeyp
     from cavebank.forward import bank
     from cavebank.readings import archive
     from cavebank.report.table import bank_provenance
+    from tests.conftest import archive_with_log
 
     there, here = tmp_path / "fitted", tmp_path / "archive"
-    archive.create_archive(str(there), paper)
-    log = pd.DataFrame([{c: None for c in archive.MOVEMENT_COLUMNS}])
-    log["movement_id"], log["object"] = ["m1"], ["A320"]
-    log["t_enter"] = pd.to_datetime(["2025-06-02T10:00Z"])
-    t = np.array([np.datetime64("2025-06-02T10:00", "ns").astype(np.int64)])
-    archive.write_batch(str(there), dt.date(2025, 6, 2), "w", t, np.array([0], np.int16),
-                        np.zeros((1, 3)), {}, log)
+    archive_with_log(paper, str(there), ["A320"])
     shutil.copytree(there, here)
     matches = tmp_path / "matches"
     matches.mkdir()
