@@ -176,7 +176,9 @@ def outputs() -> dict[str, str]:
     opened = vocabulary.OpenVocabulary(["A320", "B738", "DH8D"], names[:2],
                                        evidence.fit(dist, truth, 3), 0.3).answer(
         q, names[:3], dist)
-    out["identify"] = {"log_evidence": log_ev, "posterior": q,
+    # the weight of best validation log-likelihood, on the same events' classes
+    mu, _ = combination.choose_weight(proba[0], log_ev, y, ["A", "B", "C"])
+    out["identify"] = {"log_evidence": log_ev, "posterior": q, "weight": np.array([mu]),
                        "combined": combination.combine(proba[0], log_ev, 0.5),
                        "open_p": opened.proba[:, 0],
                        "open": np.array([names.index(a) for a in opened.names[:, 0]])}

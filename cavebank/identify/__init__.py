@@ -7,4 +7,4 @@ and reports read (:mod:`.identification`). May import every stage below it but t
 
 # the algorithm version of the stage's output (cavebank.versioning): bump it when the
 # output changes for the same input, and record the new golden digest
-VERSION = 9
+VERSION = 10

@@ -13,10 +13,16 @@ fit on the training split. The combined score is
 
 over the classes that H_red holds (H_red = H_sim ∩ H_real: the others are ruled out).
 mu = 0 is the classifier restricted to H_red; large mu is the calibrated matching's best
-class. mu is chosen by weighted F1 on the later half of the validation days (apart from
-training and test, and from the earlier half on which the classifiers chose their search,
-temperatures and mixture), never on the test. An event with an empty H_red keeps the classifier's
-answer (the matching alone then has none: :func:`matching_alone`).
+class. mu is the grid weight of largest mean log-likelihood of the true class under the
+combined posterior (:func:`log_likelihood`) on the later half of the validation days
+(apart from training and test, and from the earlier half on which the classifiers chose
+their search, temperatures and mixture), never on the test. Not weighted F1: on about 330
+events its curve over mu is flat within 0.01 and its argmax jumps with a handful of
+decisions (check-seed's motion-only ARC: 5.0 on one half of the validation days, 0 on
+the other), while the log-likelihood reads every event's probability of its true class
+and moves smoothly (identify version 10; docs/measurements.md, "How mu and lambda are
+chosen"). An event with an empty H_red keeps the classifier's answer (the matching alone
+then has none: :func:`matching_alone`).
 
 An event with no activated cell on the counted sensors (a silent event,
 :func:`cavebank.match.matching.matchable`) has no signal score: its distances are sdist's
@@ -34,7 +40,7 @@ with the shares of the training split (:func:`class_map`), gives P_t(c), and
 
     s(c) = log p(c) + mu * log P_m(c | event) + lambda * log P_t(c),
 
-lambda chosen on the validation split after mu (lambda = 0 is the score above). The type
+lambda chosen in the same way after mu (lambda = 0 is the score above). The type
 task carries what the matching knows of the whole geometry (gear, engines, wheelbase),
 which a coarse class's evidence, a best distance per class, loses; with a probabilistic
 H_red (several ARC letters) it is what lets the matching move the ARC answer.
@@ -59,10 +65,13 @@ import pyarrow.parquet as pq
 
 from cavebank.classify.dataset import UNKNOWN_CLASS, validation_halves
 from cavebank.classify.metrics import weighted_prf
-from cavebank.identify import evidence, vocabulary
+from cavebank.identify import VERSION, evidence, vocabulary
 from cavebank.settings import TASKS
 
 WEIGHTS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 5.0)
+#: the identify version from which the weights are chosen by log-likelihood; a combination
+#: saved before (its file names no version) is refused
+LIKELIHOOD_VERSION = 10
 
 
 def class_codes(bank_labels: np.ndarray, classes: list[str]) -> np.ndarray:
@@ -274,17 +283,59 @@ def combine(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
     return np.where(held.any(axis=1), np.argmax(s, axis=1), np.argmax(logp, axis=1))
 
 
+def log_likelihood(proba: np.ndarray, log_evidence: np.ndarray, truth: np.ndarray,
+                   mu: float, log_types: np.ndarray | None = None, lam: float = 0.0
+                   ) -> float:
+    """Mean log of the combined posterior's probability of the true class (nats per
+    event), over the events whose true class H_red holds: elsewhere the posterior gives
+    it nothing at any weight (a class outside H_red) or the same at every weight (an
+    empty H_red, the classifier's answer), so they cannot move a choice.
+
+    Parameters
+    ----------
+    truth : (n_events,) the index of each true class (:func:`truth_index`; -1: a class the
+        classifier lacks, left out)
+    mu, log_types, lam : as :func:`posterior`
+
+    Returns
+    -------
+    NaN where no event counts.
+    """
+    rows = np.flatnonzero(truth >= 0)
+    rows = rows[np.isfinite(log_evidence[rows, truth[rows]])]
+    if not rows.size:
+        return float("nan")
+    q = posterior(proba[rows], log_evidence[rows], mu,
+                  None if log_types is None else log_types[rows], lam)
+    return float(np.mean(np.log(np.maximum(q[np.arange(rows.size), truth[rows]], 1e-300))))
+
+
 def _best(trials: list[dict], key: str) -> float:
-    """The weight of best F1, the smallest on ties."""
-    return max(trials, key=lambda t: (t["f1"], -t[key]))[key]
+    """The weight of largest log-likelihood, the smallest on ties (and where no event
+    counts)."""
+    return max(trials, key=lambda t: (np.nan_to_num(t["log_likelihood"], nan=0.0),
+                                      -t[key]))[key]
+
+
+def _trial(key: str, weight: float, proba: np.ndarray, log_evidence: np.ndarray,
+           truth: np.ndarray, classes: list[str], mu: float, log_types: np.ndarray | None,
+           lam: float) -> dict:
+    """One weight's validation record: its log-likelihood (which chooses) and weighted F1
+    (what the report scores)."""
+    names = np.array(classes, dtype=object)
+    y = truth_index(truth, classes)
+    return {key: weight,
+            "log_likelihood": log_likelihood(proba, log_evidence, y, mu, log_types, lam),
+            "f1": weighted_prf(truth, names[combine(proba, log_evidence, mu, log_types,
+                                                    lam)])[2]}
 
 
 def choose_weight(proba: np.ndarray, log_evidence: np.ndarray, truth: np.ndarray,
                   classes: list[str], weights: tuple[float, ...] = WEIGHTS
                   ) -> tuple[float, list[dict]]:
-    """The mu of best weighted F1 (the smallest on ties) on labelled events."""
-    names = np.array(classes, dtype=object)
-    trials = [{"mu": mu, "f1": weighted_prf(truth, names[combine(proba, log_evidence, mu)])[2]}
+    """The mu of largest :func:`log_likelihood` (the smallest on ties) on labelled events
+    (``truth``: their class names), and every weight's record."""
+    trials = [_trial("mu", mu, proba, log_evidence, truth, classes, mu, None, 0.0)
               for mu in weights]
     return _best(trials, "mu"), trials
 
@@ -292,11 +343,10 @@ def choose_weight(proba: np.ndarray, log_evidence: np.ndarray, truth: np.ndarray
 def choose_type_weight(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
                        log_types: np.ndarray, truth: np.ndarray, classes: list[str],
                        weights: tuple[float, ...] = WEIGHTS) -> tuple[float, list[dict]]:
-    """The lambda of best weighted F1 (the smallest on ties) on labelled events, mu
-    fixed (chosen first by :func:`choose_weight`)."""
-    names = np.array(classes, dtype=object)
-    trials = [{"lambda": lam, "f1": weighted_prf(
-        truth, names[combine(proba, log_evidence, mu, log_types, lam)])[2]} for lam in weights]
+    """The lambda of largest :func:`log_likelihood` (the smallest on ties) on labelled
+    events, mu fixed (chosen first by :func:`choose_weight`)."""
+    trials = [_trial("lambda", lam, proba, log_evidence, truth, classes, mu, log_types, lam)
+              for lam in weights]
     return _best(trials, "lambda"), trials
 
 
@@ -373,7 +423,7 @@ class TaskCombination:
     mu, lam : the weights, chosen on the validation split (lam 0 for the type task)
     shares : (n_type_classes, n_classes) :func:`class_map` of the training split (None
         for the type task)
-    validation : the weights tried and their validation F1
+    validation : the weights tried, their validation log-likelihood and F1
     silent : the evidence of a silent event (see the module), fit on the training
         split's silent events (None: every event is taken as one with cells)
     """
@@ -498,8 +548,9 @@ class Combination:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"fingerprints": self.fingerprints, "tasks": {
-            t: f.to_dict() for t, f in self.tasks.items()},
+        tmp.write_text(json.dumps({
+            "identify": VERSION, "fingerprints": self.fingerprints,
+            "tasks": {t: f.to_dict() for t, f in self.tasks.items()},
             "open": vocabulary.to_dict(self.open)}, indent=1))
         tmp.replace(path)
         return path
@@ -516,6 +567,10 @@ class Combination:
         if any("silent_evidence" not in f for f in d["tasks"].values()):
             raise ValueError(f"{path}: fitted before the silent events' evidence (identify "
                              f"version 7); run cavebank combination fit again")
+        if d.get("identify", 0) < LIKELIHOOD_VERSION:
+            raise ValueError(f"{path}: its weights were chosen by weighted F1 (before identify "
+                             f"version {LIKELIHOOD_VERSION}); run cavebank combination fit "
+                             f"again")
         return cls({t: TaskCombination.from_dict(f) for t, f in d["tasks"].items()},
                    d["fingerprints"], vocabulary.from_dict(d["open"]))
 
@@ -526,9 +581,9 @@ def fit_combination(proba: dict[str, np.ndarray], distances: dict[str, np.ndarra
                     types: list[str], silent: np.ndarray | None = None,
                     votes: dict[str, np.ndarray] | None = None) -> Combination:
     """Fit the combination on labelled events: the evidence of each task on the training
-    split, mu and then lambda on the later half of the validation days (the half the
-    classifiers' own choices did not read, :func:`validation_halves`; never the test
-    split), and the type's open vocabulary (its evidence on the training split's true
+    split, mu and then lambda by log-likelihood on the later half of the validation days
+    (the half the classifiers' own choices did not read, :func:`validation_halves`; never
+    the test split), and the type's open vocabulary (its evidence on the training split's true
     types, its threshold on the same later half).
 
     Parameters

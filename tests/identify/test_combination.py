@@ -2,10 +2,13 @@
 H_red) to the matching evidence; class distances are per-class minima of the score
 files."""
 
+import math
+
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -70,8 +73,8 @@ def test_the_weight_is_the_best_on_the_labelled_events():
     model = evidence.fit(dist[:200], truth[:200], 3)       # the bias is learnt away
     log_ev = model.log_proba(dist[200:])
     mu, trials = combination.choose_weight(proba[200:], log_ev, names[truth[200:]], CLASSES)
-    assert mu > 0 and max(t["f1"] for t in trials) == next(t["f1"] for t in trials
-                                                          if t["mu"] == mu)
+    assert mu > 0 and max(t["log_likelihood"] for t in trials) == next(
+        t["log_likelihood"] for t in trials if t["mu"] == mu)
     got = combination.predictions(proba[200:], log_ev, CLASSES, mu)
     assert (got == pd.Series(names[truth[200:]])).mean() > 0.9
 
@@ -114,19 +117,101 @@ def test_lambda_is_the_best_on_the_labelled_events():
     rng = np.random.default_rng(1)
     n = 400
     truth = rng.integers(0, 2, n)
-    proba = rng.dirichlet(np.ones(2), n)                   # uninformative classifier
+    # an uninformative classifier that says so (about 0.5 each, as phi(E)'s temperatures,
+    # fitted on the earlier validation half, make it say): the log-likelihood takes a
+    # classifier at its word, so one claiming confidence it lacks would keep its voice
+    proba = rng.dirichlet(np.full(2, 50.0), n)
     log_ev = np.full((n, 2), np.log(0.5))                  # uninformative evidence
     q = np.where(rng.random(n) < 0.85, truth, 1 - truth)   # a type answer right 85 %
     log_t = combination.log_from_types(np.eye(2)[q] * 0.8 + 0.1, np.eye(2))
     names = np.array(["B", "C"])
     lam, trials = combination.choose_type_weight(proba, log_ev, 0.5, log_t, names[truth],
                                                  ["B", "C"])
-    assert lam > 0 and max(t["f1"] for t in trials) == next(t["f1"] for t in trials
-                                                          if t["lambda"] == lam)
+    assert lam > 0 and max(t["log_likelihood"] for t in trials) == next(
+        t["log_likelihood"] for t in trials if t["lambda"] == lam)
     got = combination.predictions(proba, log_ev, ["B", "C"], 0.5, log_t, lam)
     assert (got == pd.Series(names[truth])).mean() > 0.8
     zero = next(t["f1"] for t in trials if t["lambda"] == 0.0)
     assert zero < 0.65                                     # lambda 0: the coin of the classifier
+
+
+def test_the_weight_is_chosen_by_the_log_likelihood_of_the_true_class():
+    """Two events the classifier cannot tell apart (0.5, 0.5); the evidence favours class
+    0 for both, strongly for the first (true 0: 0.8 / 0.2), weakly for the second (true
+    1: 0.6 / 0.4). Every weight then answers class 0 for both (F1 the same at every mu,
+    so F1 would keep mu = 0), while the log-likelihood
+    -(log(1 + 4^-mu) + log(1 + 1.5^mu)) / 2 is largest near mu = 1.1: on the grid 1.0."""
+    proba = np.full((2, 2), 0.5)
+    log_ev = np.log(np.array([[0.8, 0.2], [0.6, 0.4]]))
+    truth = np.array(["B", "C"])
+    mu, trials = combination.choose_weight(proba, log_ev, truth, ["B", "C"])
+    assert mu == 1.0
+    f1 = {t["f1"] for t in trials}
+    assert len(f1) == 1                                    # F1 cannot tell the weights apart
+    for t in trials:
+        want = -(math.log(1 + 4 ** -t["mu"]) + math.log(1 + 1.5 ** t["mu"])) / 2
+        assert t["log_likelihood"] == pytest.approx(want, rel=1e-12)
+
+
+def test_the_log_likelihood_leaves_out_what_no_weight_moves():
+    """An event whose true class H_red lacks, one with an empty H_red and one of a class
+    the classifier lacks change nothing; with none left it is NaN and the smallest weight
+    is kept."""
+    proba = np.array([[0.7, 0.3], [0.6, 0.4], [0.5, 0.5], [0.2, 0.8]])
+    with np.errstate(divide="ignore"):
+        log_ev = np.log(np.array([[0.9, 0.1], [1.0, 0.0], [0.0, 0.0], [0.5, 0.5]]))
+    y = np.array([0, 1, 0, -1])
+    first = combination.log_likelihood(proba[:1], log_ev[:1], y[:1], 0.7)
+    assert combination.log_likelihood(proba, log_ev, y, 0.7) == first
+    # event 0 at mu 0.7: log(0.7 * 0.9^0.7 / (0.7 * 0.9^0.7 + 0.3 * 0.1^0.7))
+    a, b = 0.7 * 0.9 ** 0.7, 0.3 * 0.1 ** 0.7
+    assert first == pytest.approx(math.log(a / (a + b)), rel=1e-12)
+    assert math.isnan(combination.log_likelihood(proba[1:], log_ev[1:], y[1:], 0.7))
+    mu, _ = combination.choose_weight(proba[1:], log_ev[1:], np.array(["C", "B", "Z"]),
+                                      ["B", "C"])
+    assert mu == 0.0
+
+
+def log_likelihood_reference(proba, log_evidence, truth, mu, log_types, lam):
+    """:func:`combination.log_likelihood` written literally: each event's combined score
+    over the classes H_red holds, exponentiated and normalised by hand."""
+    kept = []
+    for i, y in enumerate(truth):
+        if y < 0 or not math.isfinite(log_evidence[i, y]):
+            continue
+        score = {}
+        for c in range(proba.shape[1]):
+            if math.isfinite(log_evidence[i, c]):
+                s = math.log(max(proba[i, c], 1e-12)) + mu * log_evidence[i, c]
+                if log_types is not None:
+                    s += lam * log_types[i, c]
+                score[c] = s
+        top = max(score.values())
+        total = sum(math.exp(v - top) for v in score.values())
+        kept.append(score[y] - top - math.log(total))
+    return sum(kept) / len(kept) if kept else math.nan
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), mu=st.sampled_from(combination.WEIGHTS),
+       lam=st.sampled_from((0.0, 0.3, 2.0)))
+def test_log_likelihood_equals_the_literal_reference(seed, mu, lam):
+    """Random probabilities (zeros among them), evidences with classes outside H_red and
+    empty H_reds, true classes the classifier lacks, with and without the type answer."""
+    rng = np.random.default_rng(seed)
+    n, k = int(rng.integers(1, 30)), int(rng.integers(2, 6))
+    proba = rng.dirichlet(np.ones(k), n) * (rng.random((n, k)) > 0.1)
+    log_ev = np.log(rng.dirichlet(np.ones(k), n))
+    log_ev[rng.random((n, k)) < 0.3] = -np.inf
+    log_ev[rng.random(n) < 0.1] = -np.inf
+    truth = rng.integers(-1, k, n)
+    log_t = None if lam == 0.0 else np.log(rng.dirichlet(np.ones(k), n))
+    got = combination.log_likelihood(proba, log_ev, truth, mu, log_t, lam)
+    want = log_likelihood_reference(proba, log_ev, truth, mu, log_t, lam)
+    if math.isnan(want):
+        assert math.isnan(got)
+    else:
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
 
 
 @settings(max_examples=25, deadline=None)

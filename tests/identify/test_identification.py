@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import cavebank.identify
 from cavebank.classify import dataset
 from cavebank.identify import combination, vocabulary
 from cavebank.identify import identification as identify
@@ -119,6 +120,12 @@ def test_silent_events_get_an_evidence_model_of_their_own(tmp_path):
     (tmp_path / "old.json").write_text(json.dumps(doc))
     with pytest.raises(ValueError, match="combination fit"):
         combination.Combination.load(tmp_path / "old.json")
+    # so is one whose weights were chosen by weighted F1 (its file names no version)
+    doc = json.loads((tmp_path / "c.json").read_text())
+    assert doc.pop("identify") == cavebank.identify.VERSION
+    (tmp_path / "f1.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="f1.json.*weighted F1.*combination fit"):
+        combination.Combination.load(tmp_path / "f1.json")
 
 
 def test_votes_tell_a_class_that_the_best_distance_does_not(tmp_path):
