@@ -72,6 +72,10 @@ WEIGHTS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 5.0)
 #: the identify version from which the weights are chosen by log-likelihood; a combination
 #: saved before (its file names no version) is refused
 LIKELIHOOD_VERSION = 10
+#: log-likelihoods within this of the largest (nats per event) are a tie, the smallest
+#: weight kept: flat evidence gives every weight the same posterior up to rounding (about
+#: 1e-16), and no choice should rest on that
+TIE_NATS = 1e-9
 
 
 def class_codes(bank_labels: np.ndarray, classes: list[str]) -> np.ndarray:
@@ -305,16 +309,20 @@ def log_likelihood(proba: np.ndarray, log_evidence: np.ndarray, truth: np.ndarra
     rows = rows[np.isfinite(log_evidence[rows, truth[rows]])]
     if not rows.size:
         return float("nan")
-    q = posterior(proba[rows], log_evidence[rows], mu,
-                  None if log_types is None else log_types[rows], lam)
-    return float(np.mean(np.log(np.maximum(q[np.arange(rows.size), truth[rows]], 1e-300))))
+    z = _shifted(proba[rows], log_evidence[rows], mu,
+                 None if log_types is None else log_types[rows], lam)
+    with np.errstate(divide="ignore"):                 # exp(-inf) outside H_red: 0
+        log_q = z - np.log(np.exp(z).sum(axis=1, keepdims=True))
+    return float(np.mean(log_q[np.arange(rows.size), truth[rows]]))
 
 
 def _best(trials: list[dict], key: str) -> float:
-    """The weight of largest log-likelihood, the smallest on ties (and where no event
-    counts)."""
-    return max(trials, key=lambda t: (np.nan_to_num(t["log_likelihood"], nan=0.0),
-                                      -t[key]))[key]
+    """The weight of largest log-likelihood, the smallest among those within
+    :data:`TIE_NATS` of it (and where no event counts: NaN is worst)."""
+    ll = np.array([t["log_likelihood"] for t in trials], dtype=float)
+    ll = np.where(np.isnan(ll), -np.inf, ll)
+    near = ll >= ll.max() - TIE_NATS if np.isfinite(ll.max()) else np.ones(ll.size, bool)
+    return min(t[key] for t, n in zip(trials, near, strict=True) if n)
 
 
 def _trial(key: str, weight: float, proba: np.ndarray, log_evidence: np.ndarray,
@@ -363,11 +371,18 @@ def posterior(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
     """The combined answer as a distribution (n_events, n_classes): the softmax of the
     combined score over the classes H_red holds; the classifier's probabilities
     (normalised) for an event with an empty H_red. Its argmax is :func:`combine`."""
+    q = np.exp(_shifted(proba, log_evidence, mu, log_types, lam))
+    return q / q.sum(axis=1, keepdims=True)
+
+
+def _shifted(proba: np.ndarray, log_evidence: np.ndarray, mu: float,
+             log_types: np.ndarray | None, lam: float) -> np.ndarray:
+    """The score :func:`posterior` normalises (the classifier's log p(c) for an event
+    with an empty H_red), less its largest value per event: the log of the posterior up
+    to each event's normaliser, every held class at 0 or below."""
     s, logp = _score(proba, log_evidence, mu, log_types, lam)
     s = np.where(np.isfinite(log_evidence).any(axis=1, keepdims=True), s, logp)
-    s = s - s.max(axis=1, keepdims=True)
-    q = np.exp(s)
-    return q / q.sum(axis=1, keepdims=True)
+    return s - s.max(axis=1, keepdims=True)
 
 
 def type_posterior(proba: np.ndarray, log_evidence: np.ndarray, mu: float) -> np.ndarray:

@@ -72,9 +72,9 @@ def test_the_weight_is_the_best_on_the_labelled_events():
     assert (combination.matching_alone(raw.log_proba(dist), CLASSES) == "Unknown").all()
     model = evidence.fit(dist[:200], truth[:200], 3)       # the bias is learnt away
     log_ev = model.log_proba(dist[200:])
-    mu, trials = combination.choose_weight(proba[200:], log_ev, names[truth[200:]], CLASSES)
-    assert mu > 0 and max(t["log_likelihood"] for t in trials) == next(
-        t["log_likelihood"] for t in trials if t["mu"] == mu)
+    mu, _ = combination.choose_weight(proba[200:], log_ev, names[truth[200:]], CLASSES)
+    assert mu > 0 and mu == best_by_reference(proba[200:], log_ev, truth[200:], None,
+                                              lambda w: (w, 0.0))
     got = combination.predictions(proba[200:], log_ev, CLASSES, mu)
     assert (got == pd.Series(names[truth[200:]])).mean() > 0.9
 
@@ -127,8 +127,8 @@ def test_lambda_is_the_best_on_the_labelled_events():
     names = np.array(["B", "C"])
     lam, trials = combination.choose_type_weight(proba, log_ev, 0.5, log_t, names[truth],
                                                  ["B", "C"])
-    assert lam > 0 and max(t["log_likelihood"] for t in trials) == next(
-        t["log_likelihood"] for t in trials if t["lambda"] == lam)
+    assert lam > 0 and lam == best_by_reference(proba, log_ev, truth, log_t,
+                                                lambda w: (0.5, w))
     got = combination.predictions(proba, log_ev, ["B", "C"], 0.5, log_t, lam)
     assert (got == pd.Series(names[truth])).mean() > 0.8
     zero = next(t["f1"] for t in trials if t["lambda"] == 0.0)
@@ -192,16 +192,64 @@ def log_likelihood_reference(proba, log_evidence, truth, mu, log_types, lam):
     return sum(kept) / len(kept) if kept else math.nan
 
 
+def best_by_reference(proba, log_evidence, truth, log_types, weights):
+    """The grid weight a literal reading of the rule takes: the largest
+    :func:`log_likelihood_reference`, the smallest weight within 1e-9 nats of it.
+    ``weights(w)`` gives (mu, lambda) for the grid value w."""
+    ll = {}
+    for w in combination.WEIGHTS:
+        mu, lam = weights(w)
+        ll[w] = log_likelihood_reference(proba, log_evidence, truth, mu, log_types, lam)
+    top = max(ll.values())
+    return min(w for w, v in ll.items() if v >= top - 1e-9)
+
+
+def test_flat_evidence_keeps_the_smallest_weight():
+    """Evidence equal over each event's H_red (its level differing by event) leaves the
+    posterior the same at every weight: the log-likelihoods differ only by rounding, which
+    must not choose (it chose mu 0.05 here)."""
+    rng = np.random.default_rng(3)
+    n = 300
+    proba = rng.dirichlet(np.ones(3), n)
+    log_ev = np.log(1 / 3) + rng.normal(0.0, 3.0, (n, 1)) + np.zeros((n, 3))
+    truth = np.array(CLASSES)[rng.integers(0, 3, n)]
+    mu, trials = combination.choose_weight(proba, log_ev, truth, CLASSES)
+    assert mu == 0.0 and len({t["f1"] for t in trials}) == 1
+    flat_types = np.full((n, 3), np.log(1 / 3))
+    lam, _ = combination.choose_type_weight(proba, log_ev, 0.5, flat_types, truth, CLASSES)
+    assert lam == 0.0
+
+
+def test_a_confident_mistake_is_scored_at_its_full_cost():
+    """The true class 400 nats of evidence below the other, at mu 5: its log-probability
+    is -2000 - log(1 + e^-2000) = -2000 nats, not a floor (a floor at 1e-300 would give
+    -690.8 and favour large weights)."""
+    proba = np.array([[0.5, 0.5]])
+    log_ev = np.array([[0.0, -400.0]])
+    got = combination.log_likelihood(proba, log_ev, np.array([1]), 5.0)
+    assert got == pytest.approx(-2000.0, rel=1e-12)
+
+
+def test_a_trial_where_no_event_counts_never_wins():
+    """NaN (no event counts) is the worst log-likelihood, not the best."""
+    trials = [{"mu": 0.0, "log_likelihood": float("nan")},
+              {"mu": 0.5, "log_likelihood": -3.0}, {"mu": 1.0, "log_likelihood": -2.0}]
+    assert combination._best(trials, "mu") == 1.0
+    trials[2]["log_likelihood"] = -3.0 + 1e-12                   # a tie within rounding
+    assert combination._best(trials, "mu") == 0.5
+
+
 @settings(max_examples=50, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), mu=st.sampled_from(combination.WEIGHTS),
-       lam=st.sampled_from((0.0, 0.3, 2.0)))
-def test_log_likelihood_equals_the_literal_reference(seed, mu, lam):
+       lam=st.sampled_from((0.0, 0.3, 2.0)), scale=st.sampled_from((1.0, 300.0)))
+def test_log_likelihood_equals_the_literal_reference(seed, mu, lam, scale):
     """Random probabilities (zeros among them), evidences with classes outside H_red and
-    empty H_reds, true classes the classifier lacks, with and without the type answer."""
+    empty H_reds, true classes the classifier lacks, with and without the type answer;
+    at ``scale`` 300 the evidence puts true classes hundreds of nats down."""
     rng = np.random.default_rng(seed)
     n, k = int(rng.integers(1, 30)), int(rng.integers(2, 6))
     proba = rng.dirichlet(np.ones(k), n) * (rng.random((n, k)) > 0.1)
-    log_ev = np.log(rng.dirichlet(np.ones(k), n))
+    log_ev = scale * np.log(rng.dirichlet(np.ones(k), n))
     log_ev[rng.random((n, k)) < 0.3] = -np.inf
     log_ev[rng.random(n) < 0.1] = -np.inf
     truth = rng.integers(-1, k, n)
