@@ -18,6 +18,7 @@ from contextlib import ExitStack, contextmanager
 from typing import Any
 
 from distributed import Client, LocalCluster, as_completed
+from distributed.client import FutureCancelledError
 from distributed.diagnostics.plugin import WorkerPlugin
 from tqdm import tqdm
 
@@ -128,26 +129,50 @@ def flow_cluster(address: str | None = None, n_workers: int | None = None) -> It
 
 
 def map_with_progress(client: Client, fn: Callable[..., int], items: Sequence[Any],
-                      *args: Any, desc: str, total: int, initial: int = 0,
-                      unit: str = "item") -> int:
-    """Run ``fn(item, *args)`` for every item on the cluster, showing progress.
+                      *shared: Any, desc: str, total: int, initial: int = 0,
+                      unit: str = "item", resubmits: int = 3) -> int:
+    """Run ``fn(item, *shared)`` for every item on the cluster, showing progress.
 
     ``fn`` returns how many units it did (e.g. hypotheses); the bar shows the running
-    count, the rate and the ETA. Dask reruns the task of a worker that dies.
+    count, the rate and the ETA. ``shared`` (a plan, say) is sent to every worker once
+    (scattered, broadcast). Dask reruns the task of a worker that dies; but where the
+    dead worker held scattered data, the scheduler may cancel the tasks that need it
+    (dask/distributed#3149). A cancelled item is then resubmitted, with ``shared``
+    scattered again once per such loss, up to ``resubmits`` times an item: every ``fn``
+    here writes its item whole or not at all, so a second run of one is harmless.
 
     Returns
     -------
     int
         Units done by this call.
     """
-    futures = [client.submit(fn, item, *args, pure=False) for item in items]
+    generation, scattered = 0, _broadcast(client, shared)
+    submitted = {}
+    for i, item in enumerate(items):
+        submitted[client.submit(fn, item, *scattered, pure=False)] = (i, generation)
+    tries = [0] * len(items)
     done = 0
     t0 = time.perf_counter()
     prefect = PrefectProgress(desc)
     with tqdm(total=total, initial=initial, desc=desc, unit=unit, unit_scale=True,
               smoothing=0.1, mininterval=1.0) as bar:
-        for fut in as_completed(futures):
-            n = fut.result()
+        running = as_completed(list(submitted))
+        for fut in running:
+            i, gen = submitted.pop(fut)
+            try:
+                n = fut.result()
+            except FutureCancelledError:
+                tries[i] += 1
+                if tries[i] > resubmits:
+                    raise
+                if gen == generation:                  # the first loss of this scatter
+                    generation, scattered = generation + 1, _broadcast(client, shared)
+                    log.warning("%s: a task was cancelled (a worker lost with the shared "
+                                "data?); resubmitting with the data scattered again", desc)
+                again = client.submit(fn, items[i], *scattered, pure=False)
+                submitted[again] = (i, generation)
+                running.add(again)
+                continue
             done += n
             bar.update(n)
             fut.release()
@@ -156,6 +181,12 @@ def map_with_progress(client: Client, fn: Callable[..., int], items: Sequence[An
     prefect.update(initial + done, total, 0.0, unit, final=True)
     log.info("%s: %d %s in %.1f s", desc, done, unit, time.perf_counter() - t0)
     return done
+
+
+def _broadcast(client: Client, shared: tuple[Any, ...]) -> list[Any]:
+    """``shared`` on every worker, each under a new key (``hash=False``: a second scatter
+    of the same object must not reuse a key the scheduler is forgetting)."""
+    return [client.scatter(x, broadcast=True, hash=False) for x in shared]
 
 
 class PrefectProgress:

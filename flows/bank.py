@@ -55,8 +55,7 @@ def simulate_chunks(out: str, bank_plan: bank.BankPlan, pending: list[int],
     n = len(bank_plan.hypotheses)
     todo = sum(s.stop - s.start for s in map(bank_plan.chunk_slice, pending))
     with dask_client(scheduler) as client:
-        shared = client.scatter(bank_plan, broadcast=True)
-        return map_with_progress(client, bank.build_chunk, pending, out, shared,
+        return map_with_progress(client, bank.build_chunk, pending, out, bank_plan,
                                  desc="simulating", total=n, initial=n - todo,
                                  unit="hyp")
 

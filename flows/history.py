@@ -30,9 +30,8 @@ def generate_days(history_plan: history.HistoryPlan, scheduler: str | None) -> i
     if not history_plan.pending:
         return 0
     with dask_client(scheduler) as client:
-        shared = client.scatter(history_plan, broadcast=True)
         return map_with_progress(client, history.generate_and_write_day, history_plan.pending,
-                                 shared, desc="world days", total=history_plan.world.days,
+                                 history_plan, desc="world days", total=history_plan.world.days,
                                  initial=history_plan.world.days - len(history_plan.pending),
                                  unit="day")
 

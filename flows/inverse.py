@@ -33,8 +33,7 @@ def detect_days(inverse_plan: inverse.InversePlan, scheduler: str | None) -> int
         return 0
     n_days = len(archive.days(inverse_plan.archive))
     with dask_client(scheduler) as client:
-        shared = client.scatter(inverse_plan, broadcast=True)
-        map_with_progress(client, _one_day, inverse_plan.pending, shared, desc="inverse days",
+        map_with_progress(client, _one_day, inverse_plan.pending, inverse_plan, desc="inverse days",
                           total=n_days, initial=n_days - len(inverse_plan.pending),
                           unit="day")
     return len(inverse_plan.pending)

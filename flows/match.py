@@ -41,14 +41,13 @@ def score_and_rank(match_plan: matching.MatchPlan, scheduler: str | None) -> int
     if not match_plan.pending_units and not match_plan.pending_batches:
         return 0
     with dask_client(scheduler) as client:
-        shared = client.scatter(match_plan, broadcast=True)
         if match_plan.pending_units:
             total = sum(match_plan.unit_pairs.values())
             todo = sum(match_plan.unit_pairs[u] for u in match_plan.pending_units)
-            map_with_progress(client, _unit, match_plan.pending_units, shared,
+            map_with_progress(client, _unit, match_plan.pending_units, match_plan,
                               desc="matching", total=total, initial=total - todo,
                               unit="pair")
-        map_with_progress(client, _batch, match_plan.pending_batches, shared,
+        map_with_progress(client, _batch, match_plan.pending_batches, match_plan,
                           desc="ranking", total=len(match_plan.events), unit="event")
     return len(match_plan.pending_units)
 

@@ -71,3 +71,63 @@ def test_workers_of_dask_client_reuse_their_pages_and_dask_defaults_do_not():
                       dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
         default = list(client.run(faults_per_block).values())
     assert default and min(default) >= 0.9 * pages
+
+
+class Plan:
+    """What a flow shares with every task (a stand-in for a stage's plan)."""
+
+    def __init__(self, folder: str) -> None:
+        self.folder = folder
+
+
+def _write_item(item: int, plan: Plan) -> int:
+    """One item, written whole: a file per run of it (so the test counts reruns)."""
+    import time
+    import uuid
+    time.sleep(0.1)
+    with open(os.path.join(plan.folder, f"{item}-{uuid.uuid4().hex}"), "w") as f:
+        f.write(str(item))
+    return 1
+
+
+def _lose_the_shared_data(address: str, folder: str) -> None:
+    """After the first item is written, cancel the scattered plan on the scheduler, as
+    a worker's death with it does (dask/distributed#3149): its dependents are cancelled."""
+    import time
+
+    from distributed import Future
+    while not os.listdir(folder):
+        time.sleep(0.01)
+    with Client(address) as other:
+        keys = [k for k in other.who_has() if str(k).startswith("Plan-")]
+        assert keys
+        other.cancel([Future(k, other) for k in keys], force=True)
+
+
+@pytest.mark.parametrize("resubmits", [3, 0])
+def test_items_cancelled_with_their_shared_data_are_resubmitted(tmp_path, resubmits):
+    import threading
+
+    from distributed.client import FutureCancelledError
+    folder = str(tmp_path)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        loser = threading.Thread(target=_lose_the_shared_data,
+                                 args=(cluster.scheduler_address, folder))
+        loser.start()
+        items = list(range(20))
+        try:
+            if resubmits:
+                n = compute.map_with_progress(client, _write_item, items, Plan(folder),
+                                              desc="items", total=20, resubmits=resubmits)
+                assert n == 20
+            else:
+                with pytest.raises(FutureCancelledError):
+                    compute.map_with_progress(client, _write_item, items, Plan(folder),
+                                              desc="items", total=20, resubmits=0)
+        finally:
+            loser.join(timeout=30)
+    written = {int(name.split("-")[0]) for name in os.listdir(folder)}
+    if resubmits:
+        assert written == set(items)          # every item, some of them twice
